@@ -1,0 +1,119 @@
+//! Normal contact laws between two disks and between a disk and the bar
+//! (MODEL.md §4, thesis §4.1.1). Each law is a small value type chosen once
+//! per run; the pair loop is generic over [`NormalForce`], so a new law
+//! (Hertz, a cohesive variant) is a new type, never a branch in the loop.
+
+use crate::math::Real;
+
+/// A normal force law: the force magnitude along the contact normal
+/// (positive = repulsive) from the overlap δ and the approach speed
+/// `−v_ij·n`, and the elastic energy stored at overlap δ.
+pub trait NormalForce: Copy + Send + Sync {
+    fn force(&self, overlap: Real, approach_speed: Real) -> Real;
+    fn energy(&self, overlap: Real) -> Real;
+}
+
+/// Linear spring–dashpot: `F = k δ + γ (−v_ij·n)` (§4.1.1).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct LinearSpringDashpot {
+    /// k, N/m.
+    pub stiffness: Real,
+    /// γ, kg/s.
+    pub damping: Real,
+}
+
+impl NormalForce for LinearSpringDashpot {
+    #[inline(always)]
+    fn force(&self, overlap: Real, approach_speed: Real) -> Real {
+        self.stiffness * overlap + self.damping * approach_speed
+    }
+    #[inline(always)]
+    fn energy(&self, overlap: Real) -> Real {
+        0.5 * self.stiffness * overlap * overlap
+    }
+}
+
+impl LinearSpringDashpot {
+    /// Damped natural frequency for reduced mass `m`: ω = √(k/m − (γ/2m)²) (eq. 4.7).
+    pub fn frequency(&self, reduced_mass: Real) -> Real {
+        (self.stiffness / reduced_mass - (self.damping / (2.0 * reduced_mass)).powi(2)).sqrt()
+    }
+    /// Contact duration t_c = π/ω (eq. 4.8).
+    pub fn contact_time(&self, reduced_mass: Real) -> Real {
+        std::f64::consts::PI / self.frequency(reduced_mass)
+    }
+    /// Coefficient of restitution ε = exp(−γ t_c / 2m) (eq. 4.5).
+    pub fn restitution(&self, reduced_mass: Real) -> Real {
+        (-self.damping * self.contact_time(reduced_mass) / (2.0 * reduced_mass)).exp()
+    }
+    /// The same spring without its dashpot (for static relaxation).
+    pub fn without_damping(self) -> Self {
+        Self {
+            damping: 0.0,
+            ..self
+        }
+    }
+}
+
+/// Damping ratio ζ = γ / (2√(k m)) that gives restitution ε (inverse of eq. 4.5).
+pub fn damping_ratio_for_restitution(restitution: Real) -> Real {
+    let l = restitution.ln();
+    -l / (std::f64::consts::PI.powi(2) + l * l).sqrt()
+}
+
+/// The family of normal laws (one slot, like LAMMPS's granular sub-models).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+#[serde(tag = "law", rename_all = "snake_case")]
+pub enum NormalLaw {
+    LinearSpringDashpot(LinearSpringDashpot),
+}
+
+impl NormalLaw {
+    pub fn without_damping(self) -> Self {
+        match self {
+            NormalLaw::LinearSpringDashpot(l) => {
+                NormalLaw::LinearSpringDashpot(l.without_damping())
+            }
+        }
+    }
+    pub fn stiffness(&self) -> Real {
+        match self {
+            NormalLaw::LinearSpringDashpot(l) => l.stiffness,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn restitution_inverse_is_consistent() {
+        for eps in [0.1, 0.5, 0.9, 0.99] {
+            let zeta = damping_ratio_for_restitution(eps);
+            let m = 2.5;
+            let k = 1e5;
+            let law = LinearSpringDashpot {
+                stiffness: k,
+                damping: 2.0 * zeta * (k * m).sqrt(),
+            };
+            assert!(
+                (law.restitution(m) - eps).abs() < 1e-12,
+                "{eps}: {}",
+                law.restitution(m)
+            );
+        }
+    }
+
+    #[test]
+    fn golden_force_snapshot() {
+        // Fixed numbers: a regression guard on the law's formula.
+        let law = LinearSpringDashpot {
+            stiffness: 2.0e5,
+            damping: 0.03,
+        };
+        assert_eq!(law.force(1e-8, 0.5), 2.0e5 * 1e-8 + 0.03 * 0.5);
+        assert!((law.force(4.0e-8, -0.1) - 0.005).abs() < 1e-18);
+        assert!((law.energy(4.0e-8) - 1.6e-10).abs() < 1e-24);
+    }
+}

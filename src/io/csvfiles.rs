@@ -1,0 +1,169 @@
+//! CSV outputs and the positions reader.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use crate::math::Real;
+use crate::simulation::{HeightResult, InitialState, ParticleRecord};
+use crate::solver::HistoryPoint;
+
+/// `particles.csv`: one row per filament (particle), in filament order.
+pub fn particles_csv(records: &[ParticleRecord]) -> String {
+    let mut s = String::from("x_mm,y_mm,radius_um,fx_n,fy_n,tension_n,contacts\n");
+    for r in records {
+        let _ = writeln!(
+            s,
+            "{:.9e},{:.9e},{:.6},{:.6e},{:.6e},{:.6e},{}",
+            r.x * 1e3,
+            r.y * 1e3,
+            r.radius * 1e6,
+            r.fx,
+            r.fy,
+            r.tension,
+            r.contacts
+        );
+    }
+    s
+}
+
+/// `spread.csv`: one row per height.
+pub fn spread_csv(results: &[HeightResult]) -> String {
+    let mut s = String::from(
+        "h_mm,beta_deg,spread_mm,spread95_mm,spread99_mm,thickness_mm,layers,wilson_mm,contacts,iterations,converged,max_residual,max_overlap,seconds\n",
+    );
+    for r in results {
+        let _ = writeln!(
+            s,
+            "{},{:.4},{:.6},{:.6},{:.6},{:.6},{:.3},{:.6},{},{},{},{:.3e},{:.3e},{:.3}",
+            r.h_mm,
+            r.beta_deg,
+            r.spread_mm,
+            r.spread95_mm,
+            r.spread99_mm,
+            r.thickness_mm,
+            r.layers,
+            r.wilson_mm,
+            r.contacts,
+            r.iterations,
+            r.converged,
+            r.max_residual,
+            r.max_overlap,
+            r.seconds
+        );
+    }
+    s
+}
+
+/// `history.csv`: the relaxation's history at one height (thesis fig. 4.7).
+pub fn history_csv(history: &[HistoryPoint]) -> String {
+    let mut s = String::from("iteration,spread_mm,energy_ratio,residual\n");
+    for h in history {
+        let _ = writeln!(
+            s,
+            "{},{:.6},{:.4e},{:.4e}",
+            h.iteration,
+            h.spread * 1e3,
+            h.energy_ratio,
+            h.residual
+        );
+    }
+    s
+}
+
+/// Why a positions file cannot be used.
+#[derive(Debug, thiserror::Error)]
+pub enum PositionsError {
+    #[error("cannot read positions file {path}: {message}")]
+    Read { path: String, message: String },
+    #[error("positions file {path}: missing column `{column}` (needs x_mm, y_mm, radius_um)")]
+    MissingColumn { path: String, column: String },
+    #[error(
+        "positions file {path}, row {row}: `{column}` = {value:?} is not a positive finite number"
+    )]
+    BadValue {
+        path: String,
+        row: usize,
+        column: String,
+        value: String,
+    },
+    #[error("positions file {path} has no rows")]
+    Empty { path: String },
+}
+
+/// Read `x_mm, y_mm, radius_um` (other columns ignored) in SI units.
+pub fn read_positions(path: &Path) -> Result<InitialState, PositionsError> {
+    let p = path.display().to_string();
+    let mut rdr = csv::ReaderBuilder::new()
+        .trim(csv::Trim::All)
+        .from_path(path)
+        .map_err(|e| PositionsError::Read {
+            path: p.clone(),
+            message: e.to_string(),
+        })?;
+    let headers = rdr
+        .headers()
+        .map_err(|e| PositionsError::Read {
+            path: p.clone(),
+            message: e.to_string(),
+        })?
+        .clone();
+    let col = |name: &str| {
+        headers
+            .iter()
+            .position(|h| h == name)
+            .ok_or_else(|| PositionsError::MissingColumn {
+                path: p.clone(),
+                column: name.into(),
+            })
+    };
+    let (ix, iy, ir) = (col("x_mm")?, col("y_mm")?, col("radius_um")?);
+    let (mut x, mut y, mut r) = (Vec::new(), Vec::new(), Vec::new());
+    for (row, rec) in rdr.records().enumerate() {
+        let rec = rec.map_err(|e| PositionsError::Read {
+            path: p.clone(),
+            message: e.to_string(),
+        })?;
+        let get = |i: usize, name: &str, positive: bool| -> Result<Real, PositionsError> {
+            let s = rec.get(i).unwrap_or("");
+            match s.parse::<Real>() {
+                Ok(v) if v.is_finite() && (!positive || v > 0.0) => Ok(v),
+                _ => Err(PositionsError::BadValue {
+                    path: p.clone(),
+                    row: row + 1,
+                    column: name.into(),
+                    value: s.into(),
+                }),
+            }
+        };
+        x.push(get(ix, "x_mm", false)? * 1e-3);
+        y.push(get(iy, "y_mm", false)? * 1e-3);
+        r.push(get(ir, "radius_um", true)? * 1e-6);
+    }
+    if x.is_empty() {
+        return Err(PositionsError::Empty { path: p });
+    }
+    Ok((x, y, r))
+}
+
+/// `towspread forces` output: one row per input row.
+pub fn forces_csv(b: &crate::force::ForceBreakdown) -> String {
+    let mut s = String::from(
+        "fx_contact_n,fy_contact_n,fx_wall_n,fy_wall_n,fx_tension_n,fy_tension_n,fx_total_n,fy_total_n\n",
+    );
+    for i in 0..b.contact_x.len() {
+        let (tx, ty) = b.total(i);
+        let _ = writeln!(
+            s,
+            "{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e}",
+            b.contact_x[i],
+            b.contact_y[i],
+            b.wall_x[i],
+            b.wall_y[i],
+            b.tension_x[i],
+            b.tension_y[i],
+            tx,
+            ty
+        );
+    }
+    s
+}

@@ -1,0 +1,30 @@
+//! Files: atomic writes, `summary.json`, `spread.csv`, `particles.csv`,
+//! `history.csv`, and reading a positions CSV.
+
+pub mod csvfiles;
+pub mod summary;
+
+use std::io::Write;
+use std::path::Path;
+
+/// Write `contents` to `path` atomically: a temporary file in the same
+/// folder, flushed, then renamed over the target.
+pub fn write_atomic(path: &Path, contents: &[u8]) -> std::io::Result<()> {
+    let dir = path
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("out");
+    let tmp = dir.join(format!(".{name}.tmp{}", std::process::id()));
+    {
+        let mut f = std::fs::File::create(&tmp)?;
+        f.write_all(contents)?;
+        f.sync_all()?;
+    }
+    std::fs::rename(&tmp, path)
+}
+
+/// Folder name of a height: `h_5mm`, `h_2.5mm`.
+pub fn height_dir(h_mm: f64) -> String {
+    format!("h_{h_mm}mm")
+}

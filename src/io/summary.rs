@@ -1,0 +1,56 @@
+//! `summary.json`: the case as run, the protocol, and one result per height.
+
+use serde::Serialize;
+
+use crate::case::Case;
+use crate::numerics::Numerics;
+use crate::simulation::{HeightResult, Simulation};
+use crate::solver::Relaxer;
+
+#[derive(Clone, Debug, Serialize)]
+pub struct Protocol {
+    /// "damped" or "fire".
+    pub solver: &'static str,
+    /// The relaxer's parameters (time steps, tolerances).
+    pub parameters: Relaxer,
+    /// Stiffness, damping, time step, restitution.
+    pub numerics: Numerics,
+    pub particle_radius_um: f64,
+    pub filaments_per_particle: f64,
+    pub settle_height_mm: f64,
+    pub threads: usize,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct Summary<'a> {
+    pub program: &'static str,
+    pub version: &'static str,
+    pub case: &'a Case,
+    pub protocol: Protocol,
+    /// The settling stage's result (not one of the requested heights).
+    pub settled: Option<&'a HeightResult>,
+    pub results: &'a [HeightResult],
+    /// True once every height has finished.
+    pub complete: bool,
+}
+
+impl Protocol {
+    pub fn of(sim: &Simulation) -> Self {
+        let spec = &sim.spec;
+        Self {
+            solver: sim.relaxer().name(),
+            parameters: sim.relaxer().clone(),
+            numerics: sim.numerics.clone(),
+            particle_radius_um: spec.material.particle_radius(spec.particles) * 1e6,
+            filaments_per_particle: spec.material.filaments as f64 / spec.particles as f64,
+            settle_height_mm: spec.solver.settle_height * 1e3,
+            threads: rayon::current_num_threads(),
+        }
+    }
+}
+
+pub fn to_json(s: &Summary) -> String {
+    let mut text = serde_json::to_string_pretty(s).expect("summary serialises");
+    text.push('\n');
+    text
+}

@@ -1,0 +1,23 @@
+//! towspread: the spreading of a fibre tow over a spreader bar, simulated
+//! with the Discrete Element Method (see `MODEL.md` of the project).
+//!
+//! Physics modules (no I/O): [`geometry`], [`tow`], [`particles`],
+//! [`neighbor`], [`force`], [`numerics`], [`solver`], [`observables`],
+//! [`wilson`], [`simulation`]. Input and output: [`case`], [`io`].
+
+pub mod math;
+
+pub mod force;
+pub mod geometry;
+pub mod neighbor;
+pub mod numerics;
+pub mod observables;
+pub mod particles;
+pub mod simulation;
+pub mod solver;
+pub mod tow;
+pub mod wilson;
+
+pub mod bench;
+pub mod case;
+pub mod io;

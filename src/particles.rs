@@ -1,0 +1,145 @@
+//! Particle storage in structure-of-arrays form (MODEL.md §3).
+//!
+//! Each particle is one disk of the cross-section standing for `n/N`
+//! filaments. Arrays are permuted together when the neighbour search sorts
+//! particles by cell; `id` keeps the filament identity (clamp
+//! correspondence, outputs in input order).
+
+use crate::math::Real;
+
+/// All per-particle state of the 2D model.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Particles {
+    /// Filament identity, 0..N, stable under re-sorting.
+    pub id: Vec<u32>,
+    pub x: Vec<Real>,
+    pub y: Vec<Real>,
+    pub vx: Vec<Real>,
+    pub vy: Vec<Real>,
+    /// Net force of the last force evaluation, N.
+    pub fx: Vec<Real>,
+    pub fy: Vec<Real>,
+    /// Disk radius a_i, m.
+    pub radius: Vec<Real>,
+    /// Fictitious mass m_i, kg (only the static equilibrium matters, §5).
+    pub mass: Vec<Real>,
+    pub inv_mass: Vec<Real>,
+    /// Tension T_i carried by this particle's filaments, N.
+    pub tension: Vec<Real>,
+    /// Clamp offsets (relative to the clamp bundle's centroid) of the
+    /// filament's two ends: left and right side bar (§4, clamp models).
+    pub clamp_left_x: Vec<Real>,
+    pub clamp_left_y: Vec<Real>,
+    pub clamp_right_x: Vec<Real>,
+    pub clamp_right_y: Vec<Real>,
+}
+
+impl Particles {
+    /// Particles at rest at the given positions with the given radii and
+    /// masses; tensions zero, clamp offsets zero (point clamp).
+    pub fn new(x: Vec<Real>, y: Vec<Real>, radius: Vec<Real>, mass: Vec<Real>) -> Self {
+        let n = x.len();
+        assert!(
+            y.len() == n && radius.len() == n && mass.len() == n,
+            "particle arrays must have equal lengths"
+        );
+        let inv_mass = mass.iter().map(|m| 1.0 / m).collect();
+        Self {
+            id: (0..n as u32).collect(),
+            x,
+            y,
+            vx: vec![0.0; n],
+            vy: vec![0.0; n],
+            fx: vec![0.0; n],
+            fy: vec![0.0; n],
+            radius,
+            mass,
+            inv_mass,
+            tension: vec![0.0; n],
+            clamp_left_x: vec![0.0; n],
+            clamp_left_y: vec![0.0; n],
+            clamp_right_x: vec![0.0; n],
+            clamp_right_y: vec![0.0; n],
+        }
+    }
+
+    pub fn len(&self) -> usize {
+        self.x.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.x.is_empty()
+    }
+
+    /// Reorder every array so that new index `k` holds old particle `order[k]`.
+    pub fn permute(&mut self, order: &[u32]) {
+        fn apply<T: Copy>(v: &mut Vec<T>, order: &[u32]) {
+            let old = std::mem::take(v);
+            *v = order.iter().map(|&k| old[k as usize]).collect();
+        }
+        apply(&mut self.id, order);
+        for v in [
+            &mut self.x,
+            &mut self.y,
+            &mut self.vx,
+            &mut self.vy,
+            &mut self.fx,
+            &mut self.fy,
+            &mut self.radius,
+            &mut self.mass,
+            &mut self.inv_mass,
+            &mut self.tension,
+            &mut self.clamp_left_x,
+            &mut self.clamp_left_y,
+            &mut self.clamp_right_x,
+            &mut self.clamp_right_y,
+        ] {
+            apply(v, order);
+        }
+    }
+
+    /// Indices that list particles by filament id (for outputs).
+    pub fn order_by_id(&self) -> Vec<usize> {
+        let mut idx: Vec<usize> = (0..self.len()).collect();
+        idx.sort_unstable_by_key(|&i| self.id[i]);
+        idx
+    }
+
+    /// Set every velocity to zero.
+    pub fn stop(&mut self) {
+        self.vx.fill(0.0);
+        self.vy.fill(0.0);
+    }
+
+    /// Kinetic energy Σ ½ m v², J.
+    pub fn kinetic_energy(&self) -> Real {
+        let mut e = 0.0;
+        for i in 0..self.len() {
+            e += 0.5 * self.mass[i] * (self.vx[i] * self.vx[i] + self.vy[i] * self.vy[i]);
+        }
+        e
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn permute_keeps_particles_together() {
+        let mut p = Particles::new(
+            vec![0.0, 1.0, 2.0],
+            vec![5.0, 6.0, 7.0],
+            vec![1.0, 2.0, 3.0],
+            vec![1.0, 1.0, 2.0],
+        );
+        p.tension = vec![10.0, 11.0, 12.0];
+        p.permute(&[2, 0, 1]);
+        assert_eq!(p.id, vec![2, 0, 1]);
+        assert_eq!(p.x, vec![2.0, 0.0, 1.0]);
+        assert_eq!(p.y, vec![7.0, 5.0, 6.0]);
+        assert_eq!(p.tension, vec![12.0, 10.0, 11.0]);
+        assert_eq!(p.inv_mass, vec![0.5, 1.0, 1.0]);
+        assert_eq!(p.order_by_id(), vec![1, 2, 0]);
+    }
+}

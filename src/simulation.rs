@@ -1,0 +1,384 @@
+//! The protocol (MODEL.md §6, thesis §4.2.5): a circular hexagonal bundle
+//! resting on the bar is settled at a small height with large virtual
+//! damping, then the heights are run in order, each from the previous
+//! equilibrium. Physics only: no files, no printing.
+
+use std::time::Instant;
+
+use rand::SeedableRng;
+
+use crate::force::ForceField;
+use crate::force::contact::NormalLaw;
+use crate::force::tension::{ClampModel, ClampPlacement, TensionModel};
+use crate::geometry::{BarGeometry, GeometryError};
+use crate::math::{G, Real};
+use crate::neighbor::VerletList;
+use crate::numerics::{Numerics, NumericsInput, expected_contact_force};
+use crate::observables::{self, Balance, TensionStats};
+use crate::particles::Particles;
+use crate::solver::{DampedDynamics, Divergence, Fire, Guard, HistoryPoint, RelaxContext, Relaxer};
+use crate::tow::{TowMaterial, hex_bundle};
+use crate::wilson;
+
+/// Positions and radii `(x, y, radius)` of a given configuration, m.
+pub type InitialState = (Vec<Real>, Vec<Real>, Vec<Real>);
+
+/// Which relaxer a run uses.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Method {
+    Damped,
+    Fire,
+}
+
+/// How the tension is shared (the model behind [`TensionModel`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TensionKind {
+    Constant,
+}
+
+/// Solver settings in SI / dimensionless form.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SolverSpec {
+    pub method: Method,
+    pub numerics: NumericsInput,
+    /// Virtual damping b as a fraction of the critical damping of the lateral tension mode.
+    pub virtual_damping: Real,
+    /// Height of the initial settling stage, m.
+    pub settle_height: Real,
+    /// Virtual damping ratio during settling.
+    pub settle_virtual_damping: Real,
+    pub energy_tolerance: Real,
+    pub energy_window: u64,
+    pub force_tolerance: Real,
+    /// FIRE's Δt_max as a multiple of the MD time step.
+    pub fire_max_time_step: Real,
+    pub max_steps: u64,
+    /// Verlet skin as a fraction of the mean radius.
+    pub skin: Real,
+    /// Multiplies every mass (must change nothing; for tests).
+    pub mass_scale: Real,
+    /// Record a history point every this many iterations (0: none).
+    pub history_every: u64,
+}
+
+/// A complete run description in SI units (built from a case file by `case`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct SimulationSpec {
+    pub material: TowMaterial,
+    /// z_c, m.
+    pub clamp_distance: Real,
+    /// R, m.
+    pub bar_radius: Real,
+    /// Heights h in run order, m.
+    pub heights: Vec<Real>,
+    /// Dead weight per side, kg.
+    pub weight: Real,
+    pub particles: usize,
+    pub seed: u64,
+    pub tension: TensionKind,
+    pub clamp: ClampModel,
+    pub solver: SolverSpec,
+}
+
+/// Why a simulation could not run or finish.
+#[derive(Debug, thiserror::Error)]
+pub enum SimulationError {
+    #[error("geometry: {0}")]
+    Geometry(#[from] GeometryError),
+    #[error("{stage}: {source}")]
+    Diverged {
+        stage: String,
+        #[source]
+        source: Divergence,
+    },
+}
+
+/// Everything reported for one height (MODEL.md §7).
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct HeightResult {
+    pub h_mm: Real,
+    pub beta_deg: Real,
+    pub free_length_mm: Real,
+    pub contact_length_mm: Real,
+    pub spread_mm: Real,
+    pub spread95_mm: Real,
+    pub spread99_mm: Real,
+    pub thickness_mm: Real,
+    pub layers: Real,
+    pub contacts: usize,
+    pub bar_contacts: usize,
+    pub iterations: u64,
+    pub converged: bool,
+    /// Energy ratio (damped) or residual (FIRE) when the relaxer stopped.
+    pub stop_measure: Real,
+    pub max_residual: Real,
+    pub max_overlap: Real,
+    pub seconds: Real,
+    pub wilson_mm: Real,
+    pub tension: TensionStats,
+    /// Largest filament tension over its strength σ_T · (filament area).
+    pub max_tension_over_strength: Real,
+    pub balance: Balance,
+    /// Virtual damping used, kg/s.
+    pub virtual_damping: Real,
+    #[serde(skip)]
+    pub history: Vec<HistoryPoint>,
+}
+
+/// One particle of an equilibrium, in filament order (for `particles.csv`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ParticleRecord {
+    pub x: Real,
+    pub y: Real,
+    pub radius: Real,
+    pub fx: Real,
+    pub fy: Real,
+    pub tension: Real,
+    pub contacts: u32,
+}
+
+/// A running simulation: state plus the numerics derived once per case.
+pub struct Simulation {
+    pub spec: SimulationSpec,
+    pub numerics: Numerics,
+    pub particles: Particles,
+    pub list: VerletList,
+    tension: TensionModel,
+    relaxer: Relaxer,
+    /// The result of the settling stage, once run.
+    pub settled: Option<HeightResult>,
+}
+
+impl Simulation {
+    /// Draw the radii, build the initial bundle, fix the numerics.
+    pub fn new(spec: SimulationSpec) -> Result<Self, SimulationError> {
+        Self::with_state(spec, None)
+    }
+
+    /// As [`Simulation::new`], but starting from given positions and radii
+    /// `(x, y, radius)` in metres (their count overrides `spec.particles`).
+    pub fn with_state(
+        mut spec: SimulationSpec,
+        initial: Option<InitialState>,
+    ) -> Result<Self, SimulationError> {
+        let (positions, radii) = match initial {
+            Some((x, y, r)) => {
+                spec.particles = r.len();
+                (
+                    x.into_iter()
+                        .zip(y)
+                        .map(|(x, y)| crate::math::Vec2::new(x, y))
+                        .collect::<Vec<_>>(),
+                    r,
+                )
+            }
+            None => {
+                let n = spec.particles;
+                let radius = spec.material.particle_radius(n);
+                let _rng = rand_chacha::ChaCha8Rng::seed_from_u64(spec.seed); // size distributions draw from this
+                let radii = vec![radius; n];
+                (hex_bundle(&radii), radii)
+            }
+        };
+        let masses: Vec<Real> = radii
+            .iter()
+            .map(|a| spec.material.density * std::f64::consts::PI * a * a * spec.solver.mass_scale)
+            .collect();
+        let mut particles = Particles::new(
+            positions.iter().map(|p| p.x).collect(),
+            positions.iter().map(|p| p.y).collect(),
+            radii,
+            masses,
+        );
+        spec.clamp.assign(&mut particles);
+        let total_tension = spec.weight * G;
+        let tension = match spec.tension {
+            TensionKind::Constant => TensionModel::Constant {
+                total: total_tension,
+            },
+        };
+        tension.update(&mut particles);
+
+        // Stiffness from the largest expected contact force over all heights.
+        let mean_radius = observables::mean_radius(&particles);
+        let tow_area = particles
+            .radius
+            .iter()
+            .map(|a| std::f64::consts::PI * a * a)
+            .sum::<Real>()
+            / 0.9069;
+        let mut load: Real = 0.0;
+        for &h in spec
+            .heights
+            .iter()
+            .chain(std::iter::once(&spec.solver.settle_height))
+        {
+            let g = BarGeometry::new(spec.clamp_distance, spec.bar_radius, h)?;
+            let normal_load = 2.0 * total_tension * h / g.free_length;
+            let width = wilson::spread_width(tow_area, h);
+            load = load.max(expected_contact_force(normal_load, width, mean_radius));
+        }
+        let numerics = Numerics::new(&spec.solver.numerics, mean_radius, &particles.mass, load);
+        let s = &spec.solver;
+        let relaxer = match s.method {
+            Method::Damped => Relaxer::Damped(DampedDynamics {
+                time_step: numerics.time_step,
+                energy_tolerance: s.energy_tolerance,
+                window: s.energy_window,
+                max_steps: s.max_steps,
+            }),
+            Method::Fire => Relaxer::Fire(Fire::with_defaults(
+                numerics.time_step,
+                s.fire_max_time_step,
+                s.force_tolerance,
+                s.max_steps,
+            )),
+        };
+        let list = VerletList::new(s.skin * mean_radius);
+        Ok(Self {
+            spec,
+            numerics,
+            particles,
+            list,
+            tension,
+            relaxer,
+            settled: None,
+        })
+    }
+
+    pub fn relaxer(&self) -> &Relaxer {
+        &self.relaxer
+    }
+
+    /// The force field at height `h` with virtual damping ratio `damping`.
+    pub fn field(&self, h: Real, damping: Real) -> Result<ForceField, SimulationError> {
+        let g = BarGeometry::new(self.spec.clamp_distance, self.spec.bar_radius, h)?;
+        let mean_tension = self.tension.total() / self.particles.len() as Real;
+        Ok(ForceField {
+            contact: NormalLaw::LinearSpringDashpot(self.numerics.contact),
+            wall: NormalLaw::LinearSpringDashpot(self.numerics.wall),
+            tension: self.tension,
+            clamp: ClampPlacement {
+                centroid_y: -h,
+                z: g.z,
+            },
+            virtual_damping: self
+                .numerics
+                .virtual_damping(damping, mean_tension, g.free_length),
+        })
+    }
+
+    /// Relax at height `h` from the current state and measure the result.
+    pub fn relax_at(
+        &mut self,
+        h: Real,
+        damping: Real,
+        stage: &str,
+    ) -> Result<HeightResult, SimulationError> {
+        let started = Instant::now();
+        let geometry = BarGeometry::new(self.spec.clamp_distance, self.spec.bar_radius, h)?;
+        let field = self.field(h, damping)?;
+        self.list.update(&mut self.particles);
+        let (before, _) = observables::balance(&field, &self.particles, &self.list);
+        let ctx = RelaxContext {
+            reference_load: before.mean_load_n,
+            guard: Guard {
+                domain: self.spec.clamp_distance,
+                overlap_limit: 0.5,
+                every: 256,
+            },
+            history_every: self.spec.solver.history_every,
+        };
+        let outcome = self
+            .relaxer
+            .relax(&field, &mut self.particles, &mut self.list, &ctx)
+            .map_err(|source| SimulationError::Diverged {
+                stage: stage.to_string(),
+                source,
+            })?;
+        self.list.update(&mut self.particles);
+        let (balance, _) = observables::balance(&field, &self.particles, &self.list);
+        let p = &self.particles;
+        let tension = observables::tension_stats(p);
+        let filaments_per_particle = self.spec.material.filaments as Real / p.len() as Real;
+        let filament_area = std::f64::consts::PI * self.spec.material.filament_radius.powi(2);
+        let mm = 1e3;
+        Ok(HeightResult {
+            h_mm: h * mm,
+            beta_deg: geometry.beta_deg(),
+            free_length_mm: geometry.free_length * mm,
+            contact_length_mm: geometry.contact_length * mm,
+            spread_mm: observables::spread(p) * mm,
+            spread95_mm: observables::spread_holding(p, 0.95) * mm,
+            spread99_mm: observables::spread_holding(p, 0.99) * mm,
+            thickness_mm: observables::thickness(p) * mm,
+            layers: observables::layers(p),
+            contacts: balance.contacts,
+            bar_contacts: balance.bar_contacts,
+            iterations: outcome.iterations,
+            converged: outcome.converged,
+            stop_measure: outcome.stop_measure,
+            max_residual: balance.max_residual,
+            max_overlap: observables::max_overlap(p, &self.list),
+            seconds: started.elapsed().as_secs_f64(),
+            wilson_mm: wilson::spread_width(self.spec.material.cross_section, h) * mm,
+            max_tension_over_strength: tension.max_n
+                / filaments_per_particle
+                / (self.spec.material.strength * filament_area),
+            tension,
+            balance,
+            virtual_damping: field.virtual_damping,
+            history: outcome.history,
+        })
+    }
+
+    /// The settling stage (§4.2.5).
+    pub fn settle(&mut self) -> Result<HeightResult, SimulationError> {
+        let s = &self.spec.solver;
+        let r = self.relax_at(s.settle_height, s.settle_virtual_damping, "settling")?;
+        self.settled = Some(r.clone());
+        Ok(r)
+    }
+
+    /// Relax at the `k`-th requested height (from the current state).
+    pub fn run_height(&mut self, k: usize) -> Result<HeightResult, SimulationError> {
+        let h = self.spec.heights[k];
+        self.relax_at(
+            h,
+            self.spec.solver.virtual_damping,
+            &format!("height {} mm", h * 1e3),
+        )
+    }
+
+    /// Settle, then run every height in order.
+    pub fn run(&mut self) -> Result<Vec<HeightResult>, SimulationError> {
+        self.settle()?;
+        (0..self.spec.heights.len())
+            .map(|k| self.run_height(k))
+            .collect()
+    }
+
+    /// The current state per filament (id order) with the static forces at height `h`.
+    pub fn records(&self, h: Real) -> Result<Vec<ParticleRecord>, SimulationError> {
+        let field = self.field(h, 0.0)?.without_dissipation();
+        let p = &self.particles;
+        let b = field.breakdown(p, &self.list);
+        Ok(p.order_by_id()
+            .into_iter()
+            .map(|i| {
+                let (fx, fy) = b.total(i);
+                ParticleRecord {
+                    x: p.x[i],
+                    y: p.y[i],
+                    radius: p.radius[i],
+                    fx,
+                    fy,
+                    tension: p.tension[i],
+                    contacts: b.contacts[i],
+                }
+            })
+            .collect())
+    }
+}

@@ -1,0 +1,104 @@
+//! Damped dynamics (thesis §4.1.3): velocity Verlet with virtual damping,
+//! stopped when the kinetic/potential energy ratio averaged over the last
+//! `window` steps falls below `energy_tolerance` (MODEL.md §6).
+
+use super::{Divergence, HistoryPoint, RelaxContext, RelaxOutcome, residual};
+use crate::force::ForceField;
+use crate::math::Real;
+use crate::neighbor::VerletList;
+use crate::observables;
+use crate::particles::Particles;
+
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct DampedDynamics {
+    /// Δt, s.
+    pub time_step: Real,
+    /// Stop when ⟨E_kin/E_pot⟩ over the window is below this (thesis: 1e-5).
+    pub energy_tolerance: Real,
+    /// Averaging window in steps (thesis: 5000).
+    pub window: u64,
+    /// Give up (not converged) after this many steps.
+    pub max_steps: u64,
+}
+
+impl DampedDynamics {
+    /// One velocity-Verlet step; returns (kinetic, potential) energy after it.
+    /// The damping force uses the half-step velocity.
+    pub fn step(
+        &self,
+        field: &ForceField,
+        p: &mut Particles,
+        list: &mut VerletList,
+    ) -> (Real, Real) {
+        let dt = self.time_step;
+        let half = 0.5 * dt;
+        for i in 0..p.len() {
+            p.vx[i] += half * p.fx[i] * p.inv_mass[i];
+            p.vy[i] += half * p.fy[i] * p.inv_mass[i];
+            p.x[i] += dt * p.vx[i];
+            p.y[i] += dt * p.vy[i];
+        }
+        list.update(p);
+        let totals = field.compute(p, list);
+        let mut kinetic = 0.0;
+        for i in 0..p.len() {
+            p.vx[i] += half * p.fx[i] * p.inv_mass[i];
+            p.vy[i] += half * p.fy[i] * p.inv_mass[i];
+            kinetic += p.mass[i] * (p.vx[i] * p.vx[i] + p.vy[i] * p.vy[i]);
+        }
+        (0.5 * kinetic, totals.potential)
+    }
+
+    pub fn relax(
+        &self,
+        field: &ForceField,
+        p: &mut Particles,
+        list: &mut VerletList,
+        ctx: &RelaxContext,
+    ) -> Result<RelaxOutcome, Divergence> {
+        list.update(p);
+        field.compute(p, list);
+        let window = self.window.max(1) as usize;
+        let mut ring = vec![0.0; window];
+        let mut sum = 0.0;
+        let mut out = RelaxOutcome::default();
+        let mut average = Real::INFINITY;
+        for step in 1..=self.max_steps {
+            let (kinetic, potential) = self.step(field, p, list);
+            let ratio = if potential > 0.0 {
+                (kinetic / potential).min(1e30)
+            } else {
+                1e30
+            };
+            let slot = (step as usize - 1) % window;
+            sum += ratio - ring[slot];
+            ring[slot] = ratio;
+            if slot == window - 1 {
+                // Re-sum once per window so round-off cannot accumulate.
+                sum = ring.iter().sum();
+            }
+            out.iterations = step;
+            if step % ctx.guard.every == 0 {
+                ctx.guard.check(p, list, step)?;
+            }
+            if ctx.history_every > 0 && step % ctx.history_every == 0 {
+                out.history.push(HistoryPoint {
+                    iteration: step,
+                    spread: observables::spread(p),
+                    energy_ratio: ratio,
+                    residual: residual(p, ctx.reference_load),
+                });
+            }
+            if step as usize >= window {
+                average = sum / window as Real;
+                if average < self.energy_tolerance {
+                    out.converged = true;
+                    break;
+                }
+            }
+        }
+        ctx.guard.check(p, list, out.iterations)?;
+        out.stop_measure = average;
+        Ok(out)
+    }
+}

@@ -1,0 +1,152 @@
+//! Relaxers that bring the tow to static equilibrium (MODEL.md §6): damped
+//! dynamics (the thesis's protocol) and FIRE 2.0. Both share the
+//! divergence guard and the history they record.
+
+pub mod damped;
+pub mod fire;
+
+use crate::force::ForceField;
+use crate::math::Real;
+use crate::neighbor::VerletList;
+use crate::observables;
+use crate::particles::Particles;
+
+pub use damped::DampedDynamics;
+pub use fire::Fire;
+
+/// A relaxation method, chosen once per run.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+#[serde(tag = "method", rename_all = "snake_case")]
+pub enum Relaxer {
+    Damped(DampedDynamics),
+    Fire(Fire),
+}
+
+impl Relaxer {
+    pub fn name(&self) -> &'static str {
+        match self {
+            Relaxer::Damped(_) => "damped",
+            Relaxer::Fire(_) => "fire",
+        }
+    }
+
+    /// Relax `p` under `field` until the method's stopping rule holds.
+    pub fn relax(
+        &self,
+        field: &ForceField,
+        p: &mut Particles,
+        list: &mut VerletList,
+        ctx: &RelaxContext,
+    ) -> Result<RelaxOutcome, Divergence> {
+        match self {
+            Relaxer::Damped(d) => d.relax(field, p, list, ctx),
+            Relaxer::Fire(f) => f.relax(&field.without_dissipation(), p, list, ctx),
+        }
+    }
+}
+
+/// What a relaxer needs to know besides the forces.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RelaxContext {
+    /// Mean external load per particle, N (scale of the residual force).
+    pub reference_load: Real,
+    /// Limits that mean the run has blown up.
+    pub guard: Guard,
+    /// Record a history point every this many iterations (0: never).
+    pub history_every: u64,
+}
+
+/// Limits beyond which a run is declared diverged (§6: stop with a
+/// diagnosis, never write NaNs).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Guard {
+    /// Particles with |x| or y beyond this have left the domain, m.
+    pub domain: Real,
+    /// Overlap (fraction of radius) that no sane state reaches.
+    pub overlap_limit: Real,
+    /// Check every this many steps.
+    pub every: u64,
+}
+
+/// A run that blew up: where, what, and what to do about it.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[error("diverged at iteration {iteration}: {quantity}; {hint}")]
+pub struct Divergence {
+    pub iteration: u64,
+    pub quantity: String,
+    pub hint: String,
+}
+
+impl Guard {
+    /// Ok, or the first sign of divergence found in `p`.
+    pub fn check(
+        &self,
+        p: &Particles,
+        list: &VerletList,
+        iteration: u64,
+    ) -> Result<(), Divergence> {
+        let hint_dt = "the time step is probably too large for the stiffness: lower solver.time_step_fraction (or raise solver.max_overlap)";
+        for i in 0..p.len() {
+            if !(p.x[i].is_finite()
+                && p.y[i].is_finite()
+                && p.vx[i].is_finite()
+                && p.vy[i].is_finite())
+            {
+                return Err(Divergence {
+                    iteration,
+                    quantity: format!("particle {} has a non-finite position or velocity", p.id[i]),
+                    hint: hint_dt.into(),
+                });
+            }
+            if p.x[i].abs() > self.domain || p.y[i] > self.domain || p.y[i] < -p.radius[i] {
+                return Err(Divergence {
+                    iteration,
+                    quantity: format!(
+                        "particle {} left the domain at (x, y) = ({:.4e}, {:.4e}) m",
+                        p.id[i], p.x[i], p.y[i]
+                    ),
+                    hint: hint_dt.into(),
+                });
+            }
+        }
+        let worst = observables::max_overlap(p, list);
+        if worst > self.overlap_limit {
+            return Err(Divergence {
+                iteration,
+                quantity: format!("overlap reached {:.3} of a radius (limit {})", worst, self.overlap_limit),
+                hint: "contacts are too soft for the load or the time step too large: lower solver.max_overlap or solver.time_step_fraction".into(),
+            });
+        }
+        Ok(())
+    }
+}
+
+/// One point of a relaxation's history (thesis fig. 4.7).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct HistoryPoint {
+    pub iteration: u64,
+    pub spread: Real,
+    /// Kinetic/potential energy ratio (damped) or NaN.
+    pub energy_ratio: Real,
+    /// Largest residual force / reference load.
+    pub residual: Real,
+}
+
+/// How a relaxation ended.
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
+pub struct RelaxOutcome {
+    pub iterations: u64,
+    pub converged: bool,
+    /// Final value of the stopping measure (energy ratio or residual).
+    pub stop_measure: Real,
+    pub history: Vec<HistoryPoint>,
+}
+
+/// Largest |F_i| over the reference load.
+pub(crate) fn residual(p: &Particles, reference_load: Real) -> Real {
+    let mut worst: Real = 0.0;
+    for i in 0..p.len() {
+        worst = worst.max(p.fx[i] * p.fx[i] + p.fy[i] * p.fy[i]);
+    }
+    worst.sqrt() / reference_load
+}
