@@ -1,0 +1,410 @@
+//! The command line as a user meets it: good runs write the documented
+//! files; bad input exits non-zero with a message naming the key, the value
+//! and what is allowed, and writes nothing.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn towspread(args: &[&str], dir: &Path) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_towspread"))
+        .args(args)
+        .current_dir(dir)
+        .output()
+        .expect("runs towspread")
+}
+
+const GOOD: &str = r#"
+name = "cli test"
+[setup]
+clamp_distance_mm = 96.2
+bar_radius_mm = 3.0
+heights_mm = [5, 10]
+weight_g = 200
+[model]
+particles = 60
+[solver]
+method = "fire"
+"#;
+
+fn write_case(dir: &Path, name: &str, text: &str) -> PathBuf {
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+#[test]
+fn a_run_writes_summary_spread_and_particles() {
+    let tmp = tempfile::tempdir().unwrap();
+    let case = write_case(tmp.path(), "good.toml", GOOD);
+    let out = tmp.path().join("res");
+    let o = towspread(
+        &[
+            "run",
+            case.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        tmp.path(),
+    );
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(
+        stdout.contains("spread mm") && stdout.contains("10.00"),
+        "{stdout}"
+    );
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["complete"], true);
+    assert_eq!(summary["case"]["model"]["particles"], 60);
+    assert_eq!(summary["protocol"]["solver"], "fire");
+    for key in ["stiffness", "time_step", "restitution", "contact_time"] {
+        assert!(
+            summary["protocol"]["numerics"][key].as_f64().unwrap() > 0.0,
+            "{key}"
+        );
+    }
+    let results = summary["results"].as_array().unwrap();
+    assert_eq!(results.len(), 2);
+    for key in [
+        "h_mm",
+        "beta_deg",
+        "spread_mm",
+        "spread95_mm",
+        "thickness_mm",
+        "contacts",
+        "iterations",
+        "max_residual",
+        "max_overlap",
+        "seconds",
+        "wilson_mm",
+    ] {
+        assert!(
+            results[1][key].is_number(),
+            "results[1].{key} missing: {}",
+            results[1]
+        );
+    }
+    assert_eq!(results[0]["h_mm"], 5.0);
+    assert!((results[1]["wilson_mm"].as_f64().unwrap() - 2.3633).abs() < 1e-3);
+    let spread = std::fs::read_to_string(out.join("spread.csv")).unwrap();
+    assert_eq!(spread.lines().count(), 3);
+    assert!(spread.starts_with("h_mm,beta_deg,spread_mm,spread95_mm"));
+    let particles = std::fs::read_to_string(out.join("h_10mm/particles.csv")).unwrap();
+    let mut lines = particles.lines();
+    assert_eq!(
+        lines.next().unwrap(),
+        "x_mm,y_mm,radius_um,fx_n,fy_n,tension_n,contacts"
+    );
+    assert_eq!(lines.count(), 60);
+    assert!(out.join("h_5mm/history.csv").exists());
+    // No temporary files left behind.
+    for e in std::fs::read_dir(&out).unwrap() {
+        assert!(!e.unwrap().file_name().to_string_lossy().contains(".tmp"));
+    }
+
+    // `forces` on the equilibrium: one row per input row, parts add to the total,
+    // contact forces cancel, and the net force is the (small) residual.
+    let forces = tmp.path().join("f.csv");
+    let o = towspread(
+        &[
+            "forces",
+            case.to_str().unwrap(),
+            "--positions",
+            out.join("h_10mm/particles.csv").to_str().unwrap(),
+            "--height-mm",
+            "10",
+            "--out",
+            forces.to_str().unwrap(),
+        ],
+        tmp.path(),
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = std::fs::read_to_string(&forces).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(
+        lines.next().unwrap(),
+        "fx_contact_n,fy_contact_n,fx_wall_n,fy_wall_n,fx_tension_n,fy_tension_n,fx_total_n,fy_total_n"
+    );
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect();
+    assert_eq!(rows.len(), 60);
+    let (mut cx, mut cy, mut wall, mut ty, mut scale) = (0.0, 0.0, 0.0, 0.0, 0.0);
+    let pcsv: Vec<Vec<f64>> = particles
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect();
+    for (r, p) in rows.iter().zip(&pcsv) {
+        assert!((r[0] + r[2] + r[4] - r[6]).abs() <= 1e-12 + 1e-9 * r[4].abs());
+        assert!((r[1] + r[3] + r[5] - r[7]).abs() <= 1e-9 * r[5].abs() + 1e-12);
+        // Same net force as the run reported (positions round-trip through 10 digits).
+        assert!(
+            (r[7] - p[4]).abs() < 1e-3 * r[5].abs(),
+            "fy {} vs {}",
+            r[7],
+            p[4]
+        );
+        cx += r[0];
+        cy += r[1];
+        scale += r[0].abs() + r[1].abs();
+        wall += r[3];
+        ty += r[5];
+    }
+    // Printed to 10 significant digits: they cancel to that precision.
+    assert!(
+        cx.abs() < 1e-9 * scale && cy.abs() < 1e-9 * scale,
+        "contact forces cancel: {cx} {cy} (scale {scale})"
+    );
+    assert!(
+        (wall + ty).abs() < 1e-3 * wall,
+        "bar reaction {wall} vs tension {ty}"
+    );
+}
+
+#[test]
+fn check_and_wilson_print_the_derived_numbers() {
+    let tmp = tempfile::tempdir().unwrap();
+    let o = towspread(
+        &[
+            "wilson",
+            "--area-mm2",
+            "0.11",
+            "--height-mm",
+            "5",
+            "10",
+            "20",
+            "30",
+        ],
+        tmp.path(),
+    );
+    let s = String::from_utf8_lossy(&o.stdout);
+    for w in ["1.8758", "2.3633", "2.9776", "3.4085"] {
+        assert!(s.contains(w), "{s}");
+    }
+    let o = towspread(&["check"], tmp.path());
+    let s = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success());
+    assert!(
+        s.contains("5.9537") && s.contains("stiffness") && s.contains("time step"),
+        "{s}"
+    );
+    assert!(
+        std::fs::read_dir(tmp.path()).unwrap().next().is_none(),
+        "check writes nothing"
+    );
+}
+
+/// Each bad input: (file text or None for a missing file, extra args,
+/// substrings the message must contain).
+#[test]
+fn bad_input_is_refused_with_a_named_key_and_no_output() {
+    let replace = |from: &str, to: &str| {
+        assert!(GOOD.contains(from));
+        Some(GOOD.replacen(from, to, 1))
+    };
+    let cases: Vec<(&str, Option<String>, Vec<&str>, Vec<&str>)> = vec![
+        (
+            "missing file",
+            None,
+            vec![],
+            vec!["cannot read case file", "missing.toml"],
+        ),
+        (
+            "malformed toml",
+            Some("[setup\nclamp".into()),
+            vec![],
+            vec!["case.toml"],
+        ),
+        (
+            "unknown key",
+            replace("weight_g = 200", "weight_g = 200\nwieght_g = 3"),
+            vec![],
+            vec!["unknown field", "wieght_g"],
+        ),
+        (
+            "unknown table",
+            Some(format!("{GOOD}\n[extra]\na = 1\n")),
+            vec![],
+            vec!["unknown field", "extra"],
+        ),
+        (
+            "unknown --set key",
+            Some(GOOD.into()),
+            vec!["--set", "model.partcles=5"],
+            vec!["partcles"],
+        ),
+        (
+            "wrong type",
+            replace("particles = 60", "particles = \"many\""),
+            vec![],
+            vec!["particles", "many"],
+        ),
+        (
+            "missing required key",
+            replace("weight_g = 200", ""),
+            vec![],
+            vec!["missing field", "weight_g"],
+        ),
+        (
+            "negative radius",
+            replace("bar_radius_mm = 3.0", "bar_radius_mm = -3.0"),
+            vec![],
+            vec!["setup.bar_radius_mm", "-3", "positive"],
+        ),
+        (
+            "zero radius",
+            replace("bar_radius_mm = 3.0", "bar_radius_mm = 0"),
+            vec![],
+            vec!["setup.bar_radius_mm", "0"],
+        ),
+        (
+            "zero height",
+            replace("heights_mm = [5, 10]", "heights_mm = [0, 10]"),
+            vec![],
+            vec!["setup.heights_mm[0]", "0"],
+        ),
+        (
+            "negative height",
+            replace("heights_mm = [5, 10]", "heights_mm = [5, -10]"),
+            vec![],
+            vec!["setup.heights_mm[1]", "-10"],
+        ),
+        (
+            "no heights",
+            replace("heights_mm = [5, 10]", "heights_mm = []"),
+            vec![],
+            vec!["setup.heights_mm", "at least one"],
+        ),
+        (
+            "heights not increasing",
+            replace("heights_mm = [5, 10]", "heights_mm = [10, 5]"),
+            vec![],
+            vec!["setup.heights_mm", "[10.0, 5.0]", "increasing"],
+        ),
+        (
+            "zero weight",
+            replace("weight_g = 200", "weight_g = 0"),
+            vec![],
+            vec!["setup.weight_g", "0"],
+        ),
+        (
+            "negative weight",
+            replace("weight_g = 200", "weight_g = -200"),
+            vec![],
+            vec!["setup.weight_g", "-200"],
+        ),
+        (
+            "zero particles",
+            replace("particles = 60", "particles = 0"),
+            vec![],
+            vec!["model.particles", "0"],
+        ),
+        (
+            "negative particles",
+            replace("particles = 60", "particles = -5"),
+            vec![],
+            vec!["particles", "-5"],
+        ),
+        (
+            "more particles than filaments",
+            replace("particles = 60", "particles = 5000"),
+            vec![],
+            vec!["model.particles", "5000", "tow.filaments"],
+        ),
+        (
+            "bar larger than clamp distance",
+            replace("bar_radius_mm = 3.0", "bar_radius_mm = 100.0"),
+            vec![],
+            vec!["setup.bar_radius_mm", "100", "clamp_distance"],
+        ),
+        (
+            "nan",
+            replace("clamp_distance_mm = 96.2", "clamp_distance_mm = nan"),
+            vec![],
+            vec!["setup.clamp_distance_mm", "NaN"],
+        ),
+        (
+            "infinite",
+            replace("weight_g = 200", "weight_g = inf"),
+            vec![],
+            vec!["setup.weight_g", "inf"],
+        ),
+        (
+            "nan by --set",
+            Some(GOOD.into()),
+            vec!["--set", "solver.max_overlap=nan"],
+            vec!["solver.max_overlap", "NaN"],
+        ),
+        (
+            "zero diameter",
+            Some(format!("{GOOD}\n[tow]\ndiameter_um = 0\n")),
+            vec![],
+            vec!["tow.diameter_um", "0"],
+        ),
+        (
+            "unknown solver",
+            replace("method = \"fire\"", "method = \"newton\""),
+            vec![],
+            vec!["newton", "damped", "fire"],
+        ),
+        (
+            "height beyond 89 degrees",
+            replace("heights_mm = [5, 10]", "heights_mm = [5, 10000]"),
+            vec![],
+            vec!["setup.heights_mm", "10000"],
+        ),
+    ];
+    for (what, text, extra, needles) in cases {
+        let tmp = tempfile::tempdir().unwrap();
+        let case = if let Some(t) = &text {
+            write_case(tmp.path(), "case.toml", t)
+        } else {
+            tmp.path().join("missing.toml")
+        };
+        let out = tmp.path().join("out");
+        let mut args = vec![
+            "run",
+            case.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        args.extend(extra.iter());
+        let o = towspread(&args, tmp.path());
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{what}: exit code, stderr: {err}");
+        for n in needles {
+            assert!(err.contains(n), "{what}: message lacks `{n}`: {err}");
+        }
+        assert!(!out.exists(), "{what}: wrote output");
+        let left: Vec<_> = std::fs::read_dir(tmp.path())
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .collect();
+        assert!(left.len() <= 1, "{what}: stray files {left:?}");
+    }
+}
+
+#[test]
+fn an_output_directory_that_is_a_file_is_refused() {
+    let tmp = tempfile::tempdir().unwrap();
+    let case = write_case(tmp.path(), "good.toml", GOOD);
+    let out = tmp.path().join("taken");
+    std::fs::write(&out, "x").unwrap();
+    let o = towspread(
+        &[
+            "run",
+            case.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        tmp.path(),
+    );
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("not a directory"));
+    assert_eq!(std::fs::read_to_string(&out).unwrap(), "x");
+}

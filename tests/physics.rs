@@ -1,0 +1,219 @@
+//! Physics checks against analytic results and invariants (MODEL.md §4–§6).
+
+use towspread::case::Case;
+use towspread::force::ForceField;
+use towspread::force::contact::{LinearSpringDashpot, NormalLaw};
+use towspread::force::tension::{ClampPlacement, TensionModel};
+use towspread::neighbor::VerletList;
+use towspread::observables;
+use towspread::particles::Particles;
+use towspread::simulation::Simulation;
+use towspread::solver::DampedDynamics;
+
+/// Two disks collide head-on, no bar, no tension, no virtual damping: the
+/// contact lasts t_c = π/ω (eq. 4.7–4.8) and the rebound speed ratio is
+/// ε = exp(−γ t_c / 2 m_ij) (eq. 4.5).
+#[test]
+fn two_disk_impact_matches_contact_time_and_restitution() {
+    for (m1, m2, gamma) in [(1.0, 1.0, 4.0), (1.0, 3.0, 1.0), (2.0, 2.0, 0.0)] {
+        let k = 1.0e4;
+        let law = LinearSpringDashpot {
+            stiffness: k,
+            damping: gamma,
+        };
+        let reduced = m1 * m2 / (m1 + m2);
+        let t_c = law.contact_time(reduced);
+        let eps = law.restitution(reduced);
+        let field = ForceField {
+            contact: NormalLaw::LinearSpringDashpot(law),
+            wall: NormalLaw::LinearSpringDashpot(law),
+            tension: TensionModel::Constant { total: 0.0 },
+            clamp: ClampPlacement {
+                centroid_y: -1.0,
+                z: 1.0,
+            },
+            virtual_damping: 0.0,
+        };
+        let v0 = 0.1;
+        let mut p = Particles::new(
+            vec![-1.02, 1.02],
+            vec![10.0, 10.0],
+            vec![1.0, 1.0],
+            vec![m1, m2],
+        );
+        p.vx = vec![v0, -v0];
+        let dt = t_c / 2000.0;
+        let stepper = DampedDynamics {
+            time_step: dt,
+            energy_tolerance: 0.0,
+            window: 1,
+            max_steps: u64::MAX,
+        };
+        let mut list = VerletList::new(0.5);
+        list.rebuild(&mut p);
+        field.compute(&mut p, &list);
+        let (mut start, mut end) = (None, None);
+        let mut t = 0.0;
+        let overlap = |p: &Particles| 2.0 - (p.x[1] - p.x[0]).abs();
+        let mut prev = overlap(&p);
+        for _ in 0..200_000 {
+            stepper.step(&field, &mut p, &mut list);
+            t += dt;
+            let now = overlap(&p);
+            // Interpolate the crossing times of δ = 0.
+            if prev <= 0.0 && now > 0.0 && start.is_none() {
+                start = Some(t - dt * now / (now - prev));
+            }
+            if prev > 0.0 && now <= 0.0 && start.is_some() {
+                end = Some(t - dt * now / (now - prev));
+                break;
+            }
+            prev = now;
+        }
+        let duration = end.expect("contact ended") - start.expect("contact started");
+        assert!(
+            (duration - t_c).abs() < 0.01 * t_c,
+            "contact time {duration} vs {t_c}"
+        );
+        let rebound = (p.vx[1] - p.vx[0]) / (2.0 * v0);
+        assert!(
+            (rebound - eps).abs() < 0.01 * eps.max(0.01),
+            "restitution {rebound} vs {eps} (γ = {gamma})"
+        );
+    }
+}
+
+fn small_case(extra: &[&str]) -> Case {
+    let mut sets: Vec<String> = vec![
+        "model.particles=100".into(),
+        "setup.heights_mm=[10]".into(),
+        "output.history=false".into(),
+        "solver.force_tolerance=1e-4".into(),
+    ];
+    sets.extend(extra.iter().map(|s| s.to_string()));
+    Case::default_case(&sets).unwrap()
+}
+
+/// At equilibrium the bar carries what the tension pulls down, and the
+/// x-forces cancel: Σ F_wall,y = −Σ F_tension,y and Σ F_x = 0, to the
+/// solver's tolerance (N particles × tolerance × mean load at most).
+#[test]
+fn equilibrium_balances_bar_reaction_and_tension() {
+    for method in ["fire", "damped"] {
+        let case = small_case(&[&format!("solver.method={method}")]);
+        let mut sim = Simulation::new(case.spec()).unwrap();
+        let results = sim.run().unwrap();
+        let r = &results[0];
+        assert!(r.converged, "{method} converged");
+        let b = &r.balance;
+        let total_load = b.mean_load_n * 100.0;
+        let bound = r.max_residual * total_load;
+        assert!(b.bar_reaction_n > 0.0 && b.tension_y_n < 0.0);
+        assert!(
+            (b.bar_reaction_n + b.tension_y_n).abs() <= bound,
+            "{method}: bar {} vs tension {} (bound {bound})",
+            b.bar_reaction_n,
+            b.tension_y_n
+        );
+        assert!(b.net_x_n.abs() <= bound, "{method}: net x {}", b.net_x_n);
+        // And the bound is tight: well below 1 % of the load.
+        assert!(
+            bound < 0.01 * b.bar_reaction_n,
+            "{method}: residual bound {bound} vs {}",
+            b.bar_reaction_n
+        );
+        if method == "fire" {
+            assert!(r.max_residual < 1e-4);
+        }
+    }
+}
+
+/// The same case and seed give bit-identical states; scaling every mass by
+/// a power of two (which scales Δt exactly) changes no bit either: the
+/// answer does not depend on the fictitious masses (MODEL.md §5).
+#[test]
+fn same_seed_is_bit_identical_and_mass_does_not_matter() {
+    let run = |mass_scale: f64, method: &str| {
+        let case = small_case(&[&format!("solver.method={method}")]);
+        let mut spec = case.spec();
+        spec.solver.mass_scale = mass_scale;
+        let mut sim = Simulation::new(spec).unwrap();
+        let r = sim.run().unwrap();
+        let order = sim.particles.order_by_id();
+        let xs: Vec<f64> = order.iter().map(|&i| sim.particles.x[i]).collect();
+        let ys: Vec<f64> = order.iter().map(|&i| sim.particles.y[i]).collect();
+        (xs, ys, r[0].iterations, r[0].spread_mm)
+    };
+    for method in ["fire", "damped"] {
+        let a = run(1.0, method);
+        let b = run(1.0, method);
+        assert_eq!(a, b, "{method}: same seed, same bits");
+        let c = run(4.0, method);
+        assert_eq!(a.2, c.2, "{method}: iterations independent of mass");
+        assert_eq!(a.0, c.0, "{method}: x independent of mass");
+        assert_eq!(a.1, c.1, "{method}: y independent of mass");
+    }
+}
+
+/// Halving the overlap target changes the spread little at the real
+/// resolution; here on a small case as a guard (the full measurement is in
+/// the notes).
+#[test]
+fn stiffness_changes_the_spread_little() {
+    let spread = |ov: &str| {
+        let mut sim =
+            Simulation::new(small_case(&[&format!("solver.max_overlap={ov}")]).spec()).unwrap();
+        sim.run().unwrap()[0].spread_mm
+    };
+    let (a, b) = (spread("0.005"), spread("0.0025"));
+    assert!((a - b).abs() / a < 0.03, "{a} vs {b}");
+}
+
+/// The measured overlaps stay near the target the stiffness was chosen for.
+#[test]
+fn overlaps_stay_near_the_target() {
+    let mut sim = Simulation::new(small_case(&["setup.heights_mm=[5, 30]"]).spec()).unwrap();
+    for r in sim.run().unwrap() {
+        assert!(
+            r.max_overlap < 0.0075 && r.max_overlap > 0.0005,
+            "h = {}: max overlap {}",
+            r.h_mm,
+            r.max_overlap
+        );
+    }
+}
+
+/// The default case: spread grows with h and lies between 0.6× and 1.1×
+/// Wilson at every height (issue 2), with both solvers' states reported.
+#[test]
+fn default_case_grows_with_height_and_brackets_wilson() {
+    let case = Case::default_case(&["output.history=false".into()]).unwrap();
+    let mut sim = Simulation::new(case.spec()).unwrap();
+    let results = sim.run().unwrap();
+    assert_eq!(results.len(), 4);
+    for w in results.windows(2) {
+        assert!(
+            w[1].spread_mm > w[0].spread_mm,
+            "{} then {}",
+            w[0].spread_mm,
+            w[1].spread_mm
+        );
+    }
+    for r in &results {
+        assert!(r.converged);
+        let ratio = r.spread_mm / r.wilson_mm;
+        assert!(
+            (0.6..=1.1).contains(&ratio),
+            "h = {}: spread/Wilson = {ratio}",
+            r.h_mm
+        );
+        assert!(
+            r.max_overlap < 0.0075,
+            "h = {}: overlap {}",
+            r.h_mm,
+            r.max_overlap
+        );
+    }
+    // The particle radius of table 4.2 and a hexagonal bundle's order.
+    assert!((observables::mean_radius(&sim.particles) - 8.561e-6).abs() < 1e-9);
+}
