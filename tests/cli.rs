@@ -199,15 +199,17 @@ fn check_and_wilson_print_the_derived_numbers() {
     );
 }
 
-/// Each bad input: (file text or None for a missing file, extra args,
+/// Each bad input: (what, file text or None for a missing file, extra args,
 /// substrings the message must contain).
+type BadInput<'a> = (&'a str, Option<String>, Vec<&'a str>, Vec<&'a str>);
+
 #[test]
 fn bad_input_is_refused_with_a_named_key_and_no_output() {
     let replace = |from: &str, to: &str| {
         assert!(GOOD.contains(from));
         Some(GOOD.replacen(from, to, 1))
     };
-    let cases: Vec<(&str, Option<String>, Vec<&str>, Vec<&str>)> = vec![
+    let cases: Vec<BadInput> = vec![
         (
             "missing file",
             None,
