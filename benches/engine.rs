@@ -1,1 +1,23 @@
-fn main() {}
+//! Criterion benchmarks of the engine's hot loop: one damped-dynamics step
+//! (forces, integration, neighbour-list upkeep) on a synthetic pile.
+//! `towspread bench` prints the same as particle-steps per second.
+
+use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
+use towspread::bench::synthetic_pile;
+
+fn step(c: &mut Criterion) {
+    let mut group = c.benchmark_group("damped_step");
+    for n in [500usize, 3000, 30000] {
+        let (mut sim, field, stepper) = synthetic_pile(n);
+        sim.list.rebuild(&mut sim.particles);
+        field.compute(&mut sim.particles, &sim.list);
+        group.throughput(Throughput::Elements(n as u64));
+        group.bench_with_input(BenchmarkId::from_parameter(n), &n, |b, _| {
+            b.iter(|| stepper.step(&field, &mut sim.particles, &mut sim.list))
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, step);
+criterion_main!(benches);

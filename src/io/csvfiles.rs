@@ -58,12 +58,18 @@ pub fn spread_csv(results: &[HeightResult]) -> String {
 pub fn history_csv(history: &[HistoryPoint]) -> String {
     let mut s = String::from("iteration,spread_mm,energy_ratio,residual\n");
     for h in history {
+        // The energy ratio is undefined for FIRE: an empty cell, never "NaN".
+        let ratio = if h.energy_ratio.is_finite() {
+            format!("{:.4e}", h.energy_ratio)
+        } else {
+            String::new()
+        };
         let _ = writeln!(
             s,
-            "{},{:.6},{:.4e},{:.4e}",
+            "{},{:.6},{},{:.4e}",
             h.iteration,
             h.spread * 1e3,
-            h.energy_ratio,
+            ratio,
             h.residual
         );
     }
