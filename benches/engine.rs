@@ -8,12 +8,12 @@ use towspread::bench::synthetic_pile;
 fn step(c: &mut Criterion) {
     let mut group = c.benchmark_group("damped_step");
     for n in [500usize, 3000, 30000] {
-        let (mut sim, field, stepper) = synthetic_pile(n);
+        let (mut sim, mut field, stepper) = synthetic_pile(n);
         sim.list.rebuild(&mut sim.particles);
         field.compute(&mut sim.particles, &sim.list);
         group.throughput(Throughput::Elements(n as u64));
         group.bench_with_input(BenchmarkId::from_parameter(n), &n, |b, _| {
-            b.iter(|| stepper.step(&field, &mut sim.particles, &mut sim.list))
+            b.iter(|| stepper.step(&mut field, &mut sim.particles, &mut sim.list))
         });
     }
     group.finish();

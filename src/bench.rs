@@ -65,17 +65,17 @@ pub struct Throughput {
 
 /// Step the synthetic pile `steps` times; particle-steps per second.
 pub fn throughput(n: usize, steps: u64) -> Throughput {
-    let (mut sim, field, stepper) = synthetic_pile(n);
+    let (mut sim, mut field, stepper) = synthetic_pile(n);
     sim.list.rebuild(&mut sim.particles);
     field.compute(&mut sim.particles, &sim.list);
     // Warm up (caches, first rebuilds).
     for _ in 0..(steps / 10).max(1) {
-        stepper.step(&field, &mut sim.particles, &mut sim.list);
+        stepper.step(&mut field, &mut sim.particles, &mut sim.list);
     }
     let rebuilds = sim.list.rebuilds;
     let t = Instant::now();
     for _ in 0..steps {
-        stepper.step(&field, &mut sim.particles, &mut sim.list);
+        stepper.step(&mut field, &mut sim.particles, &mut sim.list);
     }
     let seconds = t.elapsed().as_secs_f64();
     Throughput {

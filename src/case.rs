@@ -9,7 +9,7 @@ use crate::geometry::BarGeometry;
 use crate::math::{MM, Real, UM};
 use crate::numerics::NumericsInput;
 use crate::simulation::{Method, SimulationSpec, SolverSpec, TensionKind};
-use crate::tow::TowMaterial;
+use crate::tow::{RadiusMoments, SizeDistribution, TowMaterial};
 
 /// The built-in default case: the simplified model at z_c = 96.2 mm.
 pub const DEFAULT_CASE: &str = include_str!("../cases/default.toml");
@@ -28,6 +28,10 @@ pub struct Case {
     pub solver: Solver,
     #[serde(default)]
     pub output: Output,
+    /// `[sweep]`: one key (dotted path) with a list of values; each value
+    /// runs the whole case (settling and every height) on its own.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sweep: Option<toml::Table>,
 }
 
 fn default_name() -> String {
@@ -58,6 +62,36 @@ pub struct Tow {
     pub strength_mpa: Real,
     pub cross_section_mm2: Real,
     pub density_g_cm3: Real,
+    /// Filament size distribution (§4.3.4).
+    pub distribution: DistributionKind,
+    /// Standard deviation of the diameter (normal and its equivalent bidisperse), µm.
+    pub diameter_sd_um: Real,
+    /// Bidisperse R_s = a_1/a_2 (small over large), in (0, 1].
+    pub size_ratio: Real,
+    /// Bidisperse number fraction n_1 of the small filaments, in [0, 1].
+    pub small_fraction: Real,
+}
+
+/// `tow.distribution`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DistributionKind {
+    Monodisperse,
+    Normal,
+    Bidisperse,
+    /// The bidisperse system with the moments of the normal distribution
+    /// (`diameter_um`, `diameter_sd_um`), Ogarko & Luding.
+    EquivalentBidisperse,
+}
+
+/// `model.clamp`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ClampKind {
+    Point,
+    Bundle,
+    Randomized,
+    Twisted,
 }
 
 impl Default for Tow {
@@ -69,6 +103,10 @@ impl Default for Tow {
             strength_mpa: 4210.0,
             cross_section_mm2: 0.11,
             density_g_cm3: 1.76,
+            distribution: DistributionKind::Monodisperse,
+            diameter_sd_um: 0.0956,
+            size_ratio: 0.9,
+            small_fraction: 0.5,
         }
     }
 }
@@ -79,7 +117,17 @@ impl Default for Tow {
 pub struct Model {
     pub particles: usize,
     pub tension: TensionKind,
-    pub clamp: ClampModel,
+    /// L_e of the strain model: 0 "high stiffness", 300 "low stiffness", mm.
+    pub extra_length_mm: Real,
+    pub clamp: ClampKind,
+    /// Twist rate t of the twisted clamp, turns per metre (φ = 360° t z_c).
+    pub twist_per_m: Option<Real>,
+    /// Twist angle φ of the twisted clamp, degrees (instead of `twist_per_m`).
+    pub twist_deg: Option<Real>,
+    /// Cohesion factor s (§4.3.5).
+    pub cohesion: Real,
+    /// Coulomb friction coefficient μ of the bar (§4.3.6).
+    pub wall_friction: Real,
     pub seed: u64,
 }
 
@@ -88,7 +136,12 @@ impl Default for Model {
         Self {
             particles: 500,
             tension: TensionKind::Constant,
-            clamp: ClampModel::Point,
+            extra_length_mm: 0.0,
+            clamp: ClampKind::Point,
+            twist_per_m: None,
+            twist_deg: None,
+            cohesion: 0.0,
+            wall_friction: 0.0,
             seed: 1,
         }
     }
@@ -299,7 +352,75 @@ impl Case {
         positive("tow.strength_mpa", t.strength_mpa)?;
         positive("tow.cross_section_mm2", t.cross_section_mm2)?;
         positive("tow.density_g_cm3", t.density_g_cm3)?;
+        if matches!(
+            t.distribution,
+            DistributionKind::Normal | DistributionKind::EquivalentBidisperse
+        ) && !(t.diameter_sd_um.is_finite()
+            && t.diameter_sd_um > 0.0
+            && t.diameter_sd_um < t.diameter_um)
+        {
+            return Err(invalid(
+                "tow.diameter_sd_um",
+                t.diameter_sd_um,
+                &format!(
+                    "a positive standard deviation below tow.diameter_um = {}",
+                    t.diameter_um
+                ),
+            ));
+        }
+        if !(t.size_ratio.is_finite() && t.size_ratio > 0.0 && t.size_ratio <= 1.0) {
+            return Err(invalid(
+                "tow.size_ratio",
+                t.size_ratio,
+                "R_s = a_small/a_large in (0, 1]",
+            ));
+        }
+        if !(t.small_fraction.is_finite() && (0.0..=1.0).contains(&t.small_fraction)) {
+            return Err(invalid(
+                "tow.small_fraction",
+                t.small_fraction,
+                "a number fraction in [0, 1]",
+            ));
+        }
         let m = &self.model;
+        non_negative("model.extra_length_mm", m.extra_length_mm)?;
+        non_negative("model.cohesion", m.cohesion)?;
+        non_negative("model.wall_friction", m.wall_friction)?;
+        match (m.clamp, m.twist_per_m, m.twist_deg) {
+            (ClampKind::Twisted, Some(_), Some(_)) => {
+                return Err(invalid(
+                    "model.twist_deg",
+                    m.twist_deg.unwrap_or_default(),
+                    "give either model.twist_per_m or model.twist_deg, not both",
+                ));
+            }
+            (ClampKind::Twisted, None, None) => {
+                return Err(invalid(
+                    "model.clamp",
+                    "\"twisted\"",
+                    "a twisted clamp needs model.twist_per_m or model.twist_deg",
+                ));
+            }
+            (ClampKind::Twisted, Some(t), None) if !t.is_finite() => {
+                return Err(invalid(
+                    "model.twist_per_m",
+                    t,
+                    "a finite twist rate, turns per metre",
+                ));
+            }
+            (ClampKind::Twisted, None, Some(t)) if !t.is_finite() => {
+                return Err(invalid("model.twist_deg", t, "a finite angle, degrees"));
+            }
+            (ClampKind::Twisted, _, _) => {}
+            (other, Some(_), _) | (other, _, Some(_)) => {
+                return Err(invalid(
+                    "model.clamp",
+                    format!("{other:?}").to_lowercase(),
+                    "twist_per_m / twist_deg apply only to clamp = \"twisted\"",
+                ));
+            }
+            _ => {}
+        }
         if m.particles < 2 {
             return Err(invalid(
                 "model.particles",
@@ -402,6 +523,52 @@ impl Case {
         Ok(())
     }
 
+    /// The twist angle φ of a twisted clamp, degrees: `twist_deg`, or
+    /// 360° · t · z_c from `twist_per_m` (thesis table 4.3).
+    pub fn twist_angle_deg(&self) -> Real {
+        match (self.model.twist_deg, self.model.twist_per_m) {
+            (Some(phi), _) => phi,
+            (None, Some(t)) => 360.0 * t * self.setup.clamp_distance_mm * MM,
+            (None, None) => 0.0,
+        }
+    }
+
+    /// The clamp model with its parameters.
+    pub fn clamp_model(&self) -> ClampModel {
+        match self.model.clamp {
+            ClampKind::Point => ClampModel::Point,
+            ClampKind::Bundle => ClampModel::Bundle,
+            ClampKind::Randomized => ClampModel::Randomized,
+            ClampKind::Twisted => ClampModel::Twisted {
+                angle: self.twist_angle_deg().to_radians(),
+            },
+        }
+    }
+
+    /// The size distribution, relative to the mean radius.
+    pub fn distribution(&self) -> SizeDistribution {
+        let t = &self.tow;
+        match t.distribution {
+            DistributionKind::Monodisperse => SizeDistribution::Monodisperse,
+            DistributionKind::Normal => SizeDistribution::Normal {
+                sd: t.diameter_sd_um / t.diameter_um,
+            },
+            DistributionKind::Bidisperse => SizeDistribution::Bidisperse {
+                size_ratio: t.size_ratio,
+                small_fraction: t.small_fraction,
+            },
+            DistributionKind::EquivalentBidisperse => {
+                let (size_ratio, small_fraction) =
+                    RadiusMoments::of_normal(1.0, t.diameter_sd_um / t.diameter_um)
+                        .equivalent_bidisperse();
+                SizeDistribution::Bidisperse {
+                    size_ratio,
+                    small_fraction,
+                }
+            }
+        }
+    }
+
     /// The run in SI units.
     pub fn spec(&self) -> SimulationSpec {
         let t = &self.tow;
@@ -422,7 +589,11 @@ impl Case {
             particles: self.model.particles,
             seed: self.model.seed,
             tension: self.model.tension,
-            clamp: self.model.clamp,
+            extra_length: self.model.extra_length_mm * MM,
+            clamp: self.clamp_model(),
+            distribution: self.distribution(),
+            cohesion: self.model.cohesion,
+            wall_friction: self.model.wall_friction,
             solver: SolverSpec {
                 method: v.method,
                 numerics: NumericsInput {

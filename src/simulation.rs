@@ -7,9 +7,9 @@ use std::time::Instant;
 
 use rand::SeedableRng;
 
-use crate::force::ForceField;
 use crate::force::contact::NormalLaw;
-use crate::force::tension::{ClampModel, ClampPlacement, TensionModel};
+use crate::force::tension::{ClampModel, ClampPlacement, StrainTension, TensionModel};
+use crate::force::{ForceField, WallFriction};
 use crate::geometry::{BarGeometry, GeometryError};
 use crate::math::{G, Real};
 use crate::neighbor::VerletList;
@@ -17,7 +17,7 @@ use crate::numerics::{Numerics, NumericsInput, expected_contact_force};
 use crate::observables::{self, Balance, TensionStats};
 use crate::particles::Particles;
 use crate::solver::{DampedDynamics, Divergence, Fire, Guard, HistoryPoint, RelaxContext, Relaxer};
-use crate::tow::{TowMaterial, hex_bundle};
+use crate::tow::{RadiusMoments, SizeDistribution, TowMaterial, hex_bundle};
 use crate::wilson;
 
 /// Positions and radii `(x, y, radius)` of a given configuration, m.
@@ -35,7 +35,10 @@ pub enum Method {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum TensionKind {
+    /// T_i = T/N.
     Constant,
+    /// Strain-dependent (§4.3.1).
+    Strain,
 }
 
 /// Solver settings in SI / dimensionless form.
@@ -78,7 +81,14 @@ pub struct SimulationSpec {
     pub particles: usize,
     pub seed: u64,
     pub tension: TensionKind,
+    /// L_e of the strain model, m.
+    pub extra_length: Real,
     pub clamp: ClampModel,
+    pub distribution: SizeDistribution,
+    /// Cohesion factor s (§4.3.5).
+    pub cohesion: Real,
+    /// Bar friction coefficient μ (§4.3.6); 0 for none.
+    pub wall_friction: Real,
     pub solver: SolverSpec,
 }
 
@@ -123,6 +133,8 @@ pub struct HeightResult {
     pub balance: Balance,
     /// Virtual damping used, kg/s.
     pub virtual_damping: Real,
+    /// F_a of the cohesion model at the end (0 without cohesion), N.
+    pub cohesion_reference_n: Real,
     #[serde(skip)]
     pub history: Vec<HistoryPoint>,
 }
@@ -145,8 +157,11 @@ pub struct Simulation {
     pub numerics: Numerics,
     pub particles: Particles,
     pub list: VerletList,
-    tension: TensionModel,
     relaxer: Relaxer,
+    /// F_a of the cohesion model, carried from height to height (zero at start).
+    cohesion_reference: Real,
+    /// Moments of the radii actually drawn (§3; thesis table 4.2).
+    pub radii_moments: RadiusMoments,
     /// The result of the settling stage, once run.
     pub settled: Option<HeightResult>,
 }
@@ -163,6 +178,7 @@ impl Simulation {
         mut spec: SimulationSpec,
         initial: Option<InitialState>,
     ) -> Result<Self, SimulationError> {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(spec.seed);
         let (positions, radii) = match initial {
             Some((x, y, r)) => {
                 spec.particles = r.len();
@@ -177,8 +193,7 @@ impl Simulation {
             None => {
                 let n = spec.particles;
                 let radius = spec.material.particle_radius(n);
-                let _rng = rand_chacha::ChaCha8Rng::seed_from_u64(spec.seed); // size distributions draw from this
-                let radii = vec![radius; n];
+                let radii = spec.distribution.draw(n, radius, &mut rng);
                 (hex_bundle(&radii), radii)
             }
         };
@@ -192,14 +207,13 @@ impl Simulation {
             radii,
             masses,
         );
-        spec.clamp.assign(&mut particles);
+        spec.clamp.assign(&mut particles, &positions, &mut rng);
         let total_tension = spec.weight * G;
-        let tension = match spec.tension {
-            TensionKind::Constant => TensionModel::Constant {
-                total: total_tension,
-            },
-        };
-        tension.update(&mut particles);
+        // T/N until the first force evaluation sets the model's own tensions.
+        particles
+            .tension
+            .fill(total_tension / spec.particles as Real);
+        let radii_moments = RadiusMoments::of(&particles.radius);
 
         // Stiffness from the largest expected contact force over all heights.
         let mean_radius = observables::mean_radius(&particles);
@@ -242,9 +256,10 @@ impl Simulation {
             numerics,
             particles,
             list,
-            tension,
             relaxer,
             settled: None,
+            cohesion_reference: 0.0,
+            radii_moments,
         })
     }
 
@@ -252,22 +267,48 @@ impl Simulation {
         &self.relaxer
     }
 
+    /// Total tension T (one side), N.
+    pub fn total_tension(&self) -> Real {
+        self.spec.weight * G
+    }
+
     /// The force field at height `h` with virtual damping ratio `damping`.
     pub fn field(&self, h: Real, damping: Real) -> Result<ForceField, SimulationError> {
-        let g = BarGeometry::new(self.spec.clamp_distance, self.spec.bar_radius, h)?;
-        let mean_tension = self.tension.total() / self.particles.len() as Real;
-        Ok(ForceField {
-            contact: NormalLaw::LinearSpringDashpot(self.numerics.contact),
-            wall: NormalLaw::LinearSpringDashpot(self.numerics.wall),
-            tension: self.tension,
-            clamp: ClampPlacement {
+        let spec = &self.spec;
+        let g = BarGeometry::new(spec.clamp_distance, spec.bar_radius, h)?;
+        let total = self.total_tension();
+        let tension = match spec.tension {
+            TensionKind::Constant => TensionModel::Constant { total },
+            TensionKind::Strain => TensionModel::Strain(StrainTension {
+                total,
+                modulus: spec.material.modulus,
+                extra_length: spec.extra_length,
+                beta: g.beta,
+                bar_radius: spec.bar_radius,
+                reference_length: 2.0 * (g.free_length + g.beta * spec.bar_radius),
+            }),
+        };
+        let mean_tension = total / self.particles.len() as Real;
+        let mut field = ForceField::new(
+            NormalLaw::LinearSpringDashpot(self.numerics.contact),
+            NormalLaw::LinearSpringDashpot(self.numerics.wall),
+            tension,
+            ClampPlacement {
                 centroid_y: -h,
                 z: g.z,
             },
-            virtual_damping: self
-                .numerics
+            self.numerics
                 .virtual_damping(damping, mean_tension, g.free_length),
-        })
+        );
+        field.cohesion.factor = spec.cohesion;
+        field.cohesion.reference_force = self.cohesion_reference;
+        if spec.wall_friction > 0.0 {
+            field.wall_friction = Some(WallFriction {
+                coefficient: spec.wall_friction,
+                time_step: self.numerics.time_step,
+            });
+        }
+        Ok(field)
     }
 
     /// Relax at height `h` from the current state and measure the result.
@@ -279,8 +320,9 @@ impl Simulation {
     ) -> Result<HeightResult, SimulationError> {
         let started = Instant::now();
         let geometry = BarGeometry::new(self.spec.clamp_distance, self.spec.bar_radius, h)?;
-        let field = self.field(h, damping)?;
+        let mut field = self.field(h, damping)?;
         self.list.update(&mut self.particles);
+        field.update_tension(&mut self.particles);
         let (before, _) = observables::balance(&field, &self.particles, &self.list);
         let ctx = RelaxContext {
             reference_load: before.mean_load_n,
@@ -293,11 +335,12 @@ impl Simulation {
         };
         let outcome = self
             .relaxer
-            .relax(&field, &mut self.particles, &mut self.list, &ctx)
+            .relax(&mut field, &mut self.particles, &mut self.list, &ctx)
             .map_err(|source| SimulationError::Diverged {
                 stage: stage.to_string(),
                 source,
             })?;
+        self.cohesion_reference = field.cohesion.reference_force;
         self.list.update(&mut self.particles);
         let (balance, _) = observables::balance(&field, &self.particles, &self.list);
         let p = &self.particles;
@@ -330,6 +373,7 @@ impl Simulation {
             tension,
             balance,
             virtual_damping: field.virtual_damping,
+            cohesion_reference_n: field.cohesion.reference_force,
             history: outcome.history,
         })
     }

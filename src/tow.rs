@@ -134,3 +134,181 @@ mod tests {
         );
     }
 }
+
+/// Filament size distribution (MODEL.md §3, thesis §4.3.4). Radii are
+/// relative to the mean radius; the scale factor √(n/N) multiplies all of
+/// them (and so the standard deviation too).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+#[serde(tag = "distribution", rename_all = "snake_case")]
+pub enum SizeDistribution {
+    Monodisperse,
+    /// Normal with standard deviation `sd` × the mean.
+    Normal {
+        sd: Real,
+    },
+    /// Two sizes: `size_ratio` R_s = a_1/a_2 ≤ 1, number fraction
+    /// `small_fraction` n_1 of the small ones, mean radius kept.
+    Bidisperse {
+        size_ratio: Real,
+        small_fraction: Real,
+    },
+}
+
+impl SizeDistribution {
+    /// Draw `n` radii of mean `mean_radius` (sizes shuffled over the
+    /// particles; bidisperse counts are exact: round(n_1 N) small ones).
+    pub fn draw(&self, n: usize, mean_radius: Real, rng: &mut impl rand::Rng) -> Vec<Real> {
+        use rand::seq::SliceRandom;
+        match *self {
+            SizeDistribution::Monodisperse => vec![mean_radius; n],
+            SizeDistribution::Normal { sd } => {
+                let normal =
+                    rand_distr::Normal::new(mean_radius, sd * mean_radius).expect("valid normal");
+                (0..n)
+                    .map(|_| {
+                        loop {
+                            let a: Real = rand_distr::Distribution::sample(&normal, rng);
+                            if a > 0.0 {
+                                break a;
+                            }
+                        }
+                    })
+                    .collect()
+            }
+            SizeDistribution::Bidisperse {
+                size_ratio,
+                small_fraction,
+            } => {
+                let large = mean_radius / (small_fraction * size_ratio + 1.0 - small_fraction);
+                let small = size_ratio * large;
+                let n_small = (small_fraction * n as Real).round() as usize;
+                let mut radii: Vec<Real> = (0..n)
+                    .map(|i| if i < n_small { small } else { large })
+                    .collect();
+                radii.shuffle(rng);
+                radii
+            }
+        }
+    }
+}
+
+/// Moments of a set of radii and the dimensionless ratios of Ogarko &
+/// Luding: A = ⟨a⟩²/⟨a²⟩, O_1 = ⟨a⟩⟨a²⟩/⟨a³⟩, O_2 = ⟨a²⟩³/⟨a³⟩².
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct RadiusMoments {
+    pub mean: Real,
+    pub second: Real,
+    pub third: Real,
+    pub a: Real,
+    pub o1: Real,
+    pub o2: Real,
+}
+
+impl RadiusMoments {
+    pub fn from_moments(m1: Real, m2: Real, m3: Real) -> Self {
+        Self {
+            mean: m1,
+            second: m2,
+            third: m3,
+            a: m1 * m1 / m2,
+            o1: m1 * m2 / m3,
+            o2: m2.powi(3) / (m3 * m3),
+        }
+    }
+
+    pub fn of(radii: &[Real]) -> Self {
+        let n = radii.len() as Real;
+        let m = |k: i32| radii.iter().map(|a| a.powi(k)).sum::<Real>() / n;
+        Self::from_moments(m(1), m(2), m(3))
+    }
+
+    /// Analytic moments of a normal distribution of mean μ and sd σ.
+    pub fn of_normal(mean: Real, sd: Real) -> Self {
+        let v = sd * sd;
+        Self::from_moments(mean, mean * mean + v, mean.powi(3) + 3.0 * mean * v)
+    }
+
+    /// The equivalent bidisperse system (Ogarko & Luding): the two-size
+    /// mixture with the same ⟨a⟩, ⟨a²⟩, ⟨a³⟩ — hence the same A, O_1, O_2.
+    /// Its sizes are the nodes of the two-point Gauss quadrature of the
+    /// distribution (roots of x² + b x + c orthogonal to 1 and x).
+    /// Returns `(size_ratio, small_fraction)`.
+    pub fn equivalent_bidisperse(&self) -> (Real, Real) {
+        let (m1, m2, m3) = (self.mean, self.second, self.third);
+        let var = m2 - m1 * m1;
+        assert!(
+            var > 0.0,
+            "a monodisperse distribution has no bidisperse equivalent"
+        );
+        let b = (m1 * m2 - m3) / var;
+        let c = -m2 - b * m1;
+        let disc = (b * b - 4.0 * c).sqrt();
+        let (small, large) = ((-b - disc) / 2.0, (-b + disc) / 2.0);
+        let small_fraction = (large - m1) / (large - small);
+        (small / large, small_fraction)
+    }
+}
+
+#[cfg(test)]
+mod distribution_tests {
+    use super::*;
+    use rand::SeedableRng;
+
+    #[test]
+    fn normal_sampler_matches_mean_and_sd() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let r = SizeDistribution::Normal { sd: 0.0956 / 6.99 }.draw(200_000, 8.56, &mut rng);
+        let m = RadiusMoments::of(&r);
+        let sd = (m.second - m.mean * m.mean).sqrt();
+        // Standard errors: σ/√n = 2.6e-4 on the mean, ~1.9e-4 on the sd.
+        assert!((m.mean - 8.56).abs() < 1.5e-3, "mean {}", m.mean);
+        assert!((sd - 8.56 * 0.0956 / 6.99).abs() < 1.5e-3, "sd {sd}");
+    }
+
+    #[test]
+    fn equivalent_bidisperse_reproduces_the_moments() {
+        // T300 (MODEL.md §3): R_s = 0.973, n_1 = 0.5.
+        let m = RadiusMoments::of_normal(3.495, 0.0478);
+        let (rs, n1) = m.equivalent_bidisperse();
+        assert!((rs - 0.973).abs() < 5e-4, "R_s = {rs}");
+        assert!((n1 - 0.5).abs() < 1e-9, "n_1 = {n1}");
+        // A skewed source: a lognormal-like sample.
+        let radii: Vec<Real> = (0..1000)
+            .map(|k| 1.0 + 0.3 * ((k as Real) / 1000.0).powi(3))
+            .collect();
+        for src in [m, RadiusMoments::of(&radii)] {
+            let (rs, n1) = src.equivalent_bidisperse();
+            let large = src.mean / (n1 * rs + 1.0 - n1);
+            let small = rs * large;
+            let m = |k: i32| n1 * small.powi(k) + (1.0 - n1) * large.powi(k);
+            let eq = RadiusMoments::from_moments(m(1), m(2), m(3));
+            assert!((eq.mean - src.mean).abs() < 1e-4 * src.mean);
+            assert!(
+                (eq.a - src.a).abs() < 1e-4
+                    && (eq.o1 - src.o1).abs() < 1e-4
+                    && (eq.o2 - src.o2).abs() < 1e-4
+            );
+        }
+    }
+
+    #[test]
+    fn bidisperse_draw_has_exact_counts_and_mean() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
+        let r = SizeDistribution::Bidisperse {
+            size_ratio: 0.9,
+            small_fraction: 0.5,
+        }
+        .draw(500, 1.0, &mut rng);
+        let small = r.iter().filter(|&&a| a < 1.0).count();
+        assert_eq!(small, 250);
+        assert!((RadiusMoments::of(&r).mean - 1.0).abs() < 1e-12);
+        let large = r.iter().cloned().fold(0.0, Real::max);
+        let least = r.iter().cloned().fold(Real::INFINITY, Real::min);
+        assert!((least / large - 0.9).abs() < 1e-12);
+        assert_ne!(
+            r[..250].iter().filter(|&&a| a < 1.0).count(),
+            250,
+            "shuffled"
+        );
+    }
+}

@@ -24,16 +24,16 @@ fn two_disk_impact_matches_contact_time_and_restitution() {
         let reduced = m1 * m2 / (m1 + m2);
         let t_c = law.contact_time(reduced);
         let eps = law.restitution(reduced);
-        let field = ForceField {
-            contact: NormalLaw::LinearSpringDashpot(law),
-            wall: NormalLaw::LinearSpringDashpot(law),
-            tension: TensionModel::Constant { total: 0.0 },
-            clamp: ClampPlacement {
+        let mut field = ForceField::new(
+            NormalLaw::LinearSpringDashpot(law),
+            NormalLaw::LinearSpringDashpot(law),
+            TensionModel::Constant { total: 0.0 },
+            ClampPlacement {
                 centroid_y: -1.0,
                 z: 1.0,
             },
-            virtual_damping: 0.0,
-        };
+            0.0,
+        );
         let v0 = 0.1;
         let mut p = Particles::new(
             vec![-1.02, 1.02],
@@ -57,7 +57,7 @@ fn two_disk_impact_matches_contact_time_and_restitution() {
         let overlap = |p: &Particles| 2.0 - (p.x[1] - p.x[0]).abs();
         let mut prev = overlap(&p);
         for _ in 0..200_000 {
-            stepper.step(&field, &mut p, &mut list);
+            stepper.step(&mut field, &mut p, &mut list);
             t += dt;
             let now = overlap(&p);
             // Interpolate the crossing times of δ = 0.

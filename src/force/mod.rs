@@ -13,7 +13,7 @@ use contact::{NormalForce, NormalLaw};
 use tension::{ClampPlacement, TensionModel};
 
 /// Everything that produces a force, for one height.
-#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct ForceField {
     /// Particle–particle normal law.
     pub contact: NormalLaw,
@@ -25,6 +25,46 @@ pub struct ForceField {
     pub clamp: ClampPlacement,
     /// Virtual damping b (force −b v), kg/s.
     pub virtual_damping: Real,
+    /// Cohesion between touching particles (§4.3.5).
+    pub cohesion: Cohesion,
+    /// Coulomb friction on bar contacts (§4.3.6), if any.
+    pub wall_friction: Option<WallFriction>,
+    /// ΔL of the strain model, carried between evaluations (warm start).
+    #[serde(skip)]
+    pub extension: Real,
+    #[serde(skip)]
+    scratch: Vec<Real>,
+}
+
+/// Cohesion (eq. 4.21): touching particles attract with `s · F_a` along −n,
+/// F_a the mean contact force near the packing's bottom centre, refreshed
+/// periodically and zero at the start.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+pub struct Cohesion {
+    /// s.
+    pub factor: Real,
+    /// F_a, N (the last refresh).
+    pub reference_force: Real,
+}
+
+impl Cohesion {
+    /// The attraction s · F_a, N.
+    pub fn attraction(&self) -> Real {
+        self.factor * self.reference_force
+    }
+}
+
+/// Coulomb friction of the bar on touching particles: opposes the lateral
+/// motion and force, at most μ N. The friction force is
+/// `−clip(F_x + (m/Δt) v_x, ±μ N)`: it cancels the other lateral forces and
+/// stops the particle within one step when it can, and slides it with μ N
+/// when it cannot (so it holds a resting particle and stops a sliding one).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct WallFriction {
+    /// μ.
+    pub coefficient: Real,
+    /// Δt of the integrator, s.
+    pub time_step: Real,
 }
 
 /// Scalar results of one force evaluation.
@@ -34,36 +74,120 @@ pub struct ForceTotals {
     pub potential: Real,
 }
 
+/// A normal law with a constant attraction while in contact (cohesion).
+#[derive(Clone, Copy, Debug)]
+struct Cohesive<L> {
+    law: L,
+    attraction: Real,
+}
+
+impl<L: NormalForce> NormalForce for Cohesive<L> {
+    #[inline(always)]
+    fn force(&self, overlap: Real, approach_speed: Real) -> Real {
+        self.law.force(overlap, approach_speed) - self.attraction
+    }
+    /// The elastic energy only (the stopping ratio stays positive).
+    #[inline(always)]
+    fn energy(&self, overlap: Real) -> Real {
+        self.law.energy(overlap)
+    }
+}
+
 impl ForceField {
+    pub fn new(
+        contact: NormalLaw,
+        wall: NormalLaw,
+        tension: TensionModel,
+        clamp: ClampPlacement,
+        virtual_damping: Real,
+    ) -> Self {
+        Self {
+            contact,
+            wall,
+            tension,
+            clamp,
+            virtual_damping,
+            cohesion: Cohesion::default(),
+            wall_friction: None,
+            extension: Real::NAN,
+            scratch: Vec::new(),
+        }
+    }
+
     /// The conservative part only (no dashpots, no virtual damping): what a
-    /// static relaxer (FIRE) minimises.
-    pub fn without_dissipation(self) -> Self {
+    /// static relaxer (FIRE) minimises. Friction and cohesion stay.
+    pub fn without_dissipation(&self) -> Self {
         Self {
             contact: self.contact.without_damping(),
             wall: self.wall.without_damping(),
             virtual_damping: 0.0,
-            ..self
+            ..self.clone()
         }
     }
 
+    /// Update the tensions for the current positions (strain model).
+    pub fn update_tension(&mut self, p: &mut Particles) {
+        self.tension.update(p, &self.clamp, &mut self.extension);
+    }
+
     /// Evaluate all forces into `p.fx`, `p.fy`. `list` must be up to date.
-    pub fn compute(&self, p: &mut Particles, list: &VerletList) -> ForceTotals {
+    pub fn compute(&mut self, p: &mut Particles, list: &VerletList) -> ForceTotals {
         if self.tension.is_dynamic() {
-            self.tension.update(p);
+            self.update_tension(p);
         }
         let mut fx = std::mem::take(&mut p.fx);
         let mut fy = std::mem::take(&mut p.fy);
         fx.fill(0.0);
         fy.fill(0.0);
-        let mut potential = match self.contact {
-            NormalLaw::LinearSpringDashpot(l) => {
-                add_contact_forces(&l, p, list, &mut fx, &mut fy, None)
+        let mut potential = self.add_contacts(p, list, &mut fx, &mut fy, None);
+        // With friction the bar's normal force is kept apart: it bounds the friction.
+        let mut normal = std::mem::take(&mut self.scratch);
+        if self.wall_friction.is_some() {
+            normal.clear();
+            normal.resize(p.len(), 0.0);
+            potential += self.add_wall(p, &mut normal);
+            for (f, n) in fy.iter_mut().zip(&normal) {
+                *f += n;
             }
-        };
-        potential += match self.wall {
-            NormalLaw::LinearSpringDashpot(l) => wall::add_wall_forces(&l, p, &mut fy),
-        };
+        } else {
+            potential += self.add_wall(p, &mut fy);
+        }
         tension::add_tension_forces(p, &self.clamp, &mut fx, &mut fy);
+        self.add_damping(p, &mut fx, &mut fy);
+        // Last: friction balances every other lateral force.
+        self.add_friction(p, &normal, &mut fx);
+        self.scratch = normal;
+        p.fx = fx;
+        p.fy = fy;
+        ForceTotals { potential }
+    }
+
+    fn add_contacts(
+        &self,
+        p: &Particles,
+        list: &VerletList,
+        fx: &mut [Real],
+        fy: &mut [Real],
+        contacts: Option<&mut Vec<u32>>,
+    ) -> Real {
+        let attraction = self.cohesion.attraction();
+        match self.contact {
+            NormalLaw::LinearSpringDashpot(law) if attraction == 0.0 => {
+                add_contact_forces(&law, p, list, fx, fy, contacts)
+            }
+            NormalLaw::LinearSpringDashpot(law) => {
+                add_contact_forces(&Cohesive { law, attraction }, p, list, fx, fy, contacts)
+            }
+        }
+    }
+
+    fn add_wall(&self, p: &Particles, fy: &mut [Real]) -> Real {
+        match self.wall {
+            NormalLaw::LinearSpringDashpot(l) => wall::add_wall_forces(&l, p, fy),
+        }
+    }
+
+    fn add_damping(&self, p: &Particles, fx: &mut [Real], fy: &mut [Real]) {
         if self.virtual_damping != 0.0 {
             let b = self.virtual_damping;
             for i in 0..p.len() {
@@ -71,9 +195,69 @@ impl ForceField {
                 fy[i] -= b * p.vy[i];
             }
         }
-        p.fx = fx;
-        p.fy = fy;
-        ForceTotals { potential }
+    }
+
+    /// Add the bar's friction to `fx`, which holds every other lateral force.
+    fn add_friction(&self, p: &Particles, normal: &[Real], fx: &mut [Real]) {
+        let Some(fr) = self.wall_friction else { return };
+        for i in 0..p.len() {
+            let n = normal[i].max(0.0);
+            if n > 0.0 {
+                let limit = fr.coefficient * n;
+                let wanted = fx[i] + p.mass[i] / fr.time_step * p.vx[i];
+                fx[i] -= wanted.clamp(-limit, limit);
+            }
+        }
+    }
+
+    /// Recompute the cohesion reference F_a (§4.3.5): the mean net normal
+    /// force of the particle contacts whose contact point lies within three
+    /// mean diameters of the packing's bottom centre (median x, on the bar).
+    /// Returns the relative change (0 when there is no cohesion).
+    pub fn refresh(&mut self, p: &Particles, list: &VerletList) -> Real {
+        if self.cohesion.factor == 0.0 {
+            return 0.0;
+        }
+        let mut xs = p.x.clone();
+        xs.sort_by(Real::total_cmp);
+        let centre_x = xs[xs.len() / 2];
+        let mean_a = p.radius.iter().sum::<Real>() / p.len() as Real;
+        let reach2 = (6.0 * mean_a).powi(2);
+        let attraction = self.cohesion.attraction();
+        let (mut sum, mut count) = (0.0, 0usize);
+        for i in 0..p.len() {
+            for &j in &list.nbr[list.start[i] as usize..list.start[i + 1] as usize] {
+                let j = j as usize;
+                let (dx, dy) = (p.x[i] - p.x[j], p.y[i] - p.y[j]);
+                let r = dx.hypot(dy);
+                let overlap = p.radius[i] + p.radius[j] - r;
+                if overlap <= 0.0 {
+                    continue;
+                }
+                // Contact point: on the line of centres, a_i − δ/2 from i.
+                let t = (p.radius[i] - 0.5 * overlap) / r;
+                let (cx, cy) = (p.x[i] - t * dx, p.y[i] - t * dy);
+                if (cx - centre_x).powi(2) + cy * cy <= reach2 {
+                    let elastic = match self.contact {
+                        NormalLaw::LinearSpringDashpot(l) => l.force(overlap, 0.0),
+                    };
+                    sum += elastic - attraction;
+                    count += 1;
+                }
+            }
+        }
+        let old = self.cohesion.reference_force;
+        let new = if count > 0 {
+            (sum / count as Real).max(0.0)
+        } else {
+            0.0
+        };
+        self.cohesion.reference_force = new;
+        if new == old {
+            0.0
+        } else {
+            (new - old).abs() / new.abs().max(old.abs())
+        }
     }
 
     /// The forces split by origin, per particle (outputs, `towspread forces`).
@@ -90,27 +274,31 @@ impl ForceField {
             damping_y: vec![0.0; n],
             contacts: vec![0; n],
         };
-        match self.contact {
-            NormalLaw::LinearSpringDashpot(l) => add_contact_forces(
-                &l,
-                p,
-                list,
-                &mut b.contact_x,
-                &mut b.contact_y,
-                Some(&mut b.contacts),
-            ),
-        };
-        match self.wall {
-            NormalLaw::LinearSpringDashpot(l) => wall::add_wall_forces(&l, p, &mut b.wall_y),
-        };
+        self.add_contacts(
+            p,
+            list,
+            &mut b.contact_x,
+            &mut b.contact_y,
+            Some(&mut b.contacts),
+        );
+        self.add_wall(p, &mut b.wall_y);
+        tension::add_tension_forces(p, &self.clamp, &mut b.tension_x, &mut b.tension_y);
+        self.add_damping(p, &mut b.damping_x, &mut b.damping_y);
+        if self.wall_friction.is_some() {
+            let mut lateral: Vec<Real> = (0..n)
+                .map(|i| b.contact_x[i] + b.tension_x[i] + b.damping_x[i])
+                .collect();
+            let before = lateral.clone();
+            self.add_friction(p, &b.wall_y, &mut lateral);
+            for i in 0..n {
+                b.wall_x[i] = lateral[i] - before[i];
+            }
+        }
         for i in 0..n {
             if p.y[i] < p.radius[i] {
                 b.contacts[i] += 1;
             }
-            b.damping_x[i] = -self.virtual_damping * p.vx[i];
-            b.damping_y[i] = -self.virtual_damping * p.vy[i];
         }
-        tension::add_tension_forces(p, &self.clamp, &mut b.tension_x, &mut b.tension_y);
         b
     }
 }

@@ -1,68 +1,205 @@
 //! Tension in the filaments and the force it exerts on the cross-section
-//! (MODEL.md §4 "Tension", thesis §4.2.4, §4.3.2).
+//! (MODEL.md §4 "Tension", thesis §4.2.4, §4.3.1–§4.3.3).
 //!
 //! Each particle is tied to one point on each clamp; the clamp bundle's
 //! centroid sits at (0, −h), a free length `z` away along the tow. The force
 //! is `F = −T_i Σ_s Δ_s / d_i^s` with `Δ_s = (x_i − x_i^s, y_i − y_i^s)` and
 //! `d_i^s = √(Δx² + Δy² + z²)`, i.e. `−T_i ∇(d_left + d_right)`.
 
-use crate::math::Real;
+use rand::seq::SliceRandom;
+
+use crate::math::{Real, Vec2};
 use crate::particles::Particles;
 
-/// How the tension is shared between the filaments.
+/// How the tension is shared between the filaments, at one height.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 #[serde(tag = "model", rename_all = "snake_case")]
 pub enum TensionModel {
     /// `T_i = T/N` for every particle (§4.2.2).
     Constant { total: Real },
+    /// Strain-dependent (§4.3.1, eq. 4.15–4.16).
+    Strain(StrainTension),
+}
+
+/// `T_i = max(0, L_i − L_0 + ΔL) · E A_i / (L_0 + L_e)` with the filament
+/// length `L_i = d_i^left + d_i^right + 2 β (R + y_i)`, the reference
+/// `L_0 = 2 (d + β R)`, `A_i = π a_i²` and ΔL solved exactly so that
+/// `Σ T_i = T`. Slack filaments carry nothing.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct StrainTension {
+    /// T, N.
+    pub total: Real,
+    /// E, Pa.
+    pub modulus: Real,
+    /// L_e: extra (hanging) length that softens the filaments, m.
+    pub extra_length: Real,
+    /// β at this height, rad.
+    pub beta: Real,
+    /// R, m.
+    pub bar_radius: Real,
+    /// L_0 = 2 (d + β R), m.
+    pub reference_length: Real,
 }
 
 impl TensionModel {
     /// Total tension T in the tow (one side), N.
     pub fn total(&self) -> Real {
-        match *self {
-            TensionModel::Constant { total } => total,
+        match self {
+            TensionModel::Constant { total } => *total,
+            TensionModel::Strain(s) => s.total,
         }
     }
 
-    /// Set `p.tension` for the current configuration.
-    pub fn update(&self, p: &mut Particles) {
-        match *self {
+    /// Set `p.tension` for the current configuration. `extension` carries
+    /// ΔL from one call to the next (a warm start; the solve is exact).
+    pub fn update(&self, p: &mut Particles, clamp: &ClampPlacement, extension: &mut Real) {
+        match self {
             TensionModel::Constant { total } => {
                 let t = total / p.len() as Real;
                 p.tension.fill(t);
             }
+            TensionModel::Strain(s) => s.update(p, clamp, extension),
         }
     }
 
-    /// True when the tensions depend on the positions (and must be updated
+    /// True when the tensions depend on the positions (and are updated
     /// every force evaluation).
     pub fn is_dynamic(&self) -> bool {
-        match self {
-            TensionModel::Constant { .. } => false,
+        matches!(self, TensionModel::Strain(_))
+    }
+}
+
+impl StrainTension {
+    /// Axial stiffness `E A_i / (L_0 + L_e)` of particle i, N/m.
+    pub fn stiffness(&self, radius: Real) -> Real {
+        self.modulus * std::f64::consts::PI * radius * radius
+            / (self.reference_length + self.extra_length)
+    }
+
+    /// Filament length L_i of every particle (eq. 4.15).
+    pub fn lengths(&self, p: &Particles, clamp: &ClampPlacement) -> Vec<Real> {
+        (0..p.len())
+            .map(|i| {
+                let (dl, dr) = free_lengths(p, clamp, i);
+                dl + dr + 2.0 * self.beta * (self.bar_radius + p.y[i])
+            })
+            .collect()
+    }
+
+    fn update(&self, p: &mut Particles, clamp: &ClampPlacement, extension: &mut Real) {
+        let lengths = self.lengths(p, clamp);
+        let strain: Vec<Real> = lengths.iter().map(|l| l - self.reference_length).collect();
+        let stiffness: Vec<Real> = p.radius.iter().map(|&a| self.stiffness(a)).collect();
+        *extension = solve_extension(&strain, &stiffness, self.total, *extension);
+        for i in 0..p.len() {
+            p.tension[i] = stiffness[i] * (strain[i] + *extension).max(0.0);
         }
     }
 }
 
-/// How filaments are held at the two side bars.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "snake_case")]
+/// The ΔL with `Σ c_i max(0, s_i + ΔL) = total` (c_i > 0, total > 0).
+///
+/// The left side is convex, piecewise linear and increasing, so Newton's
+/// method from any point lands at or right of the root after one step and
+/// then descends monotonically, ending exactly (to round-off) once the set
+/// of taut filaments is right — typically one or two O(N) passes from the
+/// previous step's ΔL. A sort-based exact solve is the fallback.
+pub fn solve_extension(s: &[Real], c: &[Real], total: Real, guess: Real) -> Real {
+    let s_max = s.iter().cloned().fold(Real::NEG_INFINITY, Real::max);
+    let mut x = if guess.is_finite() { guess } else { -s_max };
+    let mut previous_taut = usize::MAX;
+    for _ in 0..64 {
+        let (mut f, mut df, mut taut) = (-total, 0.0, 0usize);
+        for i in 0..s.len() {
+            let e = s[i] + x;
+            if e > 0.0 {
+                f += c[i] * e;
+                df += c[i];
+                taut += 1;
+            }
+        }
+        if df == 0.0 {
+            // All slack: start where the longest filament just becomes taut.
+            x = -s_max + total / c.iter().cloned().fold(0.0, Real::max);
+            continue;
+        }
+        let next = x - f / df;
+        if taut == previous_taut && (next - x).abs() <= 1e-15 * (x.abs() + s_max.abs()) {
+            return next;
+        }
+        previous_taut = taut;
+        x = next;
+    }
+    solve_extension_sorted(s, c, total)
+}
+
+/// Exact solve by sorting: with the filaments ordered by decreasing s, the
+/// first k taut give ΔL = (total − Σ_{≤k} c s) / Σ_{≤k} c; take the k for
+/// which exactly those k are taut.
+pub fn solve_extension_sorted(s: &[Real], c: &[Real], total: Real) -> Real {
+    let mut order: Vec<usize> = (0..s.len()).collect();
+    order.sort_by(|&a, &b| s[b].total_cmp(&s[a]));
+    let (mut cs, mut cc) = (0.0, 0.0);
+    for (k, &i) in order.iter().enumerate() {
+        cs += c[i] * s[i];
+        cc += c[i];
+        let x = (total - cs) / cc;
+        let next_slack = order.get(k + 1).is_none_or(|&j| s[j] + x <= 0.0);
+        if s[i] + x >= 0.0 && next_slack {
+            return x;
+        }
+    }
+    (total - cs) / cc
+}
+
+/// How filaments are held at the two side bars (§4.2.4, §4.3.2–§4.3.3).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+#[serde(tag = "clamp", rename_all = "snake_case")]
 pub enum ClampModel {
     /// Every filament at the clamp centroid (the simplified model).
     Point,
+    /// The clamp holds the initial circular bundle ("actual boundary").
+    Bundle,
+    /// The bundle, with the filament correspondence shuffled independently
+    /// at each clamp.
+    Randomized,
+    /// The bundle rotated by −angle at the left clamp and +angle at the right.
+    Twisted { angle: Real },
 }
 
 impl ClampModel {
     /// Set the clamp offsets of every particle from the initial bundle
-    /// (positions relative to its centroid).
-    pub fn assign(&self, p: &mut Particles) {
-        match self {
-            ClampModel::Point => {
-                p.clamp_left_x.fill(0.0);
-                p.clamp_left_y.fill(0.0);
-                p.clamp_right_x.fill(0.0);
-                p.clamp_right_y.fill(0.0);
+    /// `bundle` (positions of particle k = id k); the offsets are relative
+    /// to the bundle's centroid. `rng` shuffles the randomized clamp.
+    pub fn assign(&self, p: &mut Particles, bundle: &[Vec2], rng: &mut impl rand::Rng) {
+        let n = bundle.len();
+        let cx = bundle.iter().map(|b| b.x).sum::<Real>() / n as Real;
+        let cy = bundle.iter().map(|b| b.y).sum::<Real>() / n as Real;
+        let offsets: Vec<Vec2> = bundle
+            .iter()
+            .map(|b| Vec2::new(b.x - cx, b.y - cy))
+            .collect();
+        let (left, right): (Vec<Vec2>, Vec<Vec2>) = match *self {
+            ClampModel::Point => (vec![Vec2::default(); n], vec![Vec2::default(); n]),
+            ClampModel::Bundle => (offsets.clone(), offsets),
+            ClampModel::Randomized => {
+                let mut l = offsets.clone();
+                let mut r = offsets;
+                l.shuffle(rng);
+                r.shuffle(rng);
+                (l, r)
             }
+            ClampModel::Twisted { angle } => (
+                offsets.iter().map(|o| o.rotated(-angle)).collect(),
+                offsets.iter().map(|o| o.rotated(angle)).collect(),
+            ),
+        };
+        for i in 0..p.len() {
+            let k = p.id[i] as usize;
+            p.clamp_left_x[i] = left[k].x;
+            p.clamp_left_y[i] = left[k].y;
+            p.clamp_right_x[i] = right[k].x;
+            p.clamp_right_y[i] = right[k].y;
         }
     }
 }
@@ -101,7 +238,7 @@ pub fn add_tension_forces(p: &Particles, clamp: &ClampPlacement, fx: &mut [Real]
     }
 }
 
-/// Free lengths `d_left + d_right` of particle i (for tests and the strain model).
+/// Free lengths `(d_left, d_right)` of particle i.
 pub fn free_lengths(p: &Particles, clamp: &ClampPlacement, i: usize) -> (Real, Real) {
     let z2 = clamp.z * clamp.z;
     let dl = ((p.x[i] - p.clamp_left_x[i]).powi(2)
@@ -118,6 +255,7 @@ pub fn free_lengths(p: &Particles, clamp: &ClampPlacement, i: usize) -> (Real, R
 #[cfg(test)]
 mod tests {
     use super::*;
+    use rand::{RngExt, SeedableRng};
 
     #[test]
     fn force_is_minus_tension_times_gradient_of_free_lengths() {
@@ -174,7 +312,10 @@ mod tests {
         }
         // The point-clamp limit: y-force is −2 T (y + h)/d (eq. 4.13).
         let mut q = p.clone();
-        ClampModel::Point.assign(&mut q);
+        q.clamp_left_x.fill(0.0);
+        q.clamp_left_y.fill(0.0);
+        q.clamp_right_x.fill(0.0);
+        q.clamp_right_y.fill(0.0);
         let mut fx = vec![0.0; 2];
         let mut fy = vec![0.0; 2];
         add_tension_forces(&q, &clamp, &mut fx, &mut fy);
@@ -186,7 +327,105 @@ mod tests {
     #[test]
     fn constant_tension_shares_the_load() {
         let mut p = Particles::new(vec![0.0; 4], vec![0.0; 4], vec![1.0; 4], vec![1.0; 4]);
-        TensionModel::Constant { total: 2.0 }.update(&mut p);
+        let clamp = ClampPlacement {
+            centroid_y: -1.0,
+            z: 1.0,
+        };
+        TensionModel::Constant { total: 2.0 }.update(&mut p, &clamp, &mut 0.0);
         assert_eq!(p.tension, vec![0.5; 4]);
+    }
+
+    #[test]
+    fn extension_solve_is_exact_and_never_negative() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        for trial in 0..200 {
+            let n = 1 + trial % 50;
+            let s: Vec<Real> = (0..n).map(|_| rng.random_range(-1e-4..1e-4)).collect();
+            let c: Vec<Real> = (0..n).map(|_| rng.random_range(1e3..2e3)).collect();
+            let total = rng.random_range(0.01..3.0);
+            let guess = if trial % 3 == 0 {
+                Real::NAN
+            } else {
+                rng.random_range(-1e-3..1e-3)
+            };
+            let x = solve_extension(&s, &c, total, guess);
+            let t: Vec<Real> = s
+                .iter()
+                .zip(&c)
+                .map(|(s, c)| c * (s + x).max(0.0))
+                .collect();
+            let sum: Real = t.iter().sum();
+            assert!(
+                (sum - total).abs() <= 1e-12 * total,
+                "Σ T = {sum} vs {total}"
+            );
+            assert!(t.iter().all(|&t| t >= 0.0));
+            let exact = solve_extension_sorted(&s, &c, total);
+            assert!(
+                (x - exact).abs() <= 1e-12 * (x.abs() + 1e-4),
+                "{x} vs {exact}"
+            );
+        }
+        // Some filaments slack: a wide spread of strains and a small load.
+        let s = vec![1e-3, 0.0, -1e-3, -2e-3];
+        let c = vec![1.0e3; 4];
+        // Only the longest is taut: 1e3 (1e-3 + ΔL) = 0.5 → ΔL = −0.5e-3.
+        let x = solve_extension(&s, &c, 0.5, 0.0);
+        assert!((x - (-0.5e-3)).abs() < 1e-15, "{x}");
+        // A larger load makes two taut: 1e3 (1e-3 + 0 + 2ΔL) = 2 → ΔL = 0.5e-3.
+        let x = solve_extension(&s, &c, 2.0, -1.0);
+        assert!((x - 0.5e-3).abs() < 1e-15, "{x}");
+    }
+
+    #[test]
+    fn clamps_place_the_bundle() {
+        let bundle = vec![
+            Vec2::new(-1.0, 2.0),
+            Vec2::new(1.0, 2.0),
+            Vec2::new(0.0, 4.0),
+        ];
+        let mut p = Particles::new(vec![0.0; 3], vec![0.0; 3], vec![1.0; 3], vec![1.0; 3]);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+        ClampModel::Bundle.assign(&mut p, &bundle, &mut rng);
+        let cy = 8.0 / 3.0;
+        assert_eq!((p.clamp_left_x[0], p.clamp_left_y[0]), (-1.0, 2.0 - cy));
+        assert_eq!(p.clamp_left_x, p.clamp_right_x);
+        let mut q = p.clone();
+        ClampModel::Twisted { angle: 0.0 }.assign(&mut q, &bundle, &mut rng);
+        assert_eq!(p, q, "a twisted clamp with φ = 0 is the bundle clamp");
+        ClampModel::Twisted { angle: 0.5 }.assign(&mut q, &bundle, &mut rng);
+        for i in 0..3 {
+            // Rotations keep the distance to the centroid and turn by ∓φ.
+            let l = Vec2::new(q.clamp_left_x[i], q.clamp_left_y[i]);
+            let r = Vec2::new(q.clamp_right_x[i], q.clamp_right_y[i]);
+            let o = Vec2::new(p.clamp_left_x[i], p.clamp_left_y[i]);
+            assert!((l.norm() - o.norm()).abs() < 1e-12 && (r.norm() - o.norm()).abs() < 1e-12);
+            let turn = |a: Vec2| (o.x * a.y - o.y * a.x).atan2(o.dot(a));
+            assert!((turn(l) + 0.5).abs() < 1e-12 && (turn(r) - 0.5).abs() < 1e-12);
+        }
+        let mut big = Particles::new(
+            vec![0.0; 200],
+            vec![0.0; 200],
+            vec![1.0; 200],
+            vec![1.0; 200],
+        );
+        let bundle: Vec<Vec2> = (0..200)
+            .map(|k| Vec2::new(k as Real, (k * k % 7) as Real))
+            .collect();
+        ClampModel::Randomized.assign(&mut big, &bundle, &mut rng);
+        let moved_left = (0..200)
+            .filter(|&i| big.clamp_left_x[i] != bundle[i].x - 99.5)
+            .count();
+        assert!(moved_left > 190, "the left correspondence is shuffled");
+        assert_ne!(
+            big.clamp_left_x, big.clamp_right_x,
+            "independently at each clamp"
+        );
+        let mut sorted = big.clamp_left_x.clone();
+        sorted.sort_by(Real::total_cmp);
+        assert!(
+            (sorted[0] + 99.5).abs() < 1e-12 && (sorted[199] - 99.5).abs() < 1e-12,
+            "a permutation of the bundle"
+        );
     }
 }

@@ -2,7 +2,9 @@
 //! stopped when the kinetic/potential energy ratio averaged over the last
 //! `window` steps falls below `energy_tolerance` (MODEL.md §6).
 
-use super::{Divergence, HistoryPoint, RelaxContext, RelaxOutcome, residual};
+use super::{
+    Divergence, HistoryPoint, REFRESH_EVERY, REFRESH_SETTLED, RelaxContext, RelaxOutcome, residual,
+};
 use crate::force::ForceField;
 use crate::math::Real;
 use crate::neighbor::VerletList;
@@ -26,7 +28,7 @@ impl DampedDynamics {
     /// The damping force uses the half-step velocity.
     pub fn step(
         &self,
-        field: &ForceField,
+        field: &mut ForceField,
         p: &mut Particles,
         list: &mut VerletList,
     ) -> (Real, Real) {
@@ -51,13 +53,15 @@ impl DampedDynamics {
 
     pub fn relax(
         &self,
-        field: &ForceField,
+        field: &mut ForceField,
         p: &mut Particles,
         list: &mut VerletList,
         ctx: &RelaxContext,
     ) -> Result<RelaxOutcome, Divergence> {
         list.update(p);
+        field.refresh(p, list);
         field.compute(p, list);
+        let mut last_change: Real = 0.0;
         let window = self.window.max(1) as usize;
         let mut ring = vec![0.0; window];
         let mut sum = 0.0;
@@ -78,6 +82,9 @@ impl DampedDynamics {
                 sum = ring.iter().sum();
             }
             out.iterations = step;
+            if step % REFRESH_EVERY == 0 {
+                last_change = field.refresh(p, list);
+            }
             if step % ctx.guard.every == 0 {
                 ctx.guard.check(p, list, step)?;
             }
@@ -91,7 +98,7 @@ impl DampedDynamics {
             }
             if step as usize >= window {
                 average = sum / window as Real;
-                if average < self.energy_tolerance {
+                if average < self.energy_tolerance && last_change < REFRESH_SETTLED {
                     out.converged = true;
                     break;
                 }

@@ -4,7 +4,9 @@
 //! residual force is below `force_tolerance` × the mean external load per
 //! particle (MODEL.md §6).
 
-use super::{Divergence, HistoryPoint, RelaxContext, RelaxOutcome, residual};
+use super::{
+    Divergence, HistoryPoint, REFRESH_EVERY, REFRESH_SETTLED, RelaxContext, RelaxOutcome, residual,
+};
 use crate::force::ForceField;
 use crate::math::Real;
 use crate::neighbor::VerletList;
@@ -61,7 +63,7 @@ impl Fire {
     /// `field` must be conservative (see [`ForceField::without_dissipation`]).
     pub fn relax(
         &self,
-        field: &ForceField,
+        field: &mut ForceField,
         p: &mut Particles,
         list: &mut VerletList,
         ctx: &RelaxContext,
@@ -69,6 +71,10 @@ impl Fire {
         let n = p.len();
         p.stop();
         list.update(p);
+        field.refresh(p, list);
+        if let Some(f) = field.wall_friction.as_mut() {
+            f.time_step = self.time_step;
+        }
         field.compute(p, list);
         let mut dt = self.time_step;
         let mut alpha = self.alpha_start;
@@ -86,8 +92,13 @@ impl Fire {
             }
             measure = worst.sqrt() / ctx.reference_load;
             if worst < tol2 {
-                out.converged = true;
-                break;
+                // Converged, unless refreshing F_a moves the target.
+                if field.refresh(p, list) < REFRESH_SETTLED {
+                    out.converged = true;
+                    break;
+                }
+                field.compute(p, list);
+                continue;
             }
             out.iterations = it;
             if power > 0.0 {
@@ -134,6 +145,12 @@ impl Fire {
                 p.y[i] += dt * p.vy[i];
             }
             list.update(p);
+            if it % REFRESH_EVERY == 0 {
+                field.refresh(p, list);
+            }
+            if let Some(f) = field.wall_friction.as_mut() {
+                f.time_step = dt;
+            }
             field.compute(p, list);
             if it % ctx.guard.every == 0 {
                 ctx.guard.check(p, list, it)?;

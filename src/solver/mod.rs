@@ -33,14 +33,20 @@ impl Relaxer {
     /// Relax `p` under `field` until the method's stopping rule holds.
     pub fn relax(
         &self,
-        field: &ForceField,
+        field: &mut ForceField,
         p: &mut Particles,
         list: &mut VerletList,
         ctx: &RelaxContext,
     ) -> Result<RelaxOutcome, Divergence> {
         match self {
             Relaxer::Damped(d) => d.relax(field, p, list, ctx),
-            Relaxer::Fire(f) => f.relax(&field.without_dissipation(), p, list, ctx),
+            Relaxer::Fire(f) => {
+                let mut conservative = field.without_dissipation();
+                let out = f.relax(&mut conservative, p, list, ctx);
+                field.cohesion = conservative.cohesion;
+                field.extension = conservative.extension;
+                out
+            }
         }
     }
 }
@@ -141,6 +147,13 @@ pub struct RelaxOutcome {
     pub stop_measure: Real,
     pub history: Vec<HistoryPoint>,
 }
+
+/// Iterations between refreshes of slowly updated force terms (the
+/// cohesion reference F_a, §4.3.5: "once every thousand time steps").
+pub const REFRESH_EVERY: u64 = 1000;
+
+/// A refresh that changes F_a by less than this counts as settled.
+pub const REFRESH_SETTLED: Real = 1e-3;
 
 /// Largest |F_i| over the reference load.
 pub(crate) fn residual(p: &Particles, reference_load: Real) -> Real {
