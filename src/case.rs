@@ -266,6 +266,11 @@ pub fn apply_set(table: &mut toml::Table, arg: &str) -> Result<(), CaseError> {
         Ok(mut t) => t.remove("v").expect("parsed key"),
         Err(_) => toml::Value::String(value.to_string()),
     };
+    set_path(table, key, parsed).map_err(|why| err(&why))
+}
+
+/// Set the value at a dotted path, creating tables on the way.
+fn set_path(table: &mut toml::Table, key: &str, value: toml::Value) -> Result<(), String> {
     let parts: Vec<&str> = key.split('.').collect();
     let mut here = table;
     for part in &parts[..parts.len() - 1] {
@@ -274,10 +279,50 @@ pub fn apply_set(table: &mut toml::Table, arg: &str) -> Result<(), CaseError> {
             .or_insert_with(|| toml::Value::Table(toml::Table::new()));
         here = entry
             .as_table_mut()
-            .ok_or_else(|| err(&format!("`{part}` is not a table")))?;
+            .ok_or_else(|| format!("`{part}` is not a table"))?;
     }
-    here.insert(parts[parts.len() - 1].to_string(), parsed);
+    here.insert(parts[parts.len() - 1].to_string(), value);
     Ok(())
+}
+
+/// Every (dotted path, value) leaf of a table.
+fn leaves(table: &toml::Table, prefix: &str, out: &mut Vec<(String, toml::Value)>) {
+    for (k, v) in table {
+        let path = if prefix.is_empty() {
+            k.clone()
+        } else {
+            format!("{prefix}.{k}")
+        };
+        match v {
+            toml::Value::Table(t) => leaves(t, &path, out),
+            other => out.push((path, other.clone())),
+        }
+    }
+}
+
+/// A TOML value as a short label (strings without quotes).
+fn value_label(v: &toml::Value) -> String {
+    match v {
+        toml::Value::String(s) => s.clone(),
+        other => other.to_string(),
+    }
+}
+
+/// One run of a case: the case itself, or one value of its sweep.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Variant {
+    /// `key=value` for a sweep member, empty for a plain case.
+    pub label: String,
+    /// The swept value as text (empty for a plain case).
+    pub value: String,
+    pub case: Case,
+}
+
+/// The sweep of a case: one key and one variant per value.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Sweep {
+    pub key: String,
+    pub variants: Vec<Variant>,
 }
 
 impl Case {
@@ -293,7 +338,79 @@ impl Case {
                 message: e.to_string().trim_end().into(),
             })?;
         case.validate()?;
+        case.sweep()?;
         Ok(case)
+    }
+
+    /// The sweep, if the case has one: each value set into the case (which
+    /// then has no sweep) and validated, so a bad value is refused before
+    /// anything runs.
+    pub fn sweep(&self) -> Result<Option<Sweep>, CaseError> {
+        let Some(table) = &self.sweep else {
+            return Ok(None);
+        };
+        let mut found = Vec::new();
+        leaves(table, "", &mut found);
+        let bad = |value: String, allowed: &str| invalid("sweep", value, allowed);
+        if found.len() != 1 {
+            let keys: Vec<&str> = found.iter().map(|(k, _)| k.as_str()).collect();
+            return Err(bad(
+                format!("{keys:?}"),
+                "exactly one swept key, e.g. [sweep] \"model.cohesion\" = [0, 1, 2]",
+            ));
+        }
+        let (key, values) = found.pop().expect("one leaf");
+        let values = match values {
+            toml::Value::Array(v) if !v.is_empty() => v,
+            other => {
+                return Err(bad(
+                    format!("{key} = {other}"),
+                    "a non-empty list of values for the swept key",
+                ));
+            }
+        };
+        if key.starts_with("sweep") || key == "name" {
+            return Err(bad(
+                key,
+                "a key of [setup], [tow], [model], [solver] or [output]",
+            ));
+        }
+        let mut base = self.clone();
+        base.sweep = None;
+        let table = toml::Table::try_from(&base)
+            .map_err(|e| bad(key.clone(), &format!("cannot apply: {e}")))?;
+        let mut variants = Vec::new();
+        for v in values {
+            let mut t = table.clone();
+            let label = format!("{key}={}", value_label(&v));
+            set_path(&mut t, &key, v.clone()).map_err(|why| bad(label.clone(), &why))?;
+            let case = Case::deserialize(toml::Value::Table(t)).map_err(|e| CaseError::Parse {
+                origin: format!("sweep {label}"),
+                message: e.to_string().trim_end().into(),
+            })?;
+            case.validate().map_err(|e| CaseError::Parse {
+                origin: format!("sweep {label}"),
+                message: e.to_string(),
+            })?;
+            variants.push(Variant {
+                label,
+                value: value_label(&v),
+                case,
+            });
+        }
+        Ok(Some(Sweep { key, variants }))
+    }
+
+    /// What to run: the sweep's variants, or the case alone.
+    pub fn variants(&self) -> Result<Vec<Variant>, CaseError> {
+        Ok(match self.sweep()? {
+            Some(s) => s.variants,
+            None => vec![Variant {
+                label: String::new(),
+                value: String::new(),
+                case: self.clone(),
+            }],
+        })
     }
 
     /// Read and load a case file.
@@ -671,6 +788,58 @@ mod tests {
         assert_eq!(c.setup.heights_mm, vec![5.0, 10.0]);
         assert_eq!(c.solver.method, Method::Fire);
         assert_eq!(c.name, "my run");
+    }
+
+    #[test]
+    fn a_sweep_makes_one_validated_case_per_value() {
+        let text = format!("{DEFAULT_CASE}\n[sweep]\n\"model.cohesion\" = [0, 1.5, 3]\n");
+        let case = Case::from_toml(&text, "t", &[]).unwrap();
+        let sweep = case.sweep().unwrap().unwrap();
+        assert_eq!(sweep.key, "model.cohesion");
+        let s: Vec<Real> = sweep
+            .variants
+            .iter()
+            .map(|v| v.case.model.cohesion)
+            .collect();
+        assert_eq!(s, vec![0.0, 1.5, 3.0]);
+        assert_eq!(sweep.variants[1].label, "model.cohesion=1.5");
+        assert!(
+            sweep
+                .variants
+                .iter()
+                .all(|v| v.case.sweep.is_none() && v.case.setup == case.setup)
+        );
+        // Nested-table spelling works too, and strings lose their quotes in labels.
+        let text =
+            format!("{DEFAULT_CASE}\n[sweep.tow]\ndistribution = [\"monodisperse\", \"normal\"]\n");
+        let v = Case::from_toml(&text, "t", &[])
+            .unwrap()
+            .variants()
+            .unwrap();
+        assert_eq!(v[1].label, "tow.distribution=normal");
+        assert_eq!(v[1].case.tow.distribution, DistributionKind::Normal);
+        // A bad value is refused up front, naming it.
+        let text = format!("{DEFAULT_CASE}\n[sweep]\n\"model.cohesion\" = [0, -1]\n");
+        let e = Case::from_toml(&text, "t", &[]).unwrap_err().to_string();
+        assert!(
+            e.contains("model.cohesion=-1") && e.contains("model.cohesion"),
+            "{e}"
+        );
+        let text =
+            format!("{DEFAULT_CASE}\n[sweep]\n\"model.cohesion\" = [0]\n\"model.seed\" = [1]\n");
+        assert!(
+            Case::from_toml(&text, "t", &[])
+                .unwrap_err()
+                .to_string()
+                .contains("exactly one")
+        );
+        let text = format!("{DEFAULT_CASE}\n[sweep]\n\"model.nope\" = [0]\n");
+        assert!(
+            Case::from_toml(&text, "t", &[])
+                .unwrap_err()
+                .to_string()
+                .contains("nope")
+        );
     }
 
     #[test]

@@ -5,6 +5,7 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 use clap::{Parser, Subcommand};
+use rayon::prelude::*;
 
 use towspread::case::{Case, CaseError};
 use towspread::geometry::BarGeometry;
@@ -208,8 +209,77 @@ fn run(
             out.display()
         )));
     }
-    let mut sim = Simulation::new(case.spec()).map_err(simulation_error)?;
-    std::fs::create_dir_all(&out).map_err(|e| {
+    let Some(sweep) = case.sweep()? else {
+        let sim = Simulation::new(case.spec()).map_err(simulation_error)?;
+        return run_case(&case, sim, &out, quiet, "").map(|_| ());
+    };
+    // Every variant is built (and so checked) before anything is written.
+    let sims = sweep
+        .variants
+        .iter()
+        .map(|v| Simulation::new(v.case.spec()).map_err(simulation_error))
+        .collect::<Result<Vec<_>, _>>()?;
+    if !quiet {
+        println!(
+            "towspread: {} — sweep of {} over {} values, run {} at a time",
+            case.name,
+            sweep.key,
+            sweep.variants.len(),
+            rayon::current_num_threads()
+        );
+    }
+    // Whole-case parallelism: the variants are independent runs.
+    let outcomes: Vec<Result<Vec<HeightResult>, Failure>> = sweep
+        .variants
+        .par_iter()
+        .zip(sims)
+        .map(|(v, sim)| run_case(&v.case, sim, &out.join(&v.label), true, &v.label))
+        .collect();
+    let mut rows = Vec::new();
+    let mut failures = Vec::new();
+    for (v, outcome) in sweep.variants.iter().zip(outcomes) {
+        match outcome {
+            Ok(results) => rows.push((v.value.clone(), results)),
+            Err(f) => failures.push(format!("{}: {}", v.label, f.message)),
+        }
+    }
+    let table = csvfiles::sweep_csv(&sweep.key, &rows);
+    write_atomic(&out.join("sweep.csv"), table.as_bytes())
+        .map_err(|e| Failure::runtime(format!("cannot write sweep.csv: {e}")))?;
+    println!("{:>24} {TABLE_HEADER}", sweep.key);
+    for (value, results) in &rows {
+        for r in results {
+            println!("{value:>24} {}", table_row(r));
+        }
+    }
+    if failures.is_empty() {
+        if !quiet {
+            println!(
+                "results in {} (sweep.csv and one folder per value)",
+                out.display()
+            );
+        }
+        Ok(())
+    } else {
+        Err(Failure::runtime(format!(
+            "{} of {} sweep values failed:\n  {}",
+            failures.len(),
+            sweep.variants.len(),
+            failures.join("\n  ")
+        )))
+    }
+}
+
+/// Run one case into `out`: settle, then every height, rewriting the
+/// summary after each. `label` prefixes progress lines (sweeps).
+fn run_case(
+    case: &Case,
+    mut sim: Simulation,
+    out: &Path,
+    quiet: bool,
+    label: &str,
+) -> Result<Vec<HeightResult>, Failure> {
+    std::fs::create_dir_all(out).map_err(|e| {
         Failure::runtime(format!(
             "cannot create output directory {}: {e}",
             out.display()
@@ -238,7 +308,7 @@ fn run(
         to_json(&Summary {
             program: "towspread",
             version: env!("CARGO_PKG_VERSION"),
-            case: &case,
+            case,
             protocol: protocol.clone(),
             settled,
             results,
@@ -278,14 +348,16 @@ fn run(
         if case.output.history {
             write(&dir.join("history.csv"), &csvfiles::history_csv(&r.history))?;
         }
+        if !r.converged {
+            eprintln!(
+                "warning: {label} h = {} mm did not converge within solver.max_steps = {}",
+                r.h_mm, case.solver.max_steps
+            );
+        }
         if !quiet {
             println!("{}", table_row(&r));
-            if !r.converged {
-                eprintln!(
-                    "warning: h = {} mm did not converge within solver.max_steps = {}",
-                    r.h_mm, case.solver.max_steps
-                );
-            }
+        } else if !label.is_empty() {
+            println!("{label:>24} {}", table_row(&r));
         }
         results.push(r);
         write(&out.join("spread.csv"), &csvfiles::spread_csv(&results))?;
@@ -298,19 +370,19 @@ fn run(
         &out.join("summary.json"),
         &summary_of(&results, Some(&settled), true),
     )?;
-    if quiet {
+    if quiet && label.is_empty() {
         println!("{TABLE_HEADER}");
         for r in &results {
             println!("{}", table_row(r));
         }
-    } else {
+    } else if !quiet {
         println!(
             "done in {:.2} s; results in {}",
             started.elapsed().as_secs_f64(),
             out.display()
         );
     }
-    Ok(())
+    Ok(results)
 }
 
 fn check(case_path: Option<&Path>, sets: &[String]) -> Result<(), Failure> {
@@ -319,6 +391,17 @@ fn check(case_path: Option<&Path>, sets: &[String]) -> Result<(), Failure> {
     let n = &sim.numerics;
     let spec = &sim.spec;
     println!("case: {} — valid", case.name);
+    if let Some(sweep) = case.sweep()? {
+        println!(
+            "sweep of {} over {} values:",
+            sweep.key,
+            sweep.variants.len()
+        );
+        for v in &sweep.variants {
+            println!("  {}", v.label);
+        }
+        println!("derived setup of the first value:");
+    }
     println!(
         "particles {} (radius {:.4} µm, {:.3} filaments each), tension {:?}, clamp {:?}, solver {}",
         spec.particles,

@@ -222,6 +222,16 @@ impl RadiusMoments {
         Self::from_moments(m(1), m(2), m(3))
     }
 
+    /// The same moments for radii in units of `1/factor` (e.g. 1e6: µm).
+    pub fn scaled(&self, factor: Real) -> Self {
+        Self {
+            mean: self.mean * factor,
+            second: self.second * factor.powi(2),
+            third: self.third * factor.powi(3),
+            ..*self
+        }
+    }
+
     /// Analytic moments of a normal distribution of mean μ and sd σ.
     pub fn of_normal(mean: Real, sd: Real) -> Self {
         let v = sd * sd;

@@ -54,6 +54,32 @@ pub fn spread_csv(results: &[HeightResult]) -> String {
     s
 }
 
+/// `sweep.csv`: one row per (swept value, height).
+pub fn sweep_csv(key: &str, rows: &[(String, Vec<HeightResult>)]) -> String {
+    let mut s = format!(
+        "{key},h_mm,spread_mm,spread95_mm,thickness_mm,wilson_mm,contacts,iterations,converged,max_residual,seconds\n"
+    );
+    for (value, results) in rows {
+        for r in results {
+            let _ = writeln!(
+                s,
+                "{value},{},{:.6},{:.6},{:.6},{:.6},{},{},{},{:.3e},{:.3}",
+                r.h_mm,
+                r.spread_mm,
+                r.spread95_mm,
+                r.thickness_mm,
+                r.wilson_mm,
+                r.contacts,
+                r.iterations,
+                r.converged,
+                r.max_residual,
+                r.seconds
+            );
+        }
+    }
+    s
+}
+
 /// `history.csv`: the relaxation's history at one height (thesis fig. 4.7).
 pub fn history_csv(history: &[HistoryPoint]) -> String {
     let mut s = String::from("iteration,spread_mm,energy_ratio,residual\n");

@@ -3,9 +3,11 @@
 use serde::Serialize;
 
 use crate::case::Case;
+use crate::force::tension::ClampModel;
 use crate::numerics::Numerics;
 use crate::simulation::{HeightResult, Simulation};
 use crate::solver::Relaxer;
+use crate::tow::{RadiusMoments, SizeDistribution};
 
 #[derive(Clone, Debug, Serialize)]
 pub struct Protocol {
@@ -19,6 +21,13 @@ pub struct Protocol {
     pub filaments_per_particle: f64,
     pub settle_height_mm: f64,
     pub threads: usize,
+    /// Moments of the particle radii actually drawn, µm (⟨a⟩, ⟨a²⟩, ⟨a³⟩)
+    /// and the dimensionless A, O_1, O_2 (thesis table 4.2).
+    pub radii_um: RadiusMoments,
+    /// The clamp model with its twist angle (rad), if any.
+    pub clamp: ClampModel,
+    /// The size distribution the radii were drawn from.
+    pub distribution: SizeDistribution,
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -45,6 +54,9 @@ impl Protocol {
             filaments_per_particle: spec.material.filaments as f64 / spec.particles as f64,
             settle_height_mm: spec.solver.settle_height * 1e3,
             threads: rayon::current_num_threads(),
+            radii_um: sim.radii_moments.scaled(1e6),
+            clamp: spec.clamp,
+            distribution: spec.distribution,
         }
     }
 }

@@ -4,9 +4,7 @@
 //! residual force is below `force_tolerance` × the mean external load per
 //! particle (MODEL.md §6).
 
-use super::{
-    Divergence, HistoryPoint, REFRESH_EVERY, REFRESH_SETTLED, RelaxContext, RelaxOutcome, residual,
-};
+use super::{Divergence, HistoryPoint, REFRESH_EVERY, RelaxContext, RelaxOutcome, residual};
 use crate::force::ForceField;
 use crate::math::Real;
 use crate::neighbor::VerletList;
@@ -92,12 +90,17 @@ impl Fire {
             }
             measure = worst.sqrt() / ctx.reference_load;
             if worst < tol2 {
-                // Converged, unless refreshing F_a moves the target.
-                if field.refresh(p, list) < REFRESH_SETTLED {
+                // Converged, unless refreshing F_a moves the target: then
+                // the forces of the refreshed field must pass the test too.
+                if field.refresh(p, list) == 0.0 {
                     out.converged = true;
                     break;
                 }
                 field.compute(p, list);
+                if residual(p, ctx.reference_load) < self.force_tolerance {
+                    out.converged = true;
+                    break;
+                }
                 continue;
             }
             out.iterations = it;
