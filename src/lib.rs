@@ -12,6 +12,7 @@ pub mod geometry;
 pub mod neighbor;
 pub mod numerics;
 pub mod observables;
+pub mod parallel;
 pub mod particles;
 pub mod simulation;
 pub mod solver;

@@ -4,6 +4,7 @@
 //! amortised per step.
 
 use crate::math::Real;
+use crate::parallel::{Chunk, chunks_for};
 use crate::particles::Particles;
 
 /// Pairs (i, j), j > i in storage order, within `a_i + a_j + skin`, in
@@ -18,6 +19,8 @@ pub struct VerletList {
     y_ref: Vec<Real>,
     /// Number of rebuilds so far (a diagnostic).
     pub rebuilds: u64,
+    /// Fixed chunks of the particles for the parallel loops (bounds depend on N only).
+    pub chunks: Vec<Chunk>,
     // Scratch buffers reused across rebuilds.
     cell_of: Vec<u32>,
     cell_start: Vec<u32>,
@@ -30,6 +33,16 @@ impl VerletList {
             skin,
             ..Default::default()
         }
+    }
+
+    /// Positions at the last build (displacement checks).
+    pub fn reference(&self) -> (&[Real], &[Real]) {
+        (&self.x_ref, &self.y_ref)
+    }
+
+    /// Largest allowed squared displacement since the build: (skin/2)².
+    pub fn displacement_limit2(&self) -> Real {
+        0.25 * self.skin * self.skin
     }
 
     /// Pairs in the list.
@@ -110,7 +123,7 @@ impl VerletList {
         self.cell_of.clear();
         self.cell_of.extend((0..n).map(|i| {
             let (ix, iy) = cell_xy(p.x[i], p.y[i]);
-            (iy * nx + ix) as u32
+            (ix * ny + iy) as u32
         }));
         self.cell_start.clear();
         self.cell_start.resize(nx * ny + 1, 0);
@@ -138,9 +151,11 @@ impl VerletList {
         self.start.reserve(n + 1);
         self.nbr.clear();
         let skin = self.skin;
-        for iy in 0..ny {
-            for ix in 0..nx {
-                let c = iy * nx + ix;
+        // Column-major cells (x outer): the tow is wide and thin, so a
+        // neighbour cell is at most ~ny cells ahead and j − i stays small.
+        for ix in 0..nx {
+            for iy in 0..ny {
+                let c = ix * ny + iy;
                 let (s, e) = (self.cell_start[c] as usize, self.cell_start[c + 1] as usize);
                 for i in s..e {
                     self.start.push(self.nbr.len() as u32);
@@ -157,15 +172,17 @@ impl VerletList {
                     };
                     // Same cell: only later particles.
                     push_range(i + 1, e, &mut self.nbr);
-                    // Half stencil: (+1,0), (−1,+1), (0,+1), (+1,+1).
-                    let stencil: [(isize, isize); 4] = [(1, 0), (-1, 1), (0, 1), (1, 1)];
+                    // Half stencil of the cells after this one in storage
+                    // order, (0,+1), (+1,−1), (+1,0), (+1,+1): every listed
+                    // neighbour j is > i.
+                    let stencil: [(isize, isize); 4] = [(0, 1), (1, -1), (1, 0), (1, 1)];
                     for (ddx, ddy) in stencil {
                         let jx = ix as isize + ddx;
                         let jy = iy as isize + ddy;
-                        if jx < 0 || jx >= nx as isize || jy >= ny as isize {
+                        if jx >= nx as isize || jy < 0 || jy >= ny as isize {
                             continue;
                         }
-                        let cj = jy as usize * nx + jx as usize;
+                        let cj = jx as usize * ny + jy as usize;
                         let (sj, ej) = (
                             self.cell_start[cj] as usize,
                             self.cell_start[cj + 1] as usize,
@@ -176,6 +193,17 @@ impl VerletList {
             }
         }
         self.start.push(self.nbr.len() as u32);
+        // Chunks for the parallel force loop, with the reach of their pairs.
+        self.chunks = chunks_for(n);
+        for c in &mut self.chunks {
+            let row = &self.nbr[self.start[c.start] as usize..self.start[c.end] as usize];
+            c.reach = row
+                .iter()
+                .map(|&j| j as usize + 1)
+                .max()
+                .unwrap_or(0)
+                .max(c.end);
+        }
         self.x_ref.clear();
         self.x_ref.extend_from_slice(&p.x);
         self.y_ref.clear();
@@ -225,6 +253,14 @@ mod tests {
         brute.sort_unstable();
         assert!(brute.len() > 100);
         assert_eq!(from_list, brute);
+        // Every listed neighbour comes later, within its chunk's reach.
+        for c in &list.chunks {
+            for i in c.start..c.end {
+                for &j in &list.nbr[list.start[i] as usize..list.start[i + 1] as usize] {
+                    assert!(j as usize > i && (j as usize) < c.reach);
+                }
+            }
+        }
     }
 
     #[test]

@@ -217,3 +217,37 @@ fn default_case_grows_with_height_and_brackets_wilson() {
     // The particle radius of table 4.2 and a hexagonal bundle's order.
     assert!((observables::mean_radius(&sim.particles) - 8.561e-6).abs() < 1e-9);
 }
+
+/// The parallel force loop adds per-chunk buffers in a fixed order, so the
+/// state is bit-identical whatever the number of threads (here a system of
+/// four chunks on 1, 2 and 3 threads).
+#[test]
+fn thread_count_does_not_change_a_bit() {
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let (mut sim, mut field, stepper) = towspread::bench::synthetic_pile(6400);
+            assert_eq!(
+                {
+                    sim.list.rebuild(&mut sim.particles);
+                    sim.list.chunks.len()
+                },
+                4
+            );
+            field.compute(&mut sim.particles, &sim.list);
+            for _ in 0..300 {
+                stepper.step(&mut field, &mut sim.particles, &mut sim.list);
+            }
+            let o = sim.particles.order_by_id();
+            let x: Vec<f64> = o.iter().map(|&i| sim.particles.x[i]).collect();
+            let fy: Vec<f64> = o.iter().map(|&i| sim.particles.fy[i]).collect();
+            (x, fy)
+        })
+    };
+    let one = run(1);
+    assert_eq!(one, run(2));
+    assert_eq!(one, run(3));
+}

@@ -8,6 +8,7 @@ pub mod wall;
 
 use crate::math::Real;
 use crate::neighbor::VerletList;
+use crate::parallel::{self, Acc};
 use crate::particles::Particles;
 use contact::{NormalForce, NormalLaw};
 use tension::{ClampPlacement, TensionModel};
@@ -32,8 +33,9 @@ pub struct ForceField {
     /// ΔL of the strain model, carried between evaluations (warm start).
     #[serde(skip)]
     pub extension: Real,
+    /// Per-chunk pair-force buffers of the parallel loop.
     #[serde(skip)]
-    scratch: Vec<Real>,
+    local: Vec<(Vec<Real>, Vec<Real>)>,
 }
 
 /// Cohesion (eq. 4.21): touching particles attract with `s · F_a` along −n,
@@ -110,7 +112,7 @@ impl ForceField {
             cohesion: Cohesion::default(),
             wall_friction: None,
             extension: Real::NAN,
-            scratch: Vec::new(),
+            local: Vec::new(),
         }
     }
 
@@ -132,34 +134,127 @@ impl ForceField {
 
     /// Evaluate all forces into `p.fx`, `p.fy`. `list` must be up to date.
     pub fn compute(&mut self, p: &mut Particles, list: &VerletList) -> ForceTotals {
+        self.compute_then(p, list, |_, _, _, _, _, _| [0.0; 4]).0
+    }
+
+    /// Evaluate all forces, then call `finish(fx, fy, &mut vx, &mut vy,
+    /// 1/m, m)` on every particle with its final force (an integrator's
+    /// kick, a relaxer's sums) and combine what it returns
+    /// ([`parallel::combine`]: three sums and a maximum).
+    ///
+    /// The hot loop of the engine. Two parallel passes over fixed chunks:
+    /// the pair loop into per-chunk buffers, then per particle the sum of
+    /// the buffers (in chunk order: bit-identical for any thread count),
+    /// the bar, tension, damping and friction, and `finish`.
+    pub fn compute_then<F>(
+        &mut self,
+        p: &mut Particles,
+        list: &VerletList,
+        finish: F,
+    ) -> (ForceTotals, Acc)
+    where
+        F: Fn(Real, Real, &mut Real, &mut Real, Real, Real) -> Acc + Sync + Send,
+    {
+        assert_eq!(
+            list.start.len(),
+            p.len() + 1,
+            "neighbour list is out of date"
+        );
         if self.tension.is_dynamic() {
             self.update_tension(p);
         }
-        let mut fx = std::mem::take(&mut p.fx);
-        let mut fy = std::mem::take(&mut p.fy);
-        fx.fill(0.0);
-        fy.fill(0.0);
-        let mut potential = self.add_contacts(p, list, &mut fx, &mut fy, None);
-        // With friction the bar's normal force is kept apart: it bounds the friction.
-        let mut normal = std::mem::take(&mut self.scratch);
-        if self.wall_friction.is_some() {
-            normal.clear();
-            normal.resize(p.len(), 0.0);
-            potential += self.add_wall(p, &mut normal);
-            for (f, n) in fy.iter_mut().zip(&normal) {
-                *f += n;
+        let chunks = &list.chunks;
+        self.local.resize_with(chunks.len(), Default::default);
+        let attraction = self.cohesion.attraction();
+        let pair_energy = match self.contact {
+            NormalLaw::LinearSpringDashpot(law) if attraction == 0.0 => {
+                pair_pass(&law, p, list, &mut self.local)
             }
-        } else {
-            potential += self.add_wall(p, &mut fy);
-        }
-        tension::add_tension_forces(p, &self.clamp, &mut fx, &mut fy);
-        self.add_damping(p, &mut fx, &mut fy);
-        // Last: friction balances every other lateral force.
-        self.add_friction(p, &normal, &mut fx);
-        self.scratch = normal;
-        p.fx = fx;
-        p.fy = fy;
-        ForceTotals { potential }
+            NormalLaw::LinearSpringDashpot(law) => {
+                pair_pass(&Cohesive { law, attraction }, p, list, &mut self.local)
+            }
+        };
+        let (mut fx, mut fy) = (std::mem::take(&mut p.fx), std::mem::take(&mut p.fy));
+        let (mut vx, mut vy) = (std::mem::take(&mut p.vx), std::mem::take(&mut p.vy));
+        let parts = match self.wall {
+            NormalLaw::LinearSpringDashpot(wall) => self.particle_pass(
+                &wall,
+                p,
+                list,
+                [&mut fx, &mut fy, &mut vx, &mut vy],
+                &finish,
+            ),
+        };
+        (p.fx, p.fy, p.vx, p.vy) = (fx, fy, vx, vy);
+        let wall_energy: Real = parts.iter().map(|(e, _)| e).sum();
+        let acc = parallel::combine_all(&parts.iter().map(|(_, a)| *a).collect::<Vec<_>>());
+        (
+            ForceTotals {
+                potential: pair_energy + wall_energy,
+            },
+            acc,
+        )
+    }
+
+    /// Per particle: reduce the pair buffers, add bar, tension, damping and
+    /// friction, store the force and call `finish`. Returns per chunk the
+    /// bar's elastic energy and `finish`'s accumulators.
+    fn particle_pass<W: NormalForce, F>(
+        &self,
+        wall: &W,
+        p: &Particles,
+        list: &VerletList,
+        arrays: [&mut [Real]; 4],
+        finish: &F,
+    ) -> Vec<(Real, Acc)>
+    where
+        F: Fn(Real, Real, &mut Real, &mut Real, Real, Real) -> Acc + Sync + Send,
+    {
+        let chunks = &list.chunks;
+        let local = &self.local;
+        let b = self.virtual_damping;
+        let friction = self.wall_friction;
+        parallel::for_chunks(chunks, arrays, |chunk, [fx, fy, vx, vy]| {
+            // Earlier chunks whose pairs reach into this one.
+            let first = chunks
+                .iter()
+                .position(|c| c.reach > chunk.start)
+                .unwrap_or(0);
+            let mut energy = 0.0;
+            let mut acc = [0.0; 4];
+            for k in chunk.start..chunk.end {
+                let l = k - chunk.start;
+                let (mut fxk, mut fyk) = (0.0, 0.0);
+                for (c, (bx, by)) in chunks[first..].iter().zip(&local[first..]) {
+                    if c.start > k {
+                        break;
+                    }
+                    if k < c.reach {
+                        fxk += bx[k - c.start];
+                        fyk += by[k - c.start];
+                    }
+                }
+                let mut normal = 0.0;
+                if let Some((f, e)) = wall::bar_force(wall, p.y[k], vy[l], p.radius[k]) {
+                    normal = f;
+                    fyk += f;
+                    energy += e;
+                }
+                let (tx, ty) = tension::tension_force(p, &self.clamp, k);
+                fxk += tx - b * vx[l];
+                fyk += ty - b * vy[l];
+                if let Some(fr) = friction {
+                    fxk -= friction_force(fr, fxk, vx[l], p.mass[k], normal);
+                }
+                fx[l] = fxk;
+                fy[l] = fyk;
+                acc = parallel::combine(
+                    acc,
+                    finish(fxk, fyk, &mut vx[l], &mut vy[l], p.inv_mass[k], p.mass[k]),
+                );
+            }
+            (energy, acc)
+        })
     }
 
     fn add_contacts(
@@ -201,12 +296,7 @@ impl ForceField {
     fn add_friction(&self, p: &Particles, normal: &[Real], fx: &mut [Real]) {
         let Some(fr) = self.wall_friction else { return };
         for i in 0..p.len() {
-            let n = normal[i].max(0.0);
-            if n > 0.0 {
-                let limit = fr.coefficient * n;
-                let wanted = fx[i] + p.mass[i] / fr.time_step * p.vx[i];
-                fx[i] -= wanted.clamp(-limit, limit);
-            }
+            fx[i] -= friction_force(fr, fx[i], p.vx[i], p.mass[i], normal[i]);
         }
     }
 
@@ -303,6 +393,46 @@ impl ForceField {
     }
 }
 
+/// The friction the bar exerts (to be subtracted from the lateral force
+/// `lateral`): `clip(F_x + (m/Δt) v_x, ±μ N)`, zero off the bar.
+#[inline(always)]
+fn friction_force(fr: WallFriction, lateral: Real, vx: Real, mass: Real, normal: Real) -> Real {
+    if normal > 0.0 {
+        let limit = fr.coefficient * normal;
+        (lateral + mass / fr.time_step * vx).clamp(-limit, limit)
+    } else {
+        0.0
+    }
+}
+
+/// The pair loop over every chunk into its buffer; returns the elastic energy.
+fn pair_pass<L: NormalForce>(
+    law: &L,
+    p: &Particles,
+    list: &VerletList,
+    local: &mut [(Vec<Real>, Vec<Real>)],
+) -> Real {
+    let chunks = &list.chunks;
+    let run = |(c, (bx, by)): (&crate::parallel::Chunk, &mut (Vec<Real>, Vec<Real>))| {
+        bx.clear();
+        bx.resize(c.reach - c.start, 0.0);
+        by.clear();
+        by.resize(c.reach - c.start, 0.0);
+        pair_rows(law, p, list, c.start..c.end, c.start, bx, by, None)
+    };
+    let energies: Vec<Real> = if chunks.len() <= 1 {
+        chunks.iter().zip(local.iter_mut()).map(run).collect()
+    } else {
+        use rayon::prelude::*;
+        chunks
+            .par_iter()
+            .zip(local.par_iter_mut())
+            .map(run)
+            .collect()
+    };
+    energies.iter().sum()
+}
+
 /// Per-particle forces by origin, N. `contacts` counts particle and bar contacts.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ForceBreakdown {
@@ -335,14 +465,39 @@ pub fn add_contact_forces<L: NormalForce>(
     list: &VerletList,
     fx: &mut [Real],
     fy: &mut [Real],
-    mut contacts: Option<&mut Vec<u32>>,
+    contacts: Option<&mut Vec<u32>>,
 ) -> Real {
     let n = p.len();
     assert_eq!(list.start.len(), n + 1, "neighbour list is out of date");
-    let (x, y, vx, vy, a) = (&p.x[..n], &p.y[..n], &p.vx[..n], &p.vy[..n], &p.radius[..n]);
-    let (fx, fy) = (&mut fx[..n], &mut fy[..n]);
+    pair_rows(
+        law,
+        p,
+        list,
+        0..n,
+        0,
+        fx,
+        fy,
+        contacts.map(|c| c.as_mut_slice()),
+    )
+}
+
+/// The pair kernel: rows `rows` of the list, forces added to `fx`, `fy`
+/// at index `particle − offset` (a chunk's buffer, or the whole arrays).
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn pair_rows<L: NormalForce>(
+    law: &L,
+    p: &Particles,
+    list: &VerletList,
+    rows: std::ops::Range<usize>,
+    offset: usize,
+    fx: &mut [Real],
+    fy: &mut [Real],
+    mut contacts: Option<&mut [u32]>,
+) -> Real {
+    let (x, y, vx, vy, a) = (&p.x[..], &p.y[..], &p.vx[..], &p.vy[..], &p.radius[..]);
     let mut energy = 0.0;
-    for i in 0..n {
+    for i in rows {
         let (xi, yi, vxi, vyi, ai) = (x[i], y[i], vx[i], vy[i], a[i]);
         let (mut fxi, mut fyi) = (0.0, 0.0);
         let row = &list.nbr[list.start[i] as usize..list.start[i + 1] as usize];
@@ -362,17 +517,17 @@ pub fn add_contact_forces<L: NormalForce>(
                 let (cx, cy) = (f * nx, f * ny);
                 fxi += cx;
                 fyi += cy;
-                fx[j] -= cx;
-                fy[j] -= cy;
+                fx[j - offset] -= cx;
+                fy[j - offset] -= cy;
                 energy += law.energy(overlap);
                 if let Some(c) = contacts.as_deref_mut() {
-                    c[i] += 1;
-                    c[j] += 1;
+                    c[i - offset] += 1;
+                    c[j - offset] += 1;
                 }
             }
         }
-        fx[i] += fxi;
-        fy[i] += fyi;
+        fx[i - offset] += fxi;
+        fy[i - offset] += fyi;
     }
     energy
 }

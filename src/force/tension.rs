@@ -215,27 +215,30 @@ pub struct ClampPlacement {
 
 /// Add `−T_i Σ_s Δ_s/d_s` to (fx, fy).
 pub fn add_tension_forces(p: &Particles, clamp: &ClampPlacement, fx: &mut [Real], fy: &mut [Real]) {
-    let z2 = clamp.z * clamp.z;
-    let cy = clamp.centroid_y;
     let n = p.len();
-    let (x, y, t) = (&p.x[..n], &p.y[..n], &p.tension[..n]);
-    let (lx, ly, rx, ry) = (
-        &p.clamp_left_x[..n],
-        &p.clamp_left_y[..n],
-        &p.clamp_right_x[..n],
-        &p.clamp_right_y[..n],
-    );
     let (fx, fy) = (&mut fx[..n], &mut fy[..n]);
     for i in 0..n {
-        let dxl = x[i] - lx[i];
-        let dyl = y[i] - (cy + ly[i]);
-        let dxr = x[i] - rx[i];
-        let dyr = y[i] - (cy + ry[i]);
-        let inv_l = 1.0 / (dxl * dxl + dyl * dyl + z2).sqrt();
-        let inv_r = 1.0 / (dxr * dxr + dyr * dyr + z2).sqrt();
-        fx[i] -= t[i] * (dxl * inv_l + dxr * inv_r);
-        fy[i] -= t[i] * (dyl * inv_l + dyr * inv_r);
+        let (tx, ty) = tension_force(p, clamp, i);
+        fx[i] += tx;
+        fy[i] += ty;
     }
+}
+
+/// The tension force `−T_i Σ_s Δ_s/d_s` on particle i.
+#[inline(always)]
+pub fn tension_force(p: &Particles, clamp: &ClampPlacement, i: usize) -> (Real, Real) {
+    let z2 = clamp.z * clamp.z;
+    let (x, y, t) = (p.x[i], p.y[i], p.tension[i]);
+    let dxl = x - p.clamp_left_x[i];
+    let dyl = y - (clamp.centroid_y + p.clamp_left_y[i]);
+    let dxr = x - p.clamp_right_x[i];
+    let dyr = y - (clamp.centroid_y + p.clamp_right_y[i]);
+    let inv_l = 1.0 / (dxl * dxl + dyl * dyl + z2).sqrt();
+    let inv_r = 1.0 / (dxr * dxr + dyr * dyr + z2).sqrt();
+    (
+        -t * (dxl * inv_l + dxr * inv_r),
+        -t * (dyl * inv_l + dyr * inv_r),
+    )
 }
 
 /// Free lengths `(d_left, d_right)` of particle i.

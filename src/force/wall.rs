@@ -13,11 +13,17 @@ pub fn add_wall_forces<L: NormalForce>(law: &L, p: &Particles, fy: &mut [Real]) 
     let fy = &mut fy[..n];
     let mut energy = 0.0;
     for i in 0..n {
-        let overlap = a[i] - y[i];
-        if overlap > 0.0 {
-            fy[i] += law.force(overlap, -vy[i]);
-            energy += law.energy(overlap);
+        if let Some((f, e)) = bar_force(law, y[i], vy[i], a[i]) {
+            fy[i] += f;
+            energy += e;
         }
     }
     energy
+}
+
+/// The bar's normal force on one particle and the energy stored, if it touches.
+#[inline(always)]
+pub fn bar_force<L: NormalForce>(law: &L, y: Real, vy: Real, radius: Real) -> Option<(Real, Real)> {
+    let overlap = radius - y;
+    (overlap > 0.0).then(|| (law.force(overlap, -vy), law.energy(overlap)))
 }

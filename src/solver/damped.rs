@@ -3,7 +3,8 @@
 //! `window` steps falls below `energy_tolerance` (MODEL.md §6).
 
 use super::{
-    Divergence, HistoryPoint, REFRESH_EVERY, REFRESH_SETTLED, RelaxContext, RelaxOutcome, residual,
+    Divergence, HistoryPoint, REFRESH_EVERY, REFRESH_SETTLED, RelaxContext, RelaxOutcome,
+    kick_drift, residual,
 };
 use crate::force::ForceField;
 use crate::math::Real;
@@ -34,21 +35,13 @@ impl DampedDynamics {
     ) -> (Real, Real) {
         let dt = self.time_step;
         let half = 0.5 * dt;
-        for i in 0..p.len() {
-            p.vx[i] += half * p.fx[i] * p.inv_mass[i];
-            p.vy[i] += half * p.fy[i] * p.inv_mass[i];
-            p.x[i] += dt * p.vx[i];
-            p.y[i] += dt * p.vy[i];
-        }
-        list.update(p);
-        let totals = field.compute(p, list);
-        let mut kinetic = 0.0;
-        for i in 0..p.len() {
-            p.vx[i] += half * p.fx[i] * p.inv_mass[i];
-            p.vy[i] += half * p.fy[i] * p.inv_mass[i];
-            kinetic += p.mass[i] * (p.vx[i] * p.vx[i] + p.vy[i] * p.vy[i]);
-        }
-        (0.5 * kinetic, totals.potential)
+        kick_drift(p, list, half, dt);
+        let (totals, acc) = field.compute_then(p, list, |fx, fy, vx, vy, inv_m, m| {
+            *vx += half * fx * inv_m;
+            *vy += half * fy * inv_m;
+            [m * (*vx * *vx + *vy * *vy), 0.0, 0.0, 0.0]
+        });
+        (0.5 * acc[0], totals.potential)
     }
 
     pub fn relax(

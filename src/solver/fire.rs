@@ -4,7 +4,9 @@
 //! residual force is below `force_tolerance` × the mean external load per
 //! particle (MODEL.md §6).
 
-use super::{Divergence, HistoryPoint, REFRESH_EVERY, RelaxContext, RelaxOutcome, residual};
+use super::{
+    Divergence, HistoryPoint, REFRESH_EVERY, RelaxContext, RelaxOutcome, kick_drift, residual,
+};
 use crate::force::ForceField;
 use crate::math::Real;
 use crate::neighbor::VerletList;
@@ -73,7 +75,12 @@ impl Fire {
         if let Some(f) = field.wall_friction.as_mut() {
             f.time_step = self.time_step;
         }
-        field.compute(p, list);
+        // F·v and max |F|² of the current forces, from the force pass itself.
+        let power_and_worst =
+            |fx: Real, fy: Real, vx: &mut Real, vy: &mut Real, _: Real, _: Real| {
+                [fx * *vx + fy * *vy, 0.0, 0.0, fx * fx + fy * fy]
+            };
+        let (_, mut acc) = field.compute_then(p, list, power_and_worst);
         let mut dt = self.time_step;
         let mut alpha = self.alpha_start;
         let (mut downhill, mut uphill) = (0u64, 0u64);
@@ -81,13 +88,7 @@ impl Fire {
         let tol2 = (self.force_tolerance * ctx.reference_load).powi(2);
         let mut measure = residual(p, ctx.reference_load);
         for it in 1..=self.max_steps {
-            // Power P = F·v and the convergence test of the current forces in one pass.
-            let mut power = 0.0;
-            let mut worst: Real = 0.0;
-            for i in 0..n {
-                power += p.fx[i] * p.vx[i] + p.fy[i] * p.vy[i];
-                worst = worst.max(p.fx[i] * p.fx[i] + p.fy[i] * p.fy[i]);
-            }
+            let (power, worst) = (acc[0], acc[3]);
             measure = worst.sqrt() / ctx.reference_load;
             if worst < tol2 {
                 // Converged, unless refreshing F_a moves the target: then
@@ -96,7 +97,7 @@ impl Fire {
                     out.converged = true;
                     break;
                 }
-                field.compute(p, list);
+                acc = field.compute_then(p, list, power_and_worst).1;
                 if residual(p, ctx.reference_load) < self.force_tolerance {
                     out.converged = true;
                     break;
@@ -127,34 +128,45 @@ impl Fire {
                 }
                 p.stop();
             }
-            // Semi-implicit Euler with FIRE mixing.
-            let (mut v2, mut f2) = (0.0, 0.0);
-            for i in 0..n {
-                p.vx[i] += dt * p.fx[i] * p.inv_mass[i];
-                p.vy[i] += dt * p.fy[i] * p.inv_mass[i];
-                v2 += p.vx[i] * p.vx[i] + p.vy[i] * p.vy[i];
-                f2 += p.fx[i] * p.fx[i] + p.fy[i] * p.fy[i];
-            }
+            // Semi-implicit Euler with FIRE mixing: kick, norms, mix, drift.
+            let norms = {
+                let (fx, fy, inv_m) = (&p.fx, &p.fy, &p.inv_mass);
+                crate::parallel::for_chunks(&list.chunks, [&mut p.vx, &mut p.vy], |c, [vx, vy]| {
+                    let (mut v2, mut f2) = (0.0, 0.0);
+                    for l in 0..c.len() {
+                        let k = c.start + l;
+                        vx[l] += dt * fx[k] * inv_m[k];
+                        vy[l] += dt * fy[k] * inv_m[k];
+                        v2 += vx[l] * vx[l] + vy[l] * vy[l];
+                        f2 += fx[k] * fx[k] + fy[k] * fy[k];
+                    }
+                    [v2, f2, 0.0, 0.0]
+                })
+            };
+            let [v2, f2, _, _] = crate::parallel::combine_all(&norms);
             let mix = if f2 > 0.0 {
                 alpha * (v2 / f2).sqrt()
             } else {
                 0.0
             };
             let keep = 1.0 - alpha;
-            for i in 0..n {
-                p.vx[i] = keep * p.vx[i] + mix * p.fx[i];
-                p.vy[i] = keep * p.vy[i] + mix * p.fy[i];
-                p.x[i] += dt * p.vx[i];
-                p.y[i] += dt * p.vy[i];
+            {
+                let (fx, fy) = (&p.fx, &p.fy);
+                crate::parallel::for_chunks(&list.chunks, [&mut p.vx, &mut p.vy], |c, [vx, vy]| {
+                    for l in 0..c.len() {
+                        vx[l] = keep * vx[l] + mix * fx[c.start + l];
+                        vy[l] = keep * vy[l] + mix * fy[c.start + l];
+                    }
+                });
             }
-            list.update(p);
+            kick_drift(p, list, 0.0, dt);
             if it % REFRESH_EVERY == 0 {
                 field.refresh(p, list);
             }
             if let Some(f) = field.wall_friction.as_mut() {
                 f.time_step = dt;
             }
-            field.compute(p, list);
+            acc = field.compute_then(p, list, power_and_worst).1;
             if it % ctx.guard.every == 0 {
                 ctx.guard.check(p, list, it)?;
             }

@@ -155,6 +155,49 @@ pub const REFRESH_EVERY: u64 = 1000;
 /// A refresh that changes F_a by less than this counts as settled.
 pub const REFRESH_SETTLED: Real = 1e-3;
 
+/// Move every particle: optionally kick `v += kick · F/m`, then
+/// `x += dt v`; rebuild the neighbour list when some particle moved more
+/// than half the skin (checked in the same parallel pass).
+pub(crate) fn kick_drift(p: &mut Particles, list: &mut VerletList, kick: Real, dt: Real) {
+    debug_assert_eq!(
+        list.chunks.last().map_or(0, |c| c.end),
+        p.len(),
+        "list built for these particles"
+    );
+    let limit = list.displacement_limit2();
+    let moved = {
+        let (xr, yr) = list.reference();
+        let (fx, fy, inv_m) = (&p.fx, &p.fy, &p.inv_mass);
+        crate::parallel::for_chunks(
+            &list.chunks,
+            [&mut p.x, &mut p.y, &mut p.vx, &mut p.vy],
+            |c, [x, y, vx, vy]| {
+                let mut worst: Real = 0.0;
+                for l in 0..c.len() {
+                    let k = c.start + l;
+                    vx[l] += kick * fx[k] * inv_m[k];
+                    vy[l] += kick * fy[k] * inv_m[k];
+                    x[l] += dt * vx[l];
+                    y[l] += dt * vy[l];
+                    let (dx, dy) = (x[l] - xr[k], y[l] - yr[k]);
+                    let d2 = dx * dx + dy * dy;
+                    worst = if d2.is_nan() {
+                        Real::INFINITY
+                    } else {
+                        worst.max(d2)
+                    };
+                }
+                worst
+            },
+        )
+        .into_iter()
+        .fold(0.0, Real::max)
+    };
+    if moved > limit {
+        list.rebuild(p);
+    }
+}
+
 /// Largest |F_i| over the reference load.
 pub(crate) fn residual(p: &Particles, reference_load: Real) -> Real {
     let mut worst: Real = 0.0;

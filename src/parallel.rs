@@ -1,0 +1,156 @@
+//! Deterministic data parallelism over fixed chunks of particles.
+//!
+//! The particles (sorted by cell) are cut into chunks whose bounds depend
+//! on N only — never on the number of threads — and every reduction adds
+//! per-chunk partial results in chunk order. So a run gives the same bits
+//! with 1, 2 or 16 threads (a test checks it). Small systems are one chunk
+//! and run inline without touching the thread pool.
+
+use rayon::prelude::*;
+
+use crate::math::Real;
+
+/// Particles per chunk, roughly: large enough that a chunk's work (~40 µs
+/// at N = 1500) dwarfs the cost of handing it to a thread.
+pub const CHUNK_TARGET: usize = 1500;
+/// Upper bound on the chunk count (keeps per-chunk buffers small).
+pub const MAX_CHUNKS: usize = 64;
+
+/// A contiguous range of particles; `reach` is one past the largest
+/// neighbour index of any pair whose first particle is in the chunk.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Chunk {
+    pub start: usize,
+    pub end: usize,
+    pub reach: usize,
+}
+
+impl Chunk {
+    pub fn len(&self) -> usize {
+        self.end - self.start
+    }
+    pub fn is_empty(&self) -> bool {
+        self.end == self.start
+    }
+}
+
+/// Chunk bounds for `n` particles (reach = end until a list sets it).
+pub fn chunks_for(n: usize) -> Vec<Chunk> {
+    let count = (n / CHUNK_TARGET).clamp(1, MAX_CHUNKS);
+    (0..count)
+        .map(|c| {
+            let start = c * n / count;
+            let end = (c + 1) * n / count;
+            Chunk {
+                start,
+                end,
+                reach: end,
+            }
+        })
+        .collect()
+}
+
+/// Run `f` on every chunk index, in parallel when there are several, and
+/// return the results in chunk order.
+pub fn map_chunks<R: Send>(count: usize, f: impl Fn(usize) -> R + Sync + Send) -> Vec<R> {
+    if count <= 1 {
+        (0..count).map(f).collect()
+    } else {
+        (0..count).into_par_iter().map(f).collect()
+    }
+}
+
+/// Split `v` into the disjoint slices of `chunks`.
+pub fn split_mut<'a, T>(mut v: &'a mut [T], chunks: &[Chunk]) -> Vec<&'a mut [T]> {
+    let mut out = Vec::with_capacity(chunks.len());
+    let mut at = 0;
+    for c in chunks {
+        let (head, tail) = v.split_at_mut(c.end - at);
+        out.push(&mut head[c.start - at..]);
+        v = tail;
+        at = c.end;
+    }
+    out
+}
+
+/// Four accumulators with fixed combination rules: the first three add,
+/// the last takes the maximum (e.g. Σ F·v, Σ v², Σ F², max |F|²).
+pub type Acc = [Real; 4];
+
+pub fn combine(a: Acc, b: Acc) -> Acc {
+    [a[0] + b[0], a[1] + b[1], a[2] + b[2], a[3].max(b[3])]
+}
+
+/// Combine per-chunk accumulators in chunk order.
+pub fn combine_all(parts: &[Acc]) -> Acc {
+    parts.iter().fold([0.0; 4], |a, &b| combine(a, b))
+}
+
+/// Run `f` on every chunk with that chunk's slices of the `arrays` (index
+/// `k − chunk.start`), in parallel when there are several chunks; results
+/// in chunk order. Read-only data is captured by `f` and indexed globally.
+pub fn for_chunks<'a, const M: usize, R: Send>(
+    chunks: &[Chunk],
+    arrays: [&'a mut [Real]; M],
+    f: impl Fn(&Chunk, [&mut [Real]; M]) -> R + Sync + Send,
+) -> Vec<R> {
+    let mut per: Vec<Vec<&'a mut [Real]>> =
+        (0..chunks.len()).map(|_| Vec::with_capacity(M)).collect();
+    for a in arrays {
+        for (c, s) in split_mut(a, chunks).into_iter().enumerate() {
+            per[c].push(s);
+        }
+    }
+    let items: Vec<(usize, [&'a mut [Real]; M])> = per
+        .into_iter()
+        .map(|v| {
+            v.try_into()
+                .unwrap_or_else(|_| unreachable!("M slices per chunk"))
+        })
+        .enumerate()
+        .collect();
+    if chunks.len() <= 1 {
+        items.into_iter().map(|(c, s)| f(&chunks[c], s)).collect()
+    } else {
+        items
+            .into_par_iter()
+            .map(|(c, s)| f(&chunks[c], s))
+            .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn chunks_cover_the_range_and_depend_on_n_only() {
+        for n in [0usize, 1, 500, 1499, 3000, 30_000, 1_000_000] {
+            let c = chunks_for(n);
+            assert_eq!(c[0].start, 0);
+            assert_eq!(c.last().unwrap().end, n);
+            assert!(c.windows(2).all(|w| w[0].end == w[1].start));
+            assert!(c.len() <= MAX_CHUNKS);
+        }
+        assert_eq!(chunks_for(3000).len(), 2);
+        assert_eq!(chunks_for(500).len(), 1);
+        let mut v: Vec<usize> = (0..10).collect();
+        let parts = split_mut(
+            &mut v,
+            &[
+                Chunk {
+                    start: 0,
+                    end: 4,
+                    reach: 4,
+                },
+                Chunk {
+                    start: 4,
+                    end: 10,
+                    reach: 10,
+                },
+            ],
+        );
+        assert_eq!(parts[0], &[0, 1, 2, 3]);
+        assert_eq!(parts[1], &[4, 5, 6, 7, 8, 9]);
+    }
+}
