@@ -3,10 +3,11 @@
 //!
 //! Physics modules (no I/O): [`geometry`], [`tow`], [`particles`],
 //! [`neighbor`], [`force`], [`numerics`], [`solver`], [`observables`],
-//! [`wilson`], [`simulation`]. Input and output: [`case`], [`io`].
+//! [`fields`], [`wilson`], [`simulation`]. Input and output: [`case`], [`io`].
 
 pub mod math;
 
+pub mod fields;
 pub mod force;
 pub mod geometry;
 pub mod neighbor;

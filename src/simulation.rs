@@ -125,6 +125,9 @@ pub struct HeightResult {
     pub virtual_damping: Real,
     #[serde(skip)]
     pub history: Vec<HistoryPoint>,
+    /// Continuum-field statistics (MODEL.md §7), when computed (see [`crate::fields`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub fields: Option<crate::fields::FieldSummary>,
 }
 
 /// One particle of an equilibrium, in filament order (for `particles.csv`).
@@ -331,6 +334,7 @@ impl Simulation {
             balance,
             virtual_damping: field.virtual_damping,
             history: outcome.history,
+            fields: None,
         })
     }
 

@@ -3,6 +3,7 @@
 //! slot in beside these). This module holds the hot loop of the engine.
 
 pub mod contact;
+pub mod contacts;
 pub mod tension;
 pub mod wall;
 
@@ -74,6 +75,18 @@ impl ForceField {
         p.fx = fx;
         p.fy = fy;
         ForceTotals { potential }
+    }
+
+    /// Every particle–particle and particle–bar contact with its force
+    /// vector, contact point and branch vectors, from the same laws as
+    /// [`ForceField::compute`] (see [`contacts::enumerate`]). Call it on
+    /// [`ForceField::without_dissipation`] for the static forces.
+    pub fn contacts(&self, p: &Particles, list: &VerletList) -> Vec<contacts::Contact> {
+        match (self.contact, self.wall) {
+            (NormalLaw::LinearSpringDashpot(c), NormalLaw::LinearSpringDashpot(w)) => {
+                contacts::enumerate(&c, &w, p, list)
+            }
+        }
     }
 
     /// The forces split by origin, per particle (outputs, `towspread forces`).
