@@ -145,14 +145,40 @@ pub struct Output {
     pub history: bool,
     /// Iterations between history points.
     pub history_every: u64,
+    /// Compute the continuum fields (MODEL.md §7) per height: write
+    /// `h_<h>mm/fields.csv`, `h_<h>mm/cg.csv` and their statistics in `summary.json`.
+    pub fields: bool,
+    /// Coarse-graining kernel width w, in mean particle radii.
+    pub cg_width_radii: Real,
+    /// Coarse-graining grid spacing, in mean particle radii (at most the width).
+    pub cg_spacing_radii: Real,
+    /// Voronoi cells reaching farther than this many radii from their centre are left out.
+    pub voronoi_reach_radii: Real,
 }
 
 impl Default for Output {
     fn default() -> Self {
+        let f = crate::fields::FieldSettings::default();
         Self {
             particles: true,
             history: true,
             history_every: 200,
+            fields: true,
+            cg_width_radii: f.cg_width_radii,
+            cg_spacing_radii: f.cg_spacing_radii,
+            voronoi_reach_radii: f.voronoi_reach,
+        }
+    }
+}
+
+impl Output {
+    /// The field settings of these keys (the cut-off stays at 3 widths).
+    pub fn field_settings(&self) -> crate::fields::FieldSettings {
+        crate::fields::FieldSettings {
+            cg_width_radii: self.cg_width_radii,
+            cg_spacing_radii: self.cg_spacing_radii,
+            voronoi_reach: self.voronoi_reach_radii,
+            ..Default::default()
         }
     }
 }
@@ -381,6 +407,28 @@ impl Case {
                 "a positive number of iterations (or output.history = false)",
             ));
         }
+        let o = &self.output;
+        positive("output.cg_width_radii", o.cg_width_radii)?;
+        if !(o.cg_spacing_radii.is_finite()
+            && o.cg_spacing_radii > 0.0
+            && o.cg_spacing_radii <= o.cg_width_radii)
+        {
+            return Err(invalid(
+                "output.cg_spacing_radii",
+                o.cg_spacing_radii,
+                &format!(
+                    "a positive spacing at most output.cg_width_radii = {} (the grid must resolve the kernel)",
+                    o.cg_width_radii
+                ),
+            ));
+        }
+        if !(o.voronoi_reach_radii.is_finite() && o.voronoi_reach_radii > 1.0) {
+            return Err(invalid(
+                "output.voronoi_reach_radii",
+                o.voronoi_reach_radii,
+                "a number of radii > 1",
+            ));
+        }
         // Geometry: β must exist and stay below 90° at every height.
         for &h in s
             .heights_mm
@@ -500,6 +548,32 @@ mod tests {
         assert_eq!(c.setup.heights_mm, vec![5.0, 10.0]);
         assert_eq!(c.solver.method, Method::Fire);
         assert_eq!(c.name, "my run");
+    }
+
+    #[test]
+    fn field_keys_default_and_validate() {
+        let c = Case::default_case(&[]).unwrap();
+        assert!(c.output.fields);
+        assert_eq!(
+            c.output.field_settings(),
+            crate::fields::FieldSettings::default()
+        );
+        let c = Case::default_case(&[
+            "output.cg_width_radii=2".into(),
+            "output.cg_spacing_radii=0.25".into(),
+        ])
+        .unwrap();
+        assert_eq!(c.output.field_settings().cg_width_radii, 2.0);
+        assert_eq!(c.output.field_settings().cg_spacing_radii, 0.25);
+        for bad in [
+            "output.cg_width_radii=0",
+            "output.cg_spacing_radii=1.5",
+            "output.voronoi_reach_radii=0.5",
+        ] {
+            let e = Case::default_case(&[bad.into()]).unwrap_err().to_string();
+            let key = bad.split('=').next().unwrap();
+            assert!(e.contains(key), "{bad}: {e}");
+        }
     }
 
     #[test]

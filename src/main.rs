@@ -9,10 +9,10 @@ use clap::{Parser, Subcommand};
 use towspread::case::{Case, CaseError};
 use towspread::geometry::BarGeometry;
 use towspread::io::summary::{Protocol, Summary, to_json};
-use towspread::io::{csvfiles, height_dir, write_atomic};
+use towspread::io::{csvfiles, fieldfiles, height_dir, write_atomic};
 use towspread::math::{MM, Real};
 use towspread::simulation::{HeightResult, Simulation, SimulationError};
-use towspread::{bench, wilson};
+use towspread::{bench, fields, wilson};
 
 #[derive(Parser)]
 #[command(
@@ -255,7 +255,7 @@ fn run(
     }
     let mut results: Vec<HeightResult> = Vec::new();
     for k in 0..case.setup.heights_mm.len() {
-        let r = match sim.run_height(k) {
+        let mut r = match sim.run_height(k) {
             Ok(r) => r,
             Err(e) => {
                 write(
@@ -277,6 +277,13 @@ fn run(
         }
         if case.output.history {
             write(&dir.join("history.csv"), &csvfiles::history_csv(&r.history))?;
+        }
+        if case.output.fields {
+            let f = fields::of_simulation(&sim, r.h_mm * MM, &case.output.field_settings())
+                .map_err(Failure::runtime)?;
+            write(&dir.join("fields.csv"), &fieldfiles::fields_csv(&f))?;
+            write(&dir.join("cg.csv"), &fieldfiles::cg_csv(&f.cg))?;
+            r.fields = Some(f.summary);
         }
         if !quiet {
             println!("{}", table_row(&r));

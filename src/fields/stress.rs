@@ -75,7 +75,7 @@ impl Tensor2 {
 
     /// Pressure `P = −(σ_1 + σ_2)/2` (positive in compression).
     pub fn pressure(&self) -> Real {
-        -self.mean()
+        0.0 - self.mean() // (not −mean: no "-0" for an empty tensor)
     }
 
     /// Deviatoric stress `s = σ − σ_m I` (components xx, yy; s_xx + s_yy = 0).

@@ -1,7 +1,8 @@
 //! Files: atomic writes, `summary.json`, `spread.csv`, `particles.csv`,
-//! `history.csv`, and reading a positions CSV.
+//! `history.csv`, `fields.csv`, `cg.csv`, and reading a positions CSV.
 
 pub mod csvfiles;
+pub mod fieldfiles;
 pub mod summary;
 
 use std::io::Write;
