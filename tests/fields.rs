@@ -391,3 +391,64 @@ fn run_writes_the_field_files() {
     }
     assert_eq!(summary["case"]["output"]["fields"], false);
 }
+
+/// Thesis §4.5: a bidisperse tow's pressure field is more inhomogeneous
+/// (higher coefficient of variation of P over interior particles) and
+/// carries far more shear stress than the monodisperse one. Here
+/// "bidisperse 2" (R_s = 0.9, n_1 = 0.5, same ⟨a⟩) against monodisperse,
+/// 500 particles at h = 5 mm, both from the same kind of starting bundle
+/// (measured: CV 0.60 vs 0.47, ⟨|τ_xy|⟩ 0.047 vs 0.0048 MPa; more seeds
+/// and R_s = 0.973 in docs/fields.md).
+#[test]
+fn bidisperse_pressure_is_more_inhomogeneous_than_monodisperse() {
+    use rand::SeedableRng;
+    use rand::seq::SliceRandom;
+    let case = Case::default_case(&[
+        "model.particles=500".into(),
+        "setup.heights_mm=[5]".into(),
+        "output.history=false".into(),
+        "solver.force_tolerance=1e-4".into(),
+    ])
+    .unwrap();
+    let summary = |ratio: Real| {
+        let n = 500;
+        let mean = case.spec().material.particle_radius(n);
+        let a2 = mean / (0.5 * ratio + 0.5);
+        let mut radii: Vec<Real> = (0..n)
+            .map(|k| if k < n / 2 { ratio * a2 } else { a2 })
+            .collect();
+        radii.shuffle(&mut rand_chacha::ChaCha8Rng::seed_from_u64(1));
+        let pos = towspread::tow::hex_bundle(&radii);
+        let state = (
+            pos.iter().map(|p| p.x).collect(),
+            pos.iter().map(|p| p.y).collect(),
+            radii,
+        );
+        let mut sim = Simulation::with_state(case.spec(), Some(state)).unwrap();
+        assert!(sim.run().unwrap()[0].converged);
+        fields::of_simulation(&sim, 5.0 * MM, &FieldSettings::default())
+            .unwrap()
+            .summary
+    };
+    let mono = summary(1.0);
+    let bi = summary(0.9);
+    let (cm, cb) = (mono.pressure_cv.unwrap(), bi.pressure_cv.unwrap());
+    assert!(
+        cb > 1.15 * cm,
+        "CV of P: bidisperse {cb} vs monodisperse {cm}"
+    );
+    let (tm, tb) = (
+        mono.shear_mean_abs_mpa.unwrap(),
+        bi.shear_mean_abs_mpa.unwrap(),
+    );
+    assert!(
+        tb > 4.0 * tm,
+        "⟨|τ_xy|⟩: bidisperse {tb} vs monodisperse {tm}"
+    );
+    // Same load, similar mean pressure (the pressure level is set by the tension).
+    let (pm, pb) = (
+        mono.pressure_mean_mpa.unwrap(),
+        bi.pressure_mean_mpa.unwrap(),
+    );
+    assert!((pb - pm).abs() < 0.1 * pm, "⟨P⟩ {pb} vs {pm}");
+}

@@ -87,6 +87,29 @@ pub struct CgFields {
     pub quadrature_error: Real,
 }
 
+impl CgFields {
+    /// σ at `r` by bilinear interpolation between grid points (zero
+    /// outside the grid).
+    pub fn stress_at(&self, r: Vec2) -> Tensor2 {
+        let g = &self.grid;
+        let fx = (r.x - g.x0) / g.spacing;
+        let fy = (r.y - g.y0) / g.spacing;
+        if !(fx >= 0.0 && fy >= 0.0) || g.nx < 2 || g.ny < 2 {
+            return Tensor2::default();
+        }
+        let (ix, iy) = (fx.floor() as usize, fy.floor() as usize);
+        if ix + 1 >= g.nx || iy + 1 >= g.ny {
+            return Tensor2::default();
+        }
+        let (tx, ty) = (fx - ix as Real, fy - iy as Real);
+        let k = iy * g.nx + ix;
+        self.stress[k].scaled((1.0 - tx) * (1.0 - ty))
+            + self.stress[k + 1].scaled(tx * (1.0 - ty))
+            + self.stress[k + g.nx].scaled((1.0 - tx) * ty)
+            + self.stress[k + g.nx + 1].scaled(tx * ty)
+    }
+}
+
 /// Coarse-grain `disks` and `branches` with `kernel` on a grid of spacing
 /// `spacing` that covers their whole support.
 pub fn coarse_grain(
@@ -258,6 +281,39 @@ mod tests {
                 assert!((a - b).abs() < 1e-12 * e.xx.abs(), "{a} vs {b}");
             }
         }
+    }
+
+    #[test]
+    fn interpolation_reproduces_a_bilinear_field() {
+        let grid = Grid {
+            x0: -1.0,
+            y0: 2.0,
+            spacing: 0.5,
+            nx: 5,
+            ny: 4,
+        };
+        let f = |p: Vec2| 3.0 + 2.0 * p.x - p.y + 0.5 * p.x * p.y;
+        let cg = CgFields {
+            grid,
+            kernel: Gaussian::new(1.0, 3.0),
+            volume_fraction: vec![0.0; grid.len()],
+            stress: (0..grid.len())
+                .map(|k| Tensor2 {
+                    yy: f(grid.point(k)),
+                    ..Default::default()
+                })
+                .collect(),
+            quadrature_error: 0.0,
+        };
+        for p in [
+            Vec2::new(-0.8, 2.1),
+            Vec2::new(0.74, 3.3),
+            Vec2::new(0.0, 2.5),
+        ] {
+            assert!((cg.stress_at(p).yy - f(p)).abs() < 1e-12);
+        }
+        assert_eq!(cg.stress_at(Vec2::new(-2.0, 2.5)).yy, 0.0);
+        assert_eq!(cg.stress_at(Vec2::new(0.0, 9.0)).yy, 0.0);
     }
 
     /// A single point's field is the kernel itself (up to the tiny
