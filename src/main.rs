@@ -279,7 +279,7 @@ fn run(
             write(&dir.join("history.csv"), &csvfiles::history_csv(&r.history))?;
         }
         if case.output.fields {
-            let f = fields::of_simulation(&sim, r.h_mm * MM, &case.output.field_settings())
+            let f = fields::of_simulation(&sim, sim.spec.heights[k], &case.output.field_settings())
                 .map_err(Failure::runtime)?;
             write(&dir.join("fields.csv"), &fieldfiles::fields_csv(&f))?;
             write(&dir.join("cg.csv"), &fieldfiles::cg_csv(&f.cg))?;

@@ -219,6 +219,13 @@ pub fn compute(
     let started = Instant::now();
     let n = p.len();
     let order = p.order_by_id();
+    assert!(
+        order
+            .iter()
+            .enumerate()
+            .all(|(k, &s)| p.id[s] as usize == k),
+        "particle ids must be 0..N"
+    );
     // Contacts per unit length, indices as filament ids.
     let mut lines = contacts::per_unit_length(&field.contacts(p, list), contact_length);
     for c in &mut lines {
