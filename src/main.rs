@@ -10,10 +10,10 @@ use rayon::prelude::*;
 use towspread::case::{Case, CaseError};
 use towspread::geometry::BarGeometry;
 use towspread::io::summary::{Protocol, Summary, to_json};
-use towspread::io::{csvfiles, height_dir, write_atomic};
+use towspread::io::{csvfiles, fieldfiles, height_dir, write_atomic};
 use towspread::math::{MM, Real};
 use towspread::simulation::{HeightResult, Simulation, SimulationError};
-use towspread::{bench, wilson};
+use towspread::{bench, fields, wilson};
 
 #[derive(Parser)]
 #[command(
@@ -325,7 +325,7 @@ fn run_case(
     }
     let mut results: Vec<HeightResult> = Vec::new();
     for k in 0..case.setup.heights_mm.len() {
-        let r = match sim.run_height(k) {
+        let mut r = match sim.run_height(k) {
             Ok(r) => r,
             Err(e) => {
                 write(
@@ -353,6 +353,13 @@ fn run_case(
                 "warning: {label} h = {} mm did not converge within solver.max_steps = {}",
                 r.h_mm, case.solver.max_steps
             );
+        }
+        if case.output.fields {
+            let f = fields::of_simulation(&sim, sim.spec.heights[k], &case.output.field_settings())
+                .map_err(Failure::runtime)?;
+            write(&dir.join("fields.csv"), &fieldfiles::fields_csv(&f))?;
+            write(&dir.join("cg.csv"), &fieldfiles::cg_csv(&f.cg))?;
+            r.fields = Some(f.summary);
         }
         if !quiet {
             println!("{}", table_row(&r));

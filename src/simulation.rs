@@ -137,6 +137,9 @@ pub struct HeightResult {
     pub cohesion_reference_n: Real,
     #[serde(skip)]
     pub history: Vec<HistoryPoint>,
+    /// Continuum-field statistics (MODEL.md §7), when computed (see [`crate::fields`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub fields: Option<crate::fields::FieldSummary>,
 }
 
 /// One particle of an equilibrium, in filament order (for `particles.csv`).
@@ -375,6 +378,7 @@ impl Simulation {
             virtual_damping: field.virtual_damping,
             cohesion_reference_n: field.cohesion.reference_force,
             history: outcome.history,
+            fields: None,
         })
     }
 

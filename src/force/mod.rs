@@ -3,6 +3,7 @@
 //! slot in beside these). This module holds the hot loop of the engine.
 
 pub mod contact;
+pub mod contacts;
 pub mod tension;
 pub mod wall;
 
@@ -348,6 +349,36 @@ impl ForceField {
         } else {
             (new - old).abs() / new.abs().max(old.abs())
         }
+    }
+
+    /// Every particle–particle and particle–bar contact with its force
+    /// vector, contact point and branch vectors, from the same laws as
+    /// [`ForceField::compute`] (see [`contacts::enumerate`]). Call it on
+    /// [`ForceField::without_dissipation`] for the static forces.
+    /// Cohesion is part of each pair's force; bar friction is the bar
+    /// contact's tangential force.
+    pub fn contacts(&self, p: &Particles, list: &VerletList) -> Vec<contacts::Contact> {
+        let attraction = self.cohesion.attraction();
+        let mut out = match (self.contact, self.wall) {
+            (NormalLaw::LinearSpringDashpot(c), NormalLaw::LinearSpringDashpot(w))
+                if attraction == 0.0 =>
+            {
+                contacts::enumerate(&c, &w, p, list)
+            }
+            (NormalLaw::LinearSpringDashpot(law), NormalLaw::LinearSpringDashpot(w)) => {
+                contacts::enumerate(&Cohesive { law, attraction }, &w, p, list)
+            }
+        };
+        if self.wall_friction.is_some() {
+            let b = self.breakdown(p, list);
+            for c in out
+                .iter_mut()
+                .filter(|c| c.partner == contacts::Partner::Bar)
+            {
+                c.force.x = b.wall_x[c.i];
+            }
+        }
+        out
     }
 
     /// The forces split by origin, per particle (outputs, `towspread forces`).
