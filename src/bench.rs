@@ -9,16 +9,23 @@ use crate::math::{MM, Real};
 use crate::simulation::Simulation;
 use crate::solver::{DampedDynamics, Relaxer};
 
+pub mod lammps;
+
+/// The case behind [`synthetic_pile`]: the default case at N particles
+/// (with enough filaments that any N is allowed).
+pub fn synthetic_case(n: usize) -> Case {
+    Case::default_case(&[
+        format!("model.particles={n}"),
+        "tow.filaments=100000000".into(),
+    ])
+    .expect("bench case")
+}
+
 /// A synthetic pile on the bar: N particles of the default tow scaled to N,
 /// on a hexagonal slab about √(N/40) layers thick (≈ 2.4 mm wide for any N),
 /// ready for stepping at h = 10 mm.
 pub fn synthetic_pile(n: usize) -> (Simulation, crate::force::ForceField, DampedDynamics) {
-    let case = Case::default_case(&[
-        format!("model.particles={n}"),
-        "tow.filaments=100000000".into(),
-    ])
-    .expect("bench case");
-    let mut spec = case.spec();
+    let mut spec = synthetic_case(n).spec();
     // Keep the real tow's radius scaling: a = a_f √(3000/N).
     spec.material.filament_radius *= (3000.0 / spec.material.filaments as Real).sqrt();
     let a = spec.material.particle_radius(n);
@@ -126,6 +133,18 @@ pub struct BenchReport {
 
 /// Run the benchmark suite; `print` writes a table as it goes.
 pub fn run(sizes: &[usize], work: Real, cases: bool, print: bool) -> BenchReport {
+    run_with(sizes, work, None, cases, print)
+}
+
+/// As [`run`]; `steps` fixes the number of timed steps at every size
+/// (instead of `work / N`), e.g. to match a LAMMPS run step for step.
+pub fn run_with(
+    sizes: &[usize],
+    work: Real,
+    steps: Option<u64>,
+    cases: bool,
+    print: bool,
+) -> BenchReport {
     let threads = rayon::current_num_threads();
     if print {
         println!("threads: {threads}");
@@ -137,7 +156,7 @@ pub fn run(sizes: &[usize], work: Real, cases: bool, print: bool) -> BenchReport
         cases: Vec::new(),
     };
     for &n in sizes {
-        let steps = ((work / n as Real) as u64).max(20);
+        let steps = steps.unwrap_or_else(|| ((work / n as Real) as u64).max(20));
         let t = throughput(n, steps);
         if print {
             println!(

@@ -87,6 +87,17 @@ enum Command {
         /// Print JSON instead of a table.
         #[arg(long)]
         json: bool,
+        /// Time exactly this many steps at every size (after the usual
+        /// warm-up of steps/10), instead of `--work / N`.
+        #[arg(long)]
+        steps: Option<u64>,
+        /// Write the benchmark pile of every size as LAMMPS input
+        /// (bench/lammps/) into DIR, and run nothing.
+        #[arg(long, value_name = "DIR")]
+        export_lammps: Option<PathBuf>,
+        /// Damped steps before the state exported for the force cross-check.
+        #[arg(long, default_value_t = 2000)]
+        check_steps: u64,
     },
 }
 
@@ -143,10 +154,16 @@ fn main() -> ExitCode {
             work,
             no_cases,
             json,
-        } => {
-            bench_cmd(&sizes, work, !no_cases, json);
-            Ok(())
-        }
+            steps,
+            export_lammps,
+            check_steps,
+        } => match export_lammps {
+            Some(dir) => export_lammps_cmd(&dir, &sizes, check_steps),
+            None => {
+                bench_cmd(&sizes, work, steps, !no_cases, json);
+                Ok(())
+            }
+        },
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -502,12 +519,34 @@ fn forces(
     Ok(())
 }
 
-fn bench_cmd(sizes: &[usize], work: f64, cases: bool, json: bool) {
-    let report = bench::run(sizes, work, cases, !json);
+fn bench_cmd(sizes: &[usize], work: f64, steps: Option<u64>, cases: bool, json: bool) {
+    let report = bench::run_with(sizes, work, steps, cases, !json);
     if json {
         println!(
             "{}",
             serde_json::to_string_pretty(&report).expect("bench report serialises")
         );
     }
+}
+
+fn export_lammps_cmd(dir: &Path, sizes: &[usize], check_steps: u64) -> Result<(), Failure> {
+    for &n in sizes {
+        if n < 2 {
+            return Err(Failure::input(format!(
+                "invalid `--sizes` = {n}: at least 2 particles"
+            )));
+        }
+        let f = bench::lammps::export(dir, n, check_steps).map_err(Failure::runtime)?;
+        println!(
+            "N = {n}: {}, {}; check state ({} contacts, {} on the bar): {}, {}, {}",
+            f.data.display(),
+            f.params.display(),
+            f.check_contacts.0,
+            f.check_contacts.1,
+            f.check_data.display(),
+            f.check_positions.display(),
+            f.check_case.display()
+        );
+    }
+    Ok(())
 }

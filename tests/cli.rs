@@ -410,3 +410,50 @@ fn an_output_directory_that_is_a_file_is_refused() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("not a directory"));
     assert_eq!(std::fs::read_to_string(&out).unwrap(), "x");
 }
+
+#[test]
+fn bench_runs_exact_steps_and_exports_lammps_input() {
+    let tmp = tempfile::tempdir().unwrap();
+    let o = towspread(
+        &[
+            "bench",
+            "--sizes",
+            "120",
+            "--steps",
+            "37",
+            "--no-cases",
+            "--json",
+        ],
+        tmp.path(),
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let report: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(report["throughput"][0]["particles"], 120);
+    assert_eq!(report["throughput"][0]["steps"], 37);
+
+    let dir = tmp.path().join("lmp");
+    let o = towspread(
+        &[
+            "bench",
+            "--sizes",
+            "120",
+            "--export-lammps",
+            dir.to_str().unwrap(),
+            "--check-steps",
+            "50",
+        ],
+        tmp.path(),
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for f in [
+        "tow_120.data",
+        "tow_120.params",
+        "check_120.data",
+        "check_120_positions.csv",
+        "check_120.toml",
+    ] {
+        assert!(dir.join(f).is_file(), "{f}");
+    }
+    let data = std::fs::read_to_string(dir.join("tow_120.data")).unwrap();
+    assert!(data.contains("\n120 atoms\n") && data.contains("Atoms # sphere"));
+}

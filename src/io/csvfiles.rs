@@ -177,7 +177,8 @@ pub fn read_positions(path: &Path) -> Result<InitialState, PositionsError> {
     Ok((x, y, r))
 }
 
-/// `towspread forces` output: one row per input row.
+/// `towspread forces` output: one row per input row, every number the
+/// shortest decimal that reads back exactly (for comparisons with other codes).
 pub fn forces_csv(b: &crate::force::ForceBreakdown) -> String {
     let mut s = String::from(
         "fx_contact_n,fy_contact_n,fx_wall_n,fy_wall_n,fx_tension_n,fy_tension_n,fx_total_n,fy_total_n\n",
@@ -186,7 +187,7 @@ pub fn forces_csv(b: &crate::force::ForceBreakdown) -> String {
         let (tx, ty) = b.total(i);
         let _ = writeln!(
             s,
-            "{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e}",
+            "{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e}",
             b.contact_x[i],
             b.contact_y[i],
             b.wall_x[i],
