@@ -75,6 +75,12 @@ print(
 )
 every_l = " ".join(f"{work / r['seconds'] / 1e6:.3f}" for r in lmp)
 every_t = " ".join(f"{r['particle_steps_per_second'] / 1e6:.3f}" for r in tws)
+med_l = work / sorted(r["seconds"] for r in lmp)[repeat // 2]
+med_t = work / sorted(r["seconds"] for r in tws)[repeat // 2]
+print(
+    f"         median: LAMMPS {med_l / 1e6:.3f}, towspread {med_t / 1e6:.3f}; "
+    f"ratio {med_t / med_l:.1f}"
+)
 print(f"         every run: LAMMPS {every_l}; towspread {every_t}")
 print(
     f"         same work: neighbour rebuilds LAMMPS {lmp[0]['rebuilds']}, "
