@@ -305,6 +305,13 @@ impl ForceField {
     /// force of the particle contacts whose contact point lies within three
     /// mean diameters of the packing's bottom centre (median x, on the bar).
     /// Returns the relative change (0 when there is no cohesion).
+    ///
+    /// The net force of a contact is its elastic force minus the attraction
+    /// s·F_a itself, so F_a is taken as the self-consistent value
+    /// F_a = ⟨kδ⟩ − s F_a, i.e. ⟨kδ⟩ / (1 + s). (Using the previous F_a on
+    /// the right instead makes the refresh an iteration F ← ⟨kδ⟩ − s F that
+    /// oscillates and grows for s > 1 before the packing can follow; at
+    /// equilibrium both read the same mean net force.)
     pub fn refresh(&mut self, p: &Particles, list: &VerletList) -> Real {
         if self.cohesion.factor == 0.0 {
             return 0.0;
@@ -314,7 +321,6 @@ impl ForceField {
         let centre_x = xs[xs.len() / 2];
         let mean_a = p.radius.iter().sum::<Real>() / p.len() as Real;
         let reach2 = (6.0 * mean_a).powi(2);
-        let attraction = self.cohesion.attraction();
         let (mut sum, mut count) = (0.0, 0usize);
         for i in 0..p.len() {
             for &j in &list.nbr[list.start[i] as usize..list.start[i + 1] as usize] {
@@ -332,14 +338,14 @@ impl ForceField {
                     let elastic = match self.contact {
                         NormalLaw::LinearSpringDashpot(l) => l.force(overlap, 0.0),
                     };
-                    sum += elastic - attraction;
+                    sum += elastic;
                     count += 1;
                 }
             }
         }
         let old = self.cohesion.reference_force;
         let new = if count > 0 {
-            (sum / count as Real).max(0.0)
+            (sum / count as Real / (1.0 + self.cohesion.factor)).max(0.0)
         } else {
             0.0
         };
