@@ -145,6 +145,28 @@ pub struct Output {
     pub history: bool,
     /// Iterations between history points.
     pub history_every: u64,
+    /// Draw the pictures: per height the cross-section and the solver
+    /// history, per run the spread versus h.
+    pub plots: bool,
+    /// Picture formats, any of "svg" and "png".
+    pub plot_formats: Vec<PlotFormat>,
+    /// The per-particle scalar that colours the cross-section: a column of
+    /// `particles.csv`, with or without its unit suffix ("tension",
+    /// "tension_n", "contacts", "radius", "fx", "fy").
+    #[serde(alias = "color_by")]
+    pub colour_by: String,
+    /// Write ParaView files: `h_<h>mm/particles.vtp`, `h_<h>mm/bar.vtp`, `tow.pvd`.
+    pub vtk: bool,
+    /// Write `report.html` at the end of the run (as `run --report` does).
+    pub report: bool,
+}
+
+/// A picture format of `output.plot_formats`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PlotFormat {
+    Svg,
+    Png,
 }
 
 impl Default for Output {
@@ -153,6 +175,21 @@ impl Default for Output {
             particles: true,
             history: true,
             history_every: 200,
+            plots: true,
+            plot_formats: vec![PlotFormat::Svg, PlotFormat::Png],
+            colour_by: "tension".into(),
+            vtk: true,
+            report: false,
+        }
+    }
+}
+
+impl Output {
+    /// The picture formats as flags.
+    pub fn formats(&self) -> crate::plot::Formats {
+        crate::plot::Formats {
+            svg: self.plot_formats.contains(&PlotFormat::Svg),
+            png: self.plot_formats.contains(&PlotFormat::Png),
         }
     }
 }
@@ -379,6 +416,24 @@ impl Case {
                 "output.history_every",
                 0,
                 "a positive number of iterations (or output.history = false)",
+            ));
+        }
+        if self.output.plots && self.output.plot_formats.is_empty() {
+            return Err(invalid(
+                "output.plot_formats",
+                "[]",
+                "at least one of \"svg\", \"png\" (or output.plots = false)",
+            ));
+        }
+        let columns = crate::io::particle_columns();
+        if crate::io::table::resolve_scalar(&columns, &self.output.colour_by).is_none() {
+            return Err(invalid(
+                "output.colour_by",
+                format!("{:?}", self.output.colour_by),
+                &format!(
+                    "a per-particle scalar: one of {}",
+                    crate::io::table::scalar_names(&columns).join(", ")
+                ),
             ));
         }
         // Geometry: β must exist and stay below 90° at every height.

@@ -21,3 +21,4 @@ pub mod wilson;
 pub mod bench;
 pub mod case;
 pub mod io;
+pub mod plot;

@@ -1,17 +1,23 @@
 //! The `towspread` command line (I/O only; the physics is in the library).
 
+use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use std::time::Instant;
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
 
 use clap::{Parser, Subcommand};
 
 use towspread::case::{Case, CaseError};
 use towspread::geometry::BarGeometry;
-use towspread::io::summary::{Protocol, Summary, to_json};
-use towspread::io::{csvfiles, height_dir, write_atomic};
+use towspread::io::measurements::{self, Comparison, Measurement};
+use towspread::io::outputs::{self, HeightInfo, RunInfo};
+use towspread::io::summary::{Protocol, Summary, Timing, to_json};
+use towspread::io::table::NumTable;
+use towspread::io::{csvfiles, height_dir, report, write_atomic};
 use towspread::math::{MM, Real};
 use towspread::simulation::{HeightResult, Simulation, SimulationError};
+use towspread::solver::ProgressHook;
 use towspread::{bench, wilson};
 
 #[derive(Parser)]
@@ -37,9 +43,23 @@ enum Command {
         /// Override a case key, value in TOML: --set model.particles=1000
         #[arg(long = "set", value_name = "KEY=VALUE")]
         sets: Vec<String>,
-        /// Print only errors and the final table.
+        /// Print only errors and the final table (no progress bars).
         #[arg(long)]
         quiet: bool,
+        /// Measured spreads to compare with (CSV: h_mm, spread_mm, sd_mm, optional label).
+        #[arg(long, value_name = "FILE.csv")]
+        measurements: Option<PathBuf>,
+        /// Write report.html in the output folder at the end (as output.report = true).
+        #[arg(long)]
+        report: bool,
+    },
+    /// Write DIR/report.html for a finished run folder (redrawing its pictures).
+    Report {
+        /// The run's output folder (holds summary.json).
+        dir: PathBuf,
+        /// Measured spreads to compare with; updates summary.json's comparison.
+        #[arg(long, value_name = "FILE.csv")]
+        measurements: Option<PathBuf>,
     },
     /// Validate a case and print the derived setup per height.
     Check {
@@ -124,7 +144,17 @@ fn main() -> ExitCode {
             out,
             sets,
             quiet,
-        } => run(case.as_deref(), out, &sets, quiet),
+            measurements,
+            report,
+        } => run(
+            case.as_deref(),
+            out,
+            &sets,
+            quiet,
+            measurements.as_deref(),
+            report,
+        ),
+        Command::Report { dir, measurements } => report_cmd(&dir, measurements.as_deref()),
         Command::Check { case, sets } => check(case.as_deref(), &sets),
         Command::Wilson {
             area_mm2,
@@ -193,8 +223,16 @@ fn run(
     out: Option<PathBuf>,
     sets: &[String],
     quiet: bool,
+    measurements_path: Option<&Path>,
+    report_flag: bool,
 ) -> Result<(), Failure> {
     let case = load_case(case_path, sets)?;
+    let measured: Option<Vec<Measurement>> = measurements_path
+        .map(measurements::read)
+        .transpose()
+        .map_err(Failure::input)?;
+    let run_info = RunInfo::from_case(&case);
+    let show_progress = !quiet && std::io::stdout().is_terminal();
     let out = out.unwrap_or_else(|| {
         let stem = case_path
             .and_then(|p| p.file_stem())
@@ -230,11 +268,17 @@ fn run(
         );
     }
     let started = Instant::now();
+    let mut output_time = Duration::ZERO;
+    let output_failure = |e: outputs::OutputError| Failure::runtime(format!("cannot write {e}"));
     let write = |path: &Path, text: &str| {
         write_atomic(path, text.as_bytes())
             .map_err(|e| Failure::runtime(format!("cannot write {}: {e}", path.display())))
     };
-    let summary_of = |results: &[HeightResult], settled: Option<&HeightResult>, complete| {
+    let summary_full = |results: &[HeightResult],
+                        settled: Option<&HeightResult>,
+                        complete,
+                        comparison: Option<&Comparison>,
+                        timing: Option<Timing>| {
         to_json(&Summary {
             program: "towspread",
             version: env!("CARGO_PKG_VERSION"),
@@ -243,9 +287,21 @@ fn run(
             settled,
             results,
             complete,
+            measurements: comparison,
+            timing,
         })
     };
-    let settled = sim.settle().map_err(simulation_error)?;
+    let summary_of = |results: &[HeightResult], settled: Option<&HeightResult>, complete| {
+        summary_full(results, settled, complete, None, None)
+    };
+    let bar = |stage: String| show_progress.then(|| StageProgress::new(stage, &case));
+    let progress = bar(format!("settling h = {} mm", case.solver.settle_height_mm));
+    sim.progress = progress.as_ref().map(StageProgress::hook);
+    let settled = sim.settle();
+    if let Some(p) = progress {
+        p.finish();
+    }
+    let settled = settled.map_err(simulation_error)?;
     if !quiet {
         println!(
             "settled at h = {} mm: spread {:.4} mm after {} iterations ({:.2} s)",
@@ -255,7 +311,13 @@ fn run(
     }
     let mut results: Vec<HeightResult> = Vec::new();
     for k in 0..case.setup.heights_mm.len() {
-        let r = match sim.run_height(k) {
+        let progress = bar(format!("h = {} mm", case.setup.heights_mm[k]));
+        sim.progress = progress.as_ref().map(StageProgress::hook);
+        let r = sim.run_height(k);
+        if let Some(p) = progress {
+            p.finish();
+        }
+        let r = match r {
             Ok(r) => r,
             Err(e) => {
                 write(
@@ -268,15 +330,37 @@ fn run(
         let dir = out.join(height_dir(r.h_mm));
         std::fs::create_dir_all(&dir)
             .map_err(|e| Failure::runtime(format!("cannot create {}: {e}", dir.display())))?;
-        if case.output.particles {
+        let pictures = run_info.plots || run_info.vtk;
+        let mut particles_text = None;
+        if case.output.particles || pictures {
             let records = sim.records(r.h_mm * MM).map_err(simulation_error)?;
-            write(
-                &dir.join("particles.csv"),
-                &csvfiles::particles_csv(&records),
-            )?;
+            particles_text = Some(csvfiles::particles_csv(&records));
+        }
+        if case.output.particles
+            && let Some(text) = &particles_text
+        {
+            write(&dir.join("particles.csv"), text)?;
         }
         if case.output.history {
             write(&dir.join("history.csv"), &csvfiles::history_csv(&r.history))?;
+        }
+        if pictures {
+            let t0 = Instant::now();
+            let table = particles_text
+                .as_deref()
+                .map(|text| NumTable::parse(text, "particles"))
+                .transpose()
+                .map_err(Failure::runtime)?;
+            let history = outputs::history_rows(&r.history);
+            outputs::height_outputs(
+                &dir,
+                table.as_ref(),
+                Some(&history),
+                &run_info,
+                &HeightInfo::of(&r),
+            )
+            .map_err(output_failure)?;
+            output_time += t0.elapsed();
         }
         if !quiet {
             println!("{}", table_row(&r));
@@ -294,22 +378,224 @@ fn run(
             &summary_of(&results, Some(&settled), false),
         )?;
     }
+    let t0 = Instant::now();
+    let source = measurements_path.map(outputs::source_name);
+    let comparison = measured.as_ref().map(|m| {
+        let model: Vec<(f64, f64)> = results.iter().map(|r| (r.h_mm, r.spread_mm)).collect();
+        measurements::compare(
+            &model,
+            m,
+            &measurements_path.expect("given").display().to_string(),
+        )
+    });
+    let infos: Vec<HeightInfo> = results.iter().map(HeightInfo::of).collect();
+    outputs::run_outputs(
+        &out,
+        &infos,
+        &run_info,
+        measured.as_deref().zip(source.as_deref()),
+    )
+    .map_err(output_failure)?;
+    output_time += t0.elapsed();
+    let timing = Timing {
+        total_seconds: started.elapsed().as_secs_f64(),
+        output_seconds: output_time.as_secs_f64(),
+    };
     write(
         &out.join("summary.json"),
-        &summary_of(&results, Some(&settled), true),
+        &summary_full(
+            &results,
+            Some(&settled),
+            true,
+            comparison.as_ref(),
+            Some(timing),
+        ),
     )?;
+    let report_path = if report_flag || case.output.report {
+        Some(report::write_report(&out).map_err(Failure::runtime)?)
+    } else {
+        None
+    };
     if quiet {
         println!("{TABLE_HEADER}");
         for r in &results {
             println!("{}", table_row(r));
         }
-    } else {
+    }
+    if let Some(c) = &comparison {
+        print_comparison(c);
+    }
+    if !quiet {
         println!(
-            "done in {:.2} s; results in {}",
+            "done in {:.2} s (pictures and ParaView files {:.2} s); results in {}{}",
             started.elapsed().as_secs_f64(),
-            out.display()
+            output_time.as_secs_f64(),
+            out.display(),
+            report_path
+                .map(|p| format!("; report {}", p.display()))
+                .unwrap_or_default()
         );
     }
+    Ok(())
+}
+
+/// The deviation table on the terminal.
+fn print_comparison(c: &Comparison) {
+    println!("measured ({}):", c.source);
+    println!("    h mm  measured mm     sd mm   model mm  model-meas mm  deviation  matched");
+    let opt = |v: Option<f64>, d: usize| v.map_or("-".to_string(), |v| format!("{v:.d$}"));
+    for r in &c.rows {
+        println!(
+            "{:>8.2} {:>12.4} {:>9} {:>10} {:>14} {:>10}  {:?}{}",
+            r.h_mm,
+            r.measured_mm,
+            opt(r.sd_mm, 3),
+            opt(r.model_mm, 4),
+            opt(r.deviation_mm, 4),
+            r.deviation_percent
+                .map_or("-".to_string(), |p| format!("{p:+.2}%")),
+            r.matched,
+            r.label
+                .as_deref()
+                .map(|l| format!("  ({l})"))
+                .unwrap_or_default()
+        );
+    }
+    match c.mean_absolute_percent_error {
+        Some(e) => println!(
+            "mean absolute % error over {} point(s): {e:.2}%",
+            c.compared
+        ),
+        None => println!("no measured height within the model's heights: nothing compared"),
+    }
+}
+
+/// A progress bar for one stage (settling or a height): iterations, the
+/// stopping measure against its tolerance and an ETA from how fast the
+/// measure falls on a log scale.
+struct StageProgress {
+    bar: indicatif::ProgressBar,
+    tolerance: f64,
+    measure: &'static str,
+}
+
+/// Positions of a stage's bar (log-scale distance to the tolerance).
+const BAR_STEPS: u64 = 1000;
+
+impl StageProgress {
+    fn new(stage: String, case: &Case) -> Self {
+        use towspread::simulation::Method;
+        let (tolerance, measure) = match case.solver.method {
+            Method::Fire => (case.solver.force_tolerance, "residual"),
+            Method::Damped => (case.solver.energy_tolerance, "energy ratio"),
+        };
+        let bar = indicatif::ProgressBar::new(BAR_STEPS);
+        bar.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{prefix:>18} {elapsed:>4} [{bar:30}] ETA {eta:>4}  {msg}",
+            )
+            .expect("valid template")
+            .progress_chars("=> "),
+        );
+        bar.set_prefix(stage);
+        bar.set_message("starting");
+        bar.enable_steady_tick(Duration::from_millis(250));
+        Self {
+            bar,
+            tolerance,
+            measure,
+        }
+    }
+
+    /// The solver callback: moves the bar by log(m0/m) / log(m0/tol).
+    fn hook(&self) -> ProgressHook {
+        let bar = self.bar.clone();
+        let (tol, what) = (self.tolerance, self.measure);
+        let start: Mutex<Option<f64>> = Mutex::new(None);
+        ProgressHook::new(1000, move |iteration, m| {
+            let mut m0 = start.lock().expect("progress state");
+            if m0.is_none() && m.is_finite() && m > tol {
+                *m0 = Some(m);
+            }
+            if let Some(m0) = *m0
+                && m.is_finite()
+                && m > 0.0
+            {
+                let f = ((m0 / m).ln() / (m0 / tol).ln()).clamp(0.0, 1.0);
+                let pos = (f * BAR_STEPS as f64) as u64;
+                if pos > bar.position() {
+                    bar.set_position(pos);
+                }
+            }
+            bar.set_message(format!(
+                "iteration {iteration}, {what} {m:.2e} (stops below {tol:.0e})"
+            ));
+        })
+    }
+
+    fn finish(self) {
+        self.bar.finish_and_clear();
+    }
+}
+
+/// `towspread report DIR`: redraw the pictures of a finished run from its
+/// files, optionally compare with measurements, write report.html.
+fn report_cmd(dir: &Path, measurements_path: Option<&Path>) -> Result<(), Failure> {
+    let sp = dir.join("summary.json");
+    let text = std::fs::read_to_string(&sp)
+        .map_err(|e| Failure::input(format!("cannot read {}: {e}", sp.display())))?;
+    let mut summary: serde_json::Value = serde_json::from_str(&text)
+        .map_err(|e| Failure::input(format!("{}: not a towspread summary: {e}", sp.display())))?;
+    let measured = measurements_path
+        .map(measurements::read)
+        .transpose()
+        .map_err(Failure::input)?;
+    let mut run = RunInfo::from_summary(&summary)
+        .map_err(|e| Failure::input(format!("{}: {e}", sp.display())))?;
+    run.vtk = false;
+    let mut infos = Vec::new();
+    for r in summary["results"].as_array().into_iter().flatten() {
+        let h = HeightInfo::from_json(r).map_err(Failure::input)?;
+        let hd = dir.join(height_dir(h.h_mm));
+        let table = match hd.join("particles.csv") {
+            p if p.exists() => Some(NumTable::read(&p).map_err(Failure::input)?),
+            _ => None,
+        };
+        let history = match hd.join("history.csv") {
+            p if p.exists() => {
+                let o = p.display().to_string();
+                let t = NumTable::read(&p).map_err(Failure::input)?;
+                Some(towspread::io::table::history_rows(&t, &o).map_err(Failure::input)?)
+            }
+            _ => None,
+        };
+        outputs::height_outputs(&hd, table.as_ref(), history.as_deref(), &run, &h)
+            .map_err(|e| Failure::runtime(format!("cannot write {e}")))?;
+        infos.push(h);
+    }
+    let points = match (&measured, measurements_path) {
+        (Some(m), Some(p)) => {
+            let model: Vec<(f64, f64)> = infos.iter().map(|h| (h.h_mm, h.spread_mm)).collect();
+            let c = measurements::compare(&model, m, &p.display().to_string());
+            print_comparison(&c);
+            summary["measurements"] = serde_json::to_value(&c).expect("comparison serialises");
+            let mut text = serde_json::to_string_pretty(&summary).expect("summary serialises");
+            text.push('\n');
+            write_atomic(&sp, text.as_bytes())
+                .map_err(|e| Failure::runtime(format!("cannot write {}: {e}", sp.display())))?;
+            Some((m.clone(), outputs::source_name(p)))
+        }
+        _ => outputs::measurements_from_summary(&summary),
+    };
+    outputs::run_outputs(
+        dir,
+        &infos,
+        &run,
+        points.as_ref().map(|(m, s)| (m.as_slice(), s.as_str())),
+    )
+    .map_err(|e| Failure::runtime(format!("cannot write {e}")))?;
+    let path = report::write_report(dir).map_err(Failure::runtime)?;
+    println!("wrote {}", path.display());
     Ok(())
 }
 

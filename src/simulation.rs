@@ -149,6 +149,8 @@ pub struct Simulation {
     relaxer: Relaxer,
     /// The result of the settling stage, once run.
     pub settled: Option<HeightResult>,
+    /// Passed to the relaxer of every following stage (progress display).
+    pub progress: Option<crate::solver::ProgressHook>,
 }
 
 impl Simulation {
@@ -245,6 +247,7 @@ impl Simulation {
             tension,
             relaxer,
             settled: None,
+            progress: None,
         })
     }
 
@@ -290,6 +293,7 @@ impl Simulation {
                 every: 256,
             },
             history_every: self.spec.solver.history_every,
+            progress: self.progress.clone(),
         };
         let outcome = self
             .relaxer

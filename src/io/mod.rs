@@ -1,8 +1,15 @@
 //! Files: atomic writes, `summary.json`, `spread.csv`, `particles.csv`,
-//! `history.csv`, and reading a positions CSV.
+//! `history.csv`, and reading a positions CSV; the pictures, ParaView files
+//! and the HTML report (`outputs`, `vtk`, `report`, drawn by `crate::plot`);
+//! measured spreads and their comparison with a run (`measurements`).
 
 pub mod csvfiles;
+pub mod measurements;
+pub mod outputs;
+pub mod report;
 pub mod summary;
+pub mod table;
+pub mod vtk;
 
 use std::io::Write;
 use std::path::Path;
@@ -22,6 +29,15 @@ pub fn write_atomic(path: &Path, contents: &[u8]) -> std::io::Result<()> {
         f.sync_all()?;
     }
     std::fs::rename(&tmp, path)
+}
+
+/// The columns of `particles.csv` (its header), e.g. for `output.colour_by`.
+pub fn particle_columns() -> Vec<String> {
+    csvfiles::particles_csv(&[])
+        .trim_end()
+        .split(',')
+        .map(String::from)
+        .collect()
 }
 
 /// Folder name of a height: `h_5mm`, `h_2.5mm`.

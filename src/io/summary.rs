@@ -32,6 +32,21 @@ pub struct Summary<'a> {
     pub results: &'a [HeightResult],
     /// True once every height has finished.
     pub complete: bool,
+    /// The comparison with measured spreads (`--measurements`), when given.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub measurements: Option<&'a crate::io::measurements::Comparison>,
+    /// Wall times of the whole run, once complete.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub timing: Option<Timing>,
+}
+
+/// Wall times of a run, s.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Timing {
+    /// From the start of settling to the last file written.
+    pub total_seconds: f64,
+    /// Of which drawing the pictures and writing the ParaView files.
+    pub output_seconds: f64,
 }
 
 impl Protocol {

@@ -96,6 +96,9 @@ impl DampedDynamics {
                     break;
                 }
             }
+            if let Some(hook) = &ctx.progress {
+                hook.tick(step, if average.is_finite() { average } else { ratio });
+            }
         }
         ctx.guard.check(p, list, out.iterations)?;
         out.stop_measure = average;

@@ -146,6 +146,9 @@ impl Fire {
                     residual: residual(p, ctx.reference_load),
                 });
             }
+            if let Some(hook) = &ctx.progress {
+                hook.tick(it, measure);
+            }
         }
         ctx.guard.check(p, list, out.iterations)?;
         p.stop();

@@ -54,6 +54,50 @@ pub struct RelaxContext {
     pub guard: Guard,
     /// Record a history point every this many iterations (0: never).
     pub history_every: u64,
+    /// Told the iteration count and the current stopping measure now and
+    /// then (for a progress display; the physics never prints).
+    pub progress: Option<ProgressHook>,
+}
+
+/// A callback `(iteration, stopping measure)` called every `every`
+/// iterations of a relaxation: the energy ratio averaged over the window
+/// (damped dynamics; the last ratio before the window is full) or the
+/// residual max |F_i| / reference load (FIRE).
+#[derive(Clone)]
+pub struct ProgressHook {
+    pub every: u64,
+    pub callback: std::sync::Arc<dyn Fn(u64, Real) + Send + Sync>,
+}
+
+impl ProgressHook {
+    pub fn new(every: u64, callback: impl Fn(u64, Real) + Send + Sync + 'static) -> Self {
+        Self {
+            every: every.max(1),
+            callback: std::sync::Arc::new(callback),
+        }
+    }
+
+    /// Call the callback if `iteration` is one of its iterations.
+    #[inline]
+    pub fn tick(&self, iteration: u64, measure: Real) {
+        if iteration.is_multiple_of(self.every) {
+            (self.callback)(iteration, measure);
+        }
+    }
+}
+
+impl std::fmt::Debug for ProgressHook {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ProgressHook")
+            .field("every", &self.every)
+            .finish_non_exhaustive()
+    }
+}
+
+impl PartialEq for ProgressHook {
+    fn eq(&self, other: &Self) -> bool {
+        self.every == other.every && std::sync::Arc::ptr_eq(&self.callback, &other.callback)
+    }
 }
 
 /// Limits beyond which a run is declared diverged (§6: stop with a

@@ -1,0 +1,379 @@
+//! The files a user looks at, written beside the CSVs: per height the
+//! cross-section and history pictures and the ParaView files, per run the
+//! spread-versus-h picture and the `.pvd` collection. The same functions
+//! serve `run` (from the data in memory) and `report DIR` (from the files
+//! of a finished run).
+
+use std::path::{Path, PathBuf};
+
+use serde_json::Value;
+
+use super::measurements::Measurement;
+use super::table::{HistoryRow, NumTable, resolve_scalar, scalar_names};
+use super::{height_dir, vtk, write_atomic};
+use crate::plot::colour::ScalarDisplay;
+use crate::plot::cross_section::CrossSection;
+use crate::plot::history::HistoryPlot;
+use crate::plot::spread::{MeasuredPoint, SpreadPlot};
+use crate::plot::{Formats, Picture, render};
+
+/// Names of the picture files (without extension).
+pub const CROSS_SECTION: &str = "cross_section";
+pub const HISTORY: &str = "history";
+pub const SPREAD: &str = "spread_vs_h";
+/// ParaView files.
+pub const PARTICLES_VTP: &str = "particles.vtp";
+pub const BAR_VTP: &str = "bar.vtp";
+pub const PVD: &str = "tow.pvd";
+
+/// A file that could not be made or written.
+#[derive(Debug, thiserror::Error)]
+#[error("{path}: {message}")]
+pub struct OutputError {
+    pub path: String,
+    pub message: String,
+}
+
+fn fail(path: &Path, e: impl std::fmt::Display) -> OutputError {
+    OutputError {
+        path: path.display().to_string(),
+        message: e.to_string(),
+    }
+}
+
+fn write(path: &Path, bytes: &[u8], written: &mut Vec<PathBuf>) -> Result<(), OutputError> {
+    write_atomic(path, bytes).map_err(|e| fail(path, format!("cannot write: {e}")))?;
+    written.push(path.to_path_buf());
+    Ok(())
+}
+
+/// What every picture of a run needs to know.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RunInfo {
+    pub case_name: String,
+    /// "fire" or "damped".
+    pub solver: String,
+    pub particles: usize,
+    /// The solver's stopping tolerance and what it bounds.
+    pub tolerance: Option<(f64, &'static str)>,
+    /// Tow cross-section A for Wilson, mm².
+    pub area_mm2: f64,
+    pub formats: Formats,
+    pub plots: bool,
+    pub vtk: bool,
+    /// The scalar that colours the cross-section.
+    pub colour_by: String,
+}
+
+/// What the pictures of one height show besides the particles.
+#[derive(Clone, Debug, PartialEq)]
+pub struct HeightInfo {
+    pub h_mm: f64,
+    pub beta_deg: f64,
+    pub contact_length_mm: f64,
+    pub spread_mm: f64,
+    pub spread95_mm: f64,
+    pub thickness_mm: f64,
+    pub layers: f64,
+}
+
+impl RunInfo {
+    /// From a run's `summary.json` (its `case` and `protocol`).
+    pub fn from_summary(s: &Value) -> Result<Self, String> {
+        let case = &s["case"];
+        let out = &case["output"];
+        let solver = s["protocol"]["solver"]
+            .as_str()
+            .ok_or("summary.json has no protocol.solver")?
+            .to_string();
+        let params = &s["protocol"]["parameters"];
+        let tolerance = match solver.as_str() {
+            "fire" => params["force_tolerance"].as_f64().map(|t| (t, "residual")),
+            "damped" => params["energy_tolerance"]
+                .as_f64()
+                .map(|t| (t, "energy ratio")),
+            _ => None,
+        };
+        let formats = match out["plot_formats"].as_array() {
+            Some(list) => Formats {
+                svg: list.iter().any(|v| v == "svg"),
+                png: list.iter().any(|v| v == "png"),
+            },
+            None => Formats {
+                svg: true,
+                png: true,
+            },
+        };
+        Ok(Self {
+            case_name: case["name"].as_str().unwrap_or("").to_string(),
+            solver,
+            particles: case["model"]["particles"].as_u64().unwrap_or(0) as usize,
+            tolerance,
+            area_mm2: case["tow"]["cross_section_mm2"]
+                .as_f64()
+                .ok_or("summary.json has no case.tow.cross_section_mm2")?,
+            formats,
+            plots: out["plots"].as_bool().unwrap_or(true),
+            vtk: out["vtk"].as_bool().unwrap_or(true),
+            colour_by: out["colour_by"].as_str().unwrap_or("tension").to_string(),
+        })
+    }
+}
+
+impl HeightInfo {
+    /// From one entry of `summary.json`'s `results` (a serialised HeightResult).
+    pub fn from_json(r: &Value) -> Result<Self, String> {
+        let f = |k: &str| {
+            r[k].as_f64()
+                .ok_or_else(|| format!("summary.json result lacks `{k}`"))
+        };
+        Ok(Self {
+            h_mm: f("h_mm")?,
+            beta_deg: f("beta_deg")?,
+            contact_length_mm: f("contact_length_mm")?,
+            spread_mm: f("spread_mm")?,
+            spread95_mm: f("spread95_mm")?,
+            thickness_mm: f("thickness_mm")?,
+            layers: f("layers")?,
+        })
+    }
+}
+
+/// The cross-section picture's data from a particle table.
+pub fn cross_section(
+    t: &NumTable,
+    run: &RunInfo,
+    h: &HeightInfo,
+    origin: &str,
+) -> Result<CrossSection, String> {
+    let column = resolve_scalar(&t.names, &run.colour_by).ok_or_else(|| {
+        format!(
+            "{origin}: no per-particle scalar `{}` to colour by (available: {})",
+            run.colour_by,
+            scalar_names(&t.names).join(", ")
+        )
+    })?;
+    let col = |n: &str| {
+        t.require(n, origin)
+            .map(<[f64]>::to_vec)
+            .map_err(|e| e.to_string())
+    };
+    Ok(CrossSection {
+        x_mm: col("x_mm")?,
+        y_mm: col("y_mm")?,
+        radius_mm: col("radius_um")?.iter().map(|r| r * 1e-3).collect(),
+        values: col(column)?,
+        scalar: ScalarDisplay::of(column),
+        h_mm: h.h_mm,
+        subtitle: format!(
+            "{} · solver {} · β = {:.2}° · w95 = {:.4} mm · thickness {:.4} mm ({:.1} layers)",
+            run.case_name, run.solver, h.beta_deg, h.spread95_mm, h.thickness_mm, h.layers
+        ),
+    })
+}
+
+fn picture(
+    dir: &Path,
+    stem: &str,
+    p: &impl Picture,
+    formats: Formats,
+    written: &mut Vec<PathBuf>,
+) -> Result<(), OutputError> {
+    let r = render(p, formats).map_err(|e| fail(&dir.join(stem), e))?;
+    if let Some(svg) = r.svg {
+        write(&dir.join(format!("{stem}.svg")), svg.as_bytes(), written)?;
+    }
+    if let Some(png) = r.png {
+        write(&dir.join(format!("{stem}.png")), &png, written)?;
+    }
+    Ok(())
+}
+
+/// Pictures and ParaView files of one height, in its folder `dir`.
+pub fn height_outputs(
+    dir: &Path,
+    particles: Option<&NumTable>,
+    history: Option<&[HistoryRow]>,
+    run: &RunInfo,
+    h: &HeightInfo,
+) -> Result<Vec<PathBuf>, OutputError> {
+    let mut written = Vec::new();
+    let origin = dir.join("particles.csv").display().to_string();
+    if let Some(t) = particles {
+        if run.plots && run.formats.any() {
+            let xs = cross_section(t, run, h, &origin).map_err(|e| fail(dir, e))?;
+            picture(dir, CROSS_SECTION, &xs, run.formats, &mut written)?;
+        }
+        if run.vtk {
+            let text = vtk::particles_vtp(t, &origin).map_err(|e| fail(dir, e))?;
+            write(&dir.join(PARTICLES_VTP), text.as_bytes(), &mut written)?;
+            let (x, r) = (t.get("x_mm"), t.get("radius_um"));
+            let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+            if let (Some(x), Some(r)) = (x, r) {
+                for (x, r) in x.iter().zip(r) {
+                    lo = lo.min(x - r * 1e-3);
+                    hi = hi.max(x + r * 1e-3);
+                }
+            }
+            if !lo.is_finite() {
+                (lo, hi) = (-1.0, 1.0);
+            }
+            let margin = 0.25 * (hi - lo);
+            let bar = vtk::bar_vtp(lo - margin, hi + margin, h.contact_length_mm);
+            write(&dir.join(BAR_VTP), bar.as_bytes(), &mut written)?;
+        }
+    }
+    if let Some(rows) = history
+        && run.plots
+        && run.formats.any()
+        && !rows.is_empty()
+    {
+        let plot = HistoryPlot {
+            rows: rows.to_vec(),
+            h_mm: h.h_mm,
+            solver: run.solver.clone(),
+            tolerance: run.tolerance,
+        };
+        picture(dir, HISTORY, &plot, run.formats, &mut written)?;
+    }
+    Ok(written)
+}
+
+/// The run's pictures and collection: spread versus h (with measurements)
+/// and the `.pvd` over the heights that have ParaView files.
+pub fn run_outputs(
+    out: &Path,
+    heights: &[HeightInfo],
+    run: &RunInfo,
+    measured: Option<(&[Measurement], &str)>,
+) -> Result<Vec<PathBuf>, OutputError> {
+    let mut written = Vec::new();
+    if run.plots && run.formats.any() {
+        let plot = SpreadPlot {
+            model: heights
+                .iter()
+                .map(|h| (h.h_mm, h.spread_mm, h.spread95_mm))
+                .collect(),
+            model_label: format!(
+                "model: DEM, {} solver, {} particles",
+                run.solver, run.particles
+            ),
+            area_mm2: run.area_mm2,
+            measured: measured
+                .map(|(m, _)| {
+                    m.iter()
+                        .map(|m| MeasuredPoint {
+                            h_mm: m.h_mm,
+                            spread_mm: m.spread_mm,
+                            sd_mm: m.sd_mm.unwrap_or(f64::NAN),
+                        })
+                        .collect()
+                })
+                .unwrap_or_default(),
+            measured_label: measured
+                .map(|(_, src)| format!("measured ({src}), ± 1 sd"))
+                .unwrap_or_default(),
+            title: format!("Spread versus height: {}", run.case_name),
+        };
+        picture(out, SPREAD, &plot, run.formats, &mut written)?;
+    }
+    if run.vtk {
+        let mut entries = Vec::new();
+        for h in heights {
+            let d = height_dir(h.h_mm);
+            for (part, file) in [PARTICLES_VTP, BAR_VTP].iter().enumerate() {
+                if out.join(&d).join(file).exists() {
+                    entries.push(vtk::PvdEntry {
+                        timestep: h.h_mm,
+                        part,
+                        file: format!("{d}/{file}"),
+                    });
+                }
+            }
+        }
+        if !entries.is_empty() {
+            write(&out.join(PVD), vtk::pvd(&entries).as_bytes(), &mut written)?;
+        }
+    }
+    Ok(written)
+}
+
+/// The source name of a measurements file for legends (its file name).
+pub fn source_name(path: &Path) -> String {
+    path.file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| path.display().to_string())
+}
+
+impl RunInfo {
+    /// From the case being run.
+    pub fn from_case(case: &crate::case::Case) -> Self {
+        use crate::simulation::Method;
+        let v = &case.solver;
+        Self {
+            case_name: case.name.clone(),
+            solver: match v.method {
+                Method::Fire => "fire",
+                Method::Damped => "damped",
+            }
+            .into(),
+            particles: case.model.particles,
+            tolerance: Some(match v.method {
+                Method::Fire => (v.force_tolerance, "residual"),
+                Method::Damped => (v.energy_tolerance, "energy ratio"),
+            }),
+            area_mm2: case.tow.cross_section_mm2,
+            formats: case.output.formats(),
+            plots: case.output.plots,
+            vtk: case.output.vtk,
+            colour_by: case.output.colour_by.clone(),
+        }
+    }
+}
+
+impl HeightInfo {
+    /// From a height's result.
+    pub fn of(r: &crate::simulation::HeightResult) -> Self {
+        Self {
+            h_mm: r.h_mm,
+            beta_deg: r.beta_deg,
+            contact_length_mm: r.contact_length_mm,
+            spread_mm: r.spread_mm,
+            spread95_mm: r.spread95_mm,
+            thickness_mm: r.thickness_mm,
+            layers: r.layers,
+        }
+    }
+}
+
+/// History rows from a relaxation's history points (spread in mm).
+pub fn history_rows(points: &[crate::solver::HistoryPoint]) -> Vec<HistoryRow> {
+    points
+        .iter()
+        .map(|p| HistoryRow {
+            iteration: p.iteration as f64,
+            spread_mm: p.spread * 1e3,
+            energy_ratio: p.energy_ratio,
+            residual: p.residual,
+        })
+        .collect()
+}
+
+/// The measured points recorded in a `summary.json` comparison.
+pub fn measurements_from_summary(s: &Value) -> Option<(Vec<Measurement>, String)> {
+    let m = &s["measurements"];
+    let rows = m["rows"].as_array()?;
+    let points = rows
+        .iter()
+        .filter_map(|r| {
+            Some(Measurement {
+                h_mm: r["h_mm"].as_f64()?,
+                spread_mm: r["measured_mm"].as_f64()?,
+                sd_mm: r["sd_mm"].as_f64(),
+                label: r["label"].as_str().map(String::from),
+            })
+        })
+        .collect();
+    let source = m["source"].as_str().unwrap_or("measurements");
+    Some((points, source_name(Path::new(source))))
+}
