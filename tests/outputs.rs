@@ -439,3 +439,90 @@ fn the_shipped_thesis_measurements_parse() {
     assert_eq!(w, vec![1.89, 1.63, 1.14]);
     assert!(t.iter().all(|m| m.h_mm == 10.0 && m.label.is_some()));
 }
+
+/// A per-particle field that a later version adds to `particles.csv`
+/// (here `pressure_pa`, and velocities) needs no new plotting or VTK code:
+/// it colours the cross-section by name and appears as a ParaView array.
+#[test]
+fn a_new_particle_column_colours_the_picture_and_reaches_paraview() {
+    use towspread::io::outputs::{HeightInfo, RunInfo, cross_section};
+    use towspread::io::table::NumTable;
+    use towspread::plot::{Formats, render};
+    let text = "x_mm,y_mm,radius_um,fx_n,fy_n,tension_n,contacts,pressure_pa,vx_m_s,vy_m_s\n\
+        -0.02,0.01,10,0,0,0.001,1,1.0e6,0.5,0\n\
+        0,0.01,10,0,0,0.001,2,2.5e6,0,0\n\
+        0.02,0.01,10,0,0,0.001,1,4.0e6,0,-0.25\n";
+    let t = NumTable::parse(text, "test").unwrap();
+    let run = RunInfo {
+        case_name: "plug-in".into(),
+        solver: "fire".into(),
+        particles: 3,
+        tolerance: None,
+        area_mm2: 0.11,
+        formats: Formats {
+            svg: true,
+            png: true,
+        },
+        plots: true,
+        vtk: true,
+        colour_by: "pressure".into(),
+    };
+    let h = HeightInfo {
+        h_mm: 10.0,
+        beta_deg: 6.0,
+        contact_length_mm: 0.6,
+        spread_mm: 0.06,
+        spread95_mm: 0.06,
+        thickness_mm: 0.02,
+        layers: 1.0,
+    };
+    let xs = cross_section(&t, &run, &h, "test").unwrap();
+    assert!((xs.spread_mm() - 0.06).abs() < 1e-12);
+    let pic = render(&xs, run.formats).unwrap();
+    let svg = pic.svg.unwrap();
+    assert!(svg.contains("pressure (MPa)"), "unit with prefix");
+    assert!(svg.contains("coloured by pressure"));
+    let doc = roxmltree::Document::parse(&svg).unwrap();
+    let fills: Vec<&str> = doc
+        .descendants()
+        .filter(|n| n.has_tag_name("circle"))
+        .map(|n| n.attribute("fill").unwrap())
+        .collect();
+    assert_eq!(fills.len(), 3);
+    assert_eq!(fills[0], "#440154", "lowest value: the start of viridis");
+    assert_eq!(fills[2], "#FDE725", "highest value: the end of viridis");
+    png_size(&pic.png.unwrap());
+    let vtp = towspread::io::vtk::particles_vtp(&t, "test").unwrap();
+    let doc = roxmltree::Document::parse(&vtp).unwrap();
+    let array = |name: &str| {
+        doc.descendants()
+            .find(|n| n.has_tag_name("DataArray") && n.attribute("Name") == Some(name))
+            .unwrap_or_else(|| panic!("no {name}"))
+    };
+    let p: Vec<f64> = array("pressure_pa")
+        .text()
+        .unwrap()
+        .split_whitespace()
+        .map(|v| v.parse().unwrap())
+        .collect();
+    assert_eq!(p, vec![1.0e6, 2.5e6, 4.0e6]);
+    let v = array("velocity");
+    assert_eq!(v.attribute("NumberOfComponents"), Some("3"));
+    let v: Vec<f64> = v
+        .text()
+        .unwrap()
+        .split_whitespace()
+        .map(|v| v.parse().unwrap())
+        .collect();
+    assert_eq!(v, vec![0.5, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -0.25, 0.0]);
+    // An unknown scalar is an error that lists the available ones.
+    let bad = RunInfo {
+        colour_by: "stress".into(),
+        ..run
+    };
+    let e = cross_section(&t, &bad, &h, "test").unwrap_err();
+    assert!(
+        e.contains("stress") && e.contains("pressure") && e.contains("tension"),
+        "{e}"
+    );
+}

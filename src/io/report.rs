@@ -143,7 +143,7 @@ fn num(v: &Value, digits: usize) -> String {
     match v {
         Value::Number(n) => match n.as_f64() {
             Some(x) if n.is_f64() => {
-                if x != 0.0 && (x.abs() < 1e-3 || x.abs() >= 1e6) {
+                if x != 0.0 && (x.abs() < 1e-3 || x.abs() >= 1e5) {
                     format!("{x:.*e}", digits.min(4))
                 } else {
                     format!("{x:.digits$}")
@@ -189,16 +189,21 @@ fn toml_like(v: &Value) -> String {
                 let _ = writeln!(out, "{k} = {}", value(v));
             }
         }
-        for (k, v) in obj {
-            if let Value::Object(inner) = v {
-                let name = if prefix.is_empty() {
-                    k.clone()
-                } else {
-                    format!("{prefix}.{k}")
-                };
-                let _ = writeln!(out, "\n[{name}]");
-                section(out, &name, inner);
-            }
+        // Tables in the case file's own order, then any others.
+        let order = ["setup", "tow", "model", "solver", "output"];
+        let mut tables: Vec<(&String, &serde_json::Map<String, Value>)> = obj
+            .iter()
+            .filter_map(|(k, v)| v.as_object().map(|o| (k, o)))
+            .collect();
+        tables.sort_by_key(|(k, _)| order.iter().position(|o| o == k).unwrap_or(order.len()));
+        for (k, inner) in tables {
+            let name = if prefix.is_empty() {
+                k.clone()
+            } else {
+                format!("{prefix}.{k}")
+            };
+            let _ = writeln!(out, "\n[{name}]");
+            section(out, &name, inner);
         }
     }
     let mut out = String::new();
@@ -541,7 +546,7 @@ mod tests {
     #[test]
     fn case_renders_as_toml_sections() {
         let v: Value = serde_json::from_str(
-            r#"{"name":"x","setup":{"heights_mm":[5.0,10.0],"weight_g":200.0},"solver":{"stiffness_n_per_m":null}}"#,
+            r#"{"name":"x","setup":{"heights_mm":[5.0,10.0],"weight_g":200.0},"model":{"particles":5},"solver":{"stiffness_n_per_m":null}}"#,
         )
         .unwrap();
         let t = toml_like(&v);

@@ -143,7 +143,8 @@ pub fn font(size: f64) -> TextStyle<'static> {
 
 /// A number for an axis label: few digits, no trailing noise.
 pub fn tick(v: f64) -> String {
-    if v == 0.0 {
+    // Axis positions computed as sums carry round-off (-1.1e-16 for 0).
+    if v.abs() < 1e-9 {
         return "0".into();
     }
     let a = v.abs();
@@ -176,6 +177,7 @@ mod tests {
     #[test]
     fn ticks_are_short() {
         assert_eq!(tick(0.0), "0");
+        assert_eq!(tick(-1.1e-16), "0");
         assert_eq!(tick(1.5), "1.5");
         assert_eq!(tick(2.0), "2");
         assert_eq!(tick(0.125), "0.125");
