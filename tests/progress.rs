@@ -7,7 +7,10 @@ use towspread::case::Case;
 use towspread::simulation::Simulation;
 use towspread::solver::ProgressHook;
 
-fn run(method: &str, hook_every: Option<u64>) -> (Vec<(f64, u64)>, Vec<(u64, f64)>) {
+/// (spread mm, iterations) per stage, and the hook's (iteration, measure) calls.
+type Observed = (Vec<(f64, u64)>, Vec<(u64, f64)>);
+
+fn run(method: &str, hook_every: Option<u64>) -> Observed {
     let case = Case::default_case(&[
         "model.particles=40".into(),
         "setup.heights_mm=[5]".into(),
