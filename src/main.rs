@@ -511,17 +511,20 @@ impl StageProgress {
     fn hook(&self) -> ProgressHook {
         let bar = self.bar.clone();
         let (tol, what) = (self.tolerance, self.measure);
-        let start: Mutex<Option<f64>> = Mutex::new(None);
+        // (ln of the first measure, smoothed ln of the measure): the FIRE
+        // residual jumps by decades from one call to the next, so the bar
+        // follows an exponential average of its logarithm.
+        let state: Mutex<Option<(f64, f64)>> = Mutex::new(None);
         ProgressHook::new(1000, move |iteration, m| {
-            let mut m0 = start.lock().expect("progress state");
-            if m0.is_none() && m.is_finite() && m > tol {
-                *m0 = Some(m);
-            }
-            if let Some(m0) = *m0
-                && m.is_finite()
-                && m > 0.0
-            {
-                let f = ((m0 / m).ln() / (m0 / tol).ln()).clamp(0.0, 1.0);
+            let mut s = state.lock().expect("progress state");
+            if m.is_finite() && m > 0.0 {
+                let l = m.ln();
+                let (l0, smooth) = match *s {
+                    None => (l.max(tol.ln() + 1.0), l),
+                    Some((l0, prev)) => (l0, 0.8 * prev + 0.2 * l),
+                };
+                *s = Some((l0, smooth));
+                let f = ((l0 - smooth) / (l0 - tol.ln())).clamp(0.0, 1.0);
                 let pos = (f * BAR_STEPS as f64) as u64;
                 if pos > bar.position() {
                     bar.set_position(pos);
