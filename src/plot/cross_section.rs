@@ -54,7 +54,8 @@ impl CrossSection {
     }
 
     /// Ranges and scale: disks to scale (equal axes), the mean radius a
-    /// whole number of pixels (at least 3) so the disks are drawn true.
+    /// whole number of pixels (at least 3 unless the tow would be wider
+    /// than 4800 px) so the disks are drawn true.
     pub fn layout(&self) -> Layout {
         let n = self.x_mm.len();
         let (mut lo, mut hi, mut top) = (f64::INFINITY, f64::NEG_INFINITY, 0.0f64);
@@ -76,9 +77,10 @@ impl CrossSection {
         // About 1000 px across, but a mean radius of at least 3 px.
         let mut scale = (1000.0 / (2.0 * half)).max(3.0 / a);
         scale = (a * scale).round().max(1.0) / a;
-        let max_px = 3600.0;
+        // A very wide tow: at most 4800 px, the radius rounded down to whole pixels.
+        let max_px = 4800.0;
         if 2.0 * half * scale > max_px {
-            scale = max_px / (2.0 * half);
+            scale = ((a * max_px / (2.0 * half)).floor().max(1.0)) / a;
         }
         let plot_w = (2.0 * half * scale).round() as u32;
         // The bar band below y = 0, room above the tow for the width mark.
@@ -329,6 +331,68 @@ impl Picture for CrossSection {
                 s
             }
             None => svg,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn row(n: usize, a: f64, layers: usize) -> CrossSection {
+        let (mut x, mut y) = (Vec::new(), Vec::new());
+        for i in 0..n {
+            let (col, lay) = (i / layers, i % layers);
+            x.push(2.0 * a * col as f64);
+            y.push(a + 2.0 * a * lay as f64);
+        }
+        CrossSection {
+            radius_mm: vec![a; n],
+            values: (0..n).map(|i| i as f64).collect(),
+            scalar: ScalarDisplay::of("tension_n"),
+            x_mm: x,
+            y_mm: y,
+            h_mm: 5.0,
+            subtitle: String::new(),
+        }
+    }
+
+    #[test]
+    fn disks_are_to_scale_with_whole_pixel_radii() {
+        // 500 and 3000 particles of a 3k tow (a = 8.56 µm, 3.5 µm), one to
+        // eight layers: the mean radius is a whole number ≥ 3 of pixels.
+        for (n, a, layers, min_px) in [
+            (500, 8.56e-3, 8, 3.0),
+            (3000, 3.495e-3, 4, 3.0),
+            (3000, 3.495e-3, 3, 2.0), // 7 mm wide: capped at 4800 px
+            (40, 0.03, 1, 3.0),
+        ] {
+            let xs = row(n, a, layers);
+            let l = xs.layout();
+            let r_px = a * l.scale;
+            assert!(
+                (r_px - r_px.round()).abs() < 1e-9 && r_px >= min_px,
+                "{n}: {r_px}"
+            );
+            // Equal scales: the plot's pixels match both data spans.
+            let sx = l.plot_px.0 as f64 / (l.x_range.1 - l.x_range.0);
+            let sy = l.plot_px.1 as f64 / (l.y_range.1 - l.y_range.0);
+            assert!(
+                (sx / l.scale - 1.0).abs() < 2e-3,
+                "{n}: {sx} vs {}",
+                l.scale
+            );
+            assert!(
+                (sy / l.scale - 1.0).abs() < 1e-2,
+                "{n}: {sy} vs {}",
+                l.scale
+            );
+            let (w, h) = xs.size();
+            assert!(w <= 4800 + 400 && h >= 220, "{n}: {w} × {h}");
+            // Every disk inside the plotted range.
+            assert!(l.edges.0 > l.x_range.0 && l.edges.1 < l.x_range.1);
+            assert!(l.top_mm < l.y_range.1);
+            assert!((xs.spread_mm() - 2.0 * a * (n.div_ceil(layers)) as f64).abs() < 1e-9);
         }
     }
 }
