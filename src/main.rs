@@ -324,6 +324,12 @@ fn run(
                     &out.join("summary.json"),
                     &summary_of(&results, Some(&settled), false),
                 )?;
+                // The finished heights' spread picture and ParaView collection
+                // are still useful; the run's own error is the one to report.
+                let infos: Vec<HeightInfo> = results.iter().map(HeightInfo::of).collect();
+                if let Err(o) = outputs::run_outputs(&out, &infos, &run_info, None) {
+                    eprintln!("warning: cannot write {o}");
+                }
                 return Err(simulation_error(e));
             }
         };
