@@ -558,6 +558,29 @@ mod tests {
     }
 
     #[test]
+    fn output_keys_are_checked() {
+        let c = Case::default_case(&["output.color_by=contacts".into()]).unwrap();
+        assert_eq!(c.output.colour_by, "contacts");
+        assert!(c.output.formats().svg && c.output.formats().png);
+        let c = Case::default_case(&["output.colour_by=tension_n".into()]).unwrap();
+        assert_eq!(c.output.colour_by, "tension_n");
+        let e = Case::default_case(&["output.colour_by=stress".into()])
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("output.colour_by") && e.contains("contacts"),
+            "{e}"
+        );
+        let e = Case::default_case(&["output.plot_formats=[]".into()])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("output.plot_formats"), "{e}");
+        // No pictures: an empty format list is fine.
+        Case::default_case(&["output.plots=false".into(), "output.plot_formats=[]".into()])
+            .unwrap();
+    }
+
+    #[test]
     fn unknown_keys_are_errors() {
         let e = Case::default_case(&["model.partcles=10".into()])
             .unwrap_err()
