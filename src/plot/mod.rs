@@ -145,7 +145,7 @@ pub fn tick(v: f64) -> String {
         return "0".into();
     }
     let a = v.abs();
-    if !(1e-3..1e5).contains(&a) {
+    if !(1e-3..1e7).contains(&a) {
         return format!("{v:.1e}");
     }
     let digits = (3 - a.log10().floor() as i32).clamp(0, 6) as usize;
@@ -180,6 +180,7 @@ mod tests {
         assert_eq!(tick(0.125), "0.125");
         assert_eq!(tick(-0.25), "-0.25");
         assert_eq!(tick(12345.0), "12345");
+        assert_eq!(tick(120000.0), "120000");
         assert_eq!(tick(2.5e-5), "2.5e-5");
         assert_eq!(log_tick(1e-3), "1e-3");
         assert_eq!(log_tick(100.0), "1e2");
