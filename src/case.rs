@@ -207,6 +207,28 @@ pub struct Output {
     pub cg_spacing_radii: Real,
     /// Voronoi cells reaching farther than this many radii from their centre are left out.
     pub voronoi_reach_radii: Real,
+    /// Draw the pictures: per height the cross-section and the solver
+    /// history, per run the spread versus h.
+    pub plots: bool,
+    /// Picture formats, any of "svg" and "png".
+    pub plot_formats: Vec<PlotFormat>,
+    /// The per-particle scalar that colours the cross-section: a column of
+    /// `particles.csv`, with or without its unit suffix ("tension",
+    /// "tension_n", "contacts", "radius", "fx", "fy").
+    #[serde(alias = "color_by")]
+    pub colour_by: String,
+    /// Write ParaView files: `h_<h>mm/particles.vtp`, `h_<h>mm/bar.vtp`, `tow.pvd`.
+    pub vtk: bool,
+    /// Write `report.html` at the end of the run (as `run --report` does).
+    pub report: bool,
+}
+
+/// A picture format of `output.plot_formats`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PlotFormat {
+    Svg,
+    Png,
 }
 
 impl Default for Output {
@@ -220,6 +242,11 @@ impl Default for Output {
             cg_width_radii: f.cg_width_radii,
             cg_spacing_radii: f.cg_spacing_radii,
             voronoi_reach_radii: f.voronoi_reach,
+            plots: true,
+            plot_formats: vec![PlotFormat::Svg, PlotFormat::Png],
+            colour_by: "tension".into(),
+            vtk: true,
+            report: false,
         }
     }
 }
@@ -232,6 +259,14 @@ impl Output {
             cg_spacing_radii: self.cg_spacing_radii,
             voronoi_reach: self.voronoi_reach_radii,
             ..Default::default()
+        }
+    }
+
+    /// The picture formats as flags.
+    pub fn formats(&self) -> crate::plot::Formats {
+        crate::plot::Formats {
+            svg: self.plot_formats.contains(&PlotFormat::Svg),
+            png: self.plot_formats.contains(&PlotFormat::Png),
         }
     }
 }
@@ -667,6 +702,24 @@ impl Case {
                 "a number of radii > 1",
             ));
         }
+        if self.output.plots && self.output.plot_formats.is_empty() {
+            return Err(invalid(
+                "output.plot_formats",
+                "[]",
+                "at least one of \"svg\", \"png\" (or output.plots = false)",
+            ));
+        }
+        let columns = crate::io::particle_columns();
+        if crate::io::table::resolve_scalar(&columns, &self.output.colour_by).is_none() {
+            return Err(invalid(
+                "output.colour_by",
+                format!("{:?}", self.output.colour_by),
+                &format!(
+                    "a per-particle scalar: one of {}",
+                    crate::io::table::scalar_names(&columns).join(", ")
+                ),
+            ));
+        }
         // Geometry: β must exist and stay below 90° at every height.
         for &h in s
             .heights_mm
@@ -914,6 +967,29 @@ mod tests {
             let key = bad.split('=').next().unwrap();
             assert!(e.contains(key), "{bad}: {e}");
         }
+    }
+
+    #[test]
+    fn output_keys_are_checked() {
+        let c = Case::default_case(&["output.color_by=contacts".into()]).unwrap();
+        assert_eq!(c.output.colour_by, "contacts");
+        assert!(c.output.formats().svg && c.output.formats().png);
+        let c = Case::default_case(&["output.colour_by=tension_n".into()]).unwrap();
+        assert_eq!(c.output.colour_by, "tension_n");
+        let e = Case::default_case(&["output.colour_by=stress".into()])
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("output.colour_by") && e.contains("contacts"),
+            "{e}"
+        );
+        let e = Case::default_case(&["output.plot_formats=[]".into()])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("output.plot_formats"), "{e}");
+        // No pictures: an empty format list is fine.
+        Case::default_case(&["output.plots=false".into(), "output.plot_formats=[]".into()])
+            .unwrap();
     }
 
     #[test]

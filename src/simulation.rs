@@ -167,6 +167,8 @@ pub struct Simulation {
     pub radii_moments: RadiusMoments,
     /// The result of the settling stage, once run.
     pub settled: Option<HeightResult>,
+    /// Passed to the relaxer of every following stage (progress display).
+    pub progress: Option<crate::solver::ProgressHook>,
 }
 
 impl Simulation {
@@ -263,6 +265,7 @@ impl Simulation {
             settled: None,
             cohesion_reference: 0.0,
             radii_moments,
+            progress: None,
         })
     }
 
@@ -335,6 +338,7 @@ impl Simulation {
                 every: 256,
             },
             history_every: self.spec.solver.history_every,
+            progress: self.progress.clone(),
         };
         let outcome = self
             .relaxer
