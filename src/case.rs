@@ -709,7 +709,7 @@ impl Case {
                 "at least one of \"svg\", \"png\" (or output.plots = false)",
             ));
         }
-        let columns = crate::io::particle_columns();
+        let columns = crate::io::picture_columns(self.output.fields);
         if crate::io::table::resolve_scalar(&columns, &self.output.colour_by).is_none() {
             return Err(invalid(
                 "output.colour_by",

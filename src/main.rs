@@ -462,6 +462,7 @@ fn run_case(
         std::fs::create_dir_all(&dir)
             .map_err(|e| Failure::runtime(format!("cannot create {}: {e}", dir.display())))?;
         let pictures = run_info.plots || run_info.vtk;
+        let mut field_columns = None;
         let mut particles_text = None;
         if case.output.particles || pictures {
             let records = sim.records(r.h_mm * MM).map_err(simulation_error)?;
@@ -486,6 +487,7 @@ fn run_case(
                 .map_err(Failure::runtime)?;
             write(&dir.join("fields.csv"), &fieldfiles::fields_csv(&f))?;
             write(&dir.join("cg.csv"), &fieldfiles::cg_csv(&f.cg))?;
+            field_columns = Some(fieldfiles::field_columns(&f));
             r.fields = Some(f.summary);
         }
         if pictures {
@@ -494,7 +496,15 @@ fn run_case(
                 .as_deref()
                 .map(|text| NumTable::parse(text, "particles"))
                 .transpose()
-                .map_err(Failure::runtime)?;
+                .map_err(Failure::runtime)?
+                .map(|mut t| {
+                    // The Voronoi fields, when computed, are scalars to show too.
+                    for (name, values) in field_columns.take().unwrap_or_default() {
+                        t.names.push(name);
+                        t.columns.push(values);
+                    }
+                    t
+                });
             let history = outputs::history_rows(&r.history);
             outputs::height_outputs(
                 &dir,

@@ -457,3 +457,51 @@ fn bench_runs_exact_steps_and_exports_lammps_input() {
     let data = std::fs::read_to_string(dir.join("tow_120.data")).unwrap();
     assert!(data.contains("\n120 atoms\n") && data.contains("Atoms # sphere"));
 }
+
+/// The Voronoi fields colour the cross-section and reach the ParaView file;
+/// asking for a field with the fields off is refused.
+#[test]
+fn fields_colour_the_pictures_and_reach_paraview() {
+    let tmp = tempfile::tempdir().unwrap();
+    let case = write_case(tmp.path(), "good.toml", GOOD);
+    let out = tmp.path().join("res");
+    let o = towspread(
+        &[
+            "run",
+            case.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--quiet",
+            "--set",
+            "output.colour_by=p_mpa",
+            "--set",
+            "setup.heights_mm=[10]",
+        ],
+        tmp.path(),
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let svg = std::fs::read_to_string(out.join("h_10mm/cross_section.svg")).unwrap();
+    assert!(svg.contains("p (MPa)"), "colour bar names the pressure");
+    let vtp = std::fs::read_to_string(out.join("h_10mm/particles.vtp")).unwrap();
+    for name in ["p_mpa", "nu", "sxx_mpa", "syy_mpa", "txy_mpa"] {
+        assert!(
+            vtp.contains(&format!("Name=\"{name}\"")),
+            "{name} in the VTK file"
+        );
+    }
+    let o = towspread(
+        &[
+            "run",
+            case.to_str().unwrap(),
+            "--out",
+            tmp.path().join("no").to_str().unwrap(),
+            "--set",
+            "output.colour_by=p_mpa",
+            "--set",
+            "output.fields=false",
+        ],
+        tmp.path(),
+    );
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("output.colour_by"));
+}

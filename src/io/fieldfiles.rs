@@ -54,6 +54,49 @@ pub fn fields_csv(f: &Fields) -> String {
     s
 }
 
+/// The numeric per-particle field columns of `fields.csv` (beyond what
+/// `particles.csv` has), in filament order, NaN where a cell is left out:
+/// these colour the cross-section and go into the ParaView files.
+pub const FIELD_COLUMNS: [&str; 11] = [
+    "cell_area_um2",
+    "nu",
+    "sxx_mpa",
+    "syy_mpa",
+    "txy_mpa",
+    "s1_mpa",
+    "s2_mpa",
+    "angle_deg",
+    "p_mpa",
+    "dev_xx_mpa",
+    "dev_yy_mpa",
+];
+
+/// The values of [`FIELD_COLUMNS`], one vector per column.
+pub fn field_columns(f: &Fields) -> Vec<(String, Vec<Real>)> {
+    let nan = Real::NAN;
+    let pick = |g: &dyn Fn(&crate::fields::ParticleField) -> Option<Real>| -> Vec<Real> {
+        f.particles.iter().map(|p| g(p).unwrap_or(nan)).collect()
+    };
+    let cols: [Vec<Real>; 11] = [
+        pick(&|p| p.cell_area.map(|a| a * 1e12)),
+        pick(&|p| p.volume_fraction),
+        pick(&|p| p.stress.map(|t| t.xx * MPA)),
+        pick(&|p| p.stress.map(|t| t.yy * MPA)),
+        pick(&|p| p.stress.map(|t| t.shear() * MPA)),
+        pick(&|p| p.stress.map(|t| t.principal().s1 * MPA)),
+        pick(&|p| p.stress.map(|t| t.principal().s2 * MPA)),
+        pick(&|p| p.stress.map(|t| t.principal().angle.to_degrees())),
+        pick(&|p| p.stress.map(|t| t.pressure() * MPA)),
+        pick(&|p| p.stress.map(|t| t.deviatoric().0 * MPA)),
+        pick(&|p| p.stress.map(|t| t.deviatoric().1 * MPA)),
+    ];
+    FIELD_COLUMNS
+        .iter()
+        .map(|n| n.to_string())
+        .zip(cols)
+        .collect()
+}
+
 /// `cg.csv`: one row per grid point (x fastest), the whole support of the
 /// kernel, including the strip below the bar the kernel smears into.
 pub fn cg_csv(cg: &CgFields) -> String {

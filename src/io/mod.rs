@@ -42,6 +42,16 @@ pub fn particle_columns() -> Vec<String> {
         .collect()
 }
 
+/// The per-particle scalars the pictures and ParaView files can show: the
+/// columns of `particles.csv`, plus the Voronoi fields when they are computed.
+pub fn picture_columns(fields: bool) -> Vec<String> {
+    let mut names = particle_columns();
+    if fields {
+        names.extend(fieldfiles::FIELD_COLUMNS.iter().map(|s| s.to_string()));
+    }
+    names
+}
+
 /// Folder name of a height: `h_5mm`, `h_2.5mm`.
 pub fn height_dir(h_mm: f64) -> String {
     format!("h_{h_mm}mm")

@@ -43,9 +43,11 @@ pub struct ScalarDisplay {
 }
 
 /// Column-name suffixes and the units they stand for.
-const UNIT_SUFFIXES: [(&str, &str); 9] = [
+const UNIT_SUFFIXES: [(&str, &str); 11] = [
     ("_n", "N"),
     ("_pa", "Pa"),
+    ("_mpa", "MPa"),
+    ("_um2", "µm²"),
     ("_mm", "mm"),
     ("_um", "µm"),
     ("_m", "m"),
