@@ -251,3 +251,79 @@ fn thread_count_does_not_change_a_bit() {
     assert_eq!(one, run(2));
     assert_eq!(one, run(3));
 }
+
+/// Coulomb friction on the bar (§4.3.6): one particle pressed onto the bar
+/// by the tension, pulled sideways by a clamp offset X (lateral / normal
+/// force ≈ X / h), holds still below μ and slides above it.
+#[test]
+fn bar_friction_holds_below_mu_n_and_slides_above() {
+    use towspread::force::WallFriction;
+    let slide = |lateral_ratio: f64| {
+        let k = 3e5;
+        let m = 4e-7;
+        let law = LinearSpringDashpot {
+            stiffness: k,
+            damping: 2.0 * 0.2 * (k * m).sqrt(),
+        };
+        let h = 10e-3;
+        let z = 96e-3;
+        let mut field = ForceField::new(
+            NormalLaw::LinearSpringDashpot(law),
+            NormalLaw::LinearSpringDashpot(law),
+            TensionModel::Constant { total: 2e-3 },
+            ClampPlacement { centroid_y: -h, z },
+            0.0,
+        );
+        let t_c = law.contact_time(m);
+        let dt = t_c / 50.0;
+        field.wall_friction = Some(WallFriction {
+            coefficient: 0.1,
+            time_step: dt,
+        });
+        let a = 8.56e-6;
+        let mut p = Particles::new(vec![0.0], vec![a], vec![a], vec![m]);
+        // Both clamp points shifted by X: lateral pull 2T X/d, normal ≈ 2T h/d.
+        p.clamp_left_x = vec![lateral_ratio * h];
+        p.clamp_right_x = vec![lateral_ratio * h];
+        let stepper = DampedDynamics {
+            time_step: dt,
+            energy_tolerance: 0.0,
+            window: 1,
+            max_steps: u64::MAX,
+        };
+        let mut list = VerletList::new(0.3 * a);
+        list.rebuild(&mut p);
+        field.update_tension(&mut p);
+        assert_eq!(p.tension, vec![2e-3]);
+        field.compute(&mut p, &list);
+        assert!(p.fx[0] > 0.0 && p.fy[0] < 0.0, "pulled sideways and down");
+        // Settle onto the bar (the first steps, before the normal force
+        // builds up, let it drift a little), then watch it.
+        for _ in 0..10_000 {
+            stepper.step(&mut field, &mut p, &mut list);
+        }
+        let x0 = p.x[0];
+        for _ in 0..10_000 {
+            stepper.step(&mut field, &mut p, &mut list);
+        }
+        (x0 / a, (p.x[0] - x0) / a)
+    };
+    for ratio in [0.05, 0.095] {
+        let (settled, moved) = slide(ratio);
+        assert!(
+            settled.abs() < 1e-4,
+            "{ratio}: drift while settling {settled} radii"
+        );
+        assert!(
+            moved.abs() < 1e-12,
+            "lateral {ratio} N_n < μ N: moved {moved} radii"
+        );
+    }
+    for ratio in [0.11, 0.2] {
+        let (_, moved) = slide(ratio);
+        assert!(
+            moved > 0.1,
+            "lateral {ratio} N_n > μ N: moved only {moved} radii"
+        );
+    }
+}

@@ -381,6 +381,52 @@ mod tests {
     }
 
     #[test]
+    fn strain_tension_sums_to_the_load_and_tends_to_constant_for_long_hanging_tows() {
+        // A pile of 50 particles at different heights and lateral places.
+        let n = 50;
+        let x: Vec<Real> = (0..n).map(|i| (i as Real - 25.0) * 17e-6).collect();
+        let y: Vec<Real> = (0..n).map(|i| 8.56e-6 + (i % 5) as Real * 15e-6).collect();
+        let mut p = Particles::new(x, y, vec![8.56e-6; n], vec![1.0; n]);
+        let clamp = ClampPlacement {
+            centroid_y: -10e-3,
+            z: 95.9e-3,
+        };
+        let d = (10e-3f64).hypot(95.9e-3);
+        let beta: Real = (10e-3f64 / 95.9e-3).atan();
+        let model = |extra: Real| StrainTension {
+            total: 1.962,
+            modulus: 230e9,
+            extra_length: extra,
+            beta,
+            bar_radius: 3e-3,
+            reference_length: 2.0 * (d + beta * 3e-3),
+        };
+        let mut ext = Real::NAN;
+        TensionModel::Strain(model(0.0)).update(&mut p, &clamp, &mut ext);
+        let sum: Real = p.tension.iter().sum();
+        assert!((sum - 1.962).abs() < 1e-12, "Σ T_i = {sum}");
+        assert!(p.tension.iter().all(|&t| t >= 0.0));
+        let spread = |t: &[Real]| {
+            let (lo, hi) = t.iter().fold((Real::INFINITY, 0.0 as Real), |(l, h), &v| {
+                (l.min(v), h.max(v))
+            });
+            (hi - lo) / (1.962 / n as Real)
+        };
+        // Higher filaments are longer and carry more (thesis fig. 4.18).
+        let stiff = spread(&p.tension);
+        assert!(
+            stiff > 0.05,
+            "the tensions differ in the stiff tow: {stiff}"
+        );
+        for (extra, bound) in [(0.3, stiff), (1e3, 1e-3), (1e9, 1e-9)] {
+            TensionModel::Strain(model(extra)).update(&mut p, &clamp, &mut ext);
+            let s = spread(&p.tension);
+            assert!(s < bound, "L_e = {extra} m: relative spread of T_i {s}");
+            assert!((p.tension.iter().sum::<Real>() - 1.962).abs() < 1e-12);
+        }
+    }
+
+    #[test]
     fn clamps_place_the_bundle() {
         let bundle = vec![
             Vec2::new(-1.0, 2.0),
