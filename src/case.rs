@@ -221,6 +221,9 @@ pub struct Output {
     pub vtk: bool,
     /// Write `report.html` at the end of the run (as `run --report` does).
     pub report: bool,
+    /// With the fields on, draw per height a map of each Voronoi field
+    /// (pressure, ν, σ_xx, σ_yy, τ_xy): `field_<column>.svg/png`.
+    pub field_maps: bool,
 }
 
 /// A picture format of `output.plot_formats`.
@@ -247,6 +250,7 @@ impl Default for Output {
             colour_by: "tension".into(),
             vtk: true,
             report: false,
+            field_maps: true,
         }
     }
 }

@@ -482,6 +482,14 @@ fn fields_colour_the_pictures_and_reach_paraview() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let svg = std::fs::read_to_string(out.join("h_10mm/cross_section.svg")).unwrap();
     assert!(svg.contains("p (MPa)"), "colour bar names the pressure");
+    for map in ["p_mpa", "nu", "sxx_mpa", "syy_mpa", "txy_mpa"] {
+        let svg = std::fs::read_to_string(out.join(format!("h_10mm/field_{map}.svg"))).unwrap();
+        assert_eq!(
+            svg.matches("<circle").count(),
+            60,
+            "field map {map}: a disk per filament"
+        );
+    }
     let vtp = std::fs::read_to_string(out.join("h_10mm/particles.vtp")).unwrap();
     for name in ["p_mpa", "nu", "sxx_mpa", "syy_mpa", "txy_mpa"] {
         assert!(

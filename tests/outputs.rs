@@ -268,15 +268,19 @@ fn a_run_draws_pictures_writes_paraview_files_compares_and_reports() {
         "fig-h_5mm-history",
         "fig-h_10mm-cross_section",
         "fig-h_10mm-history",
+        "fig-h_5mm-field_p_mpa",
+        "fig-h_10mm-field_nu",
+        "fig-h_10mm-field_txy_mpa",
     ] {
         assert!(
             html.contains(&format!("<figure id=\"{id}\">")),
             "report lacks {id}"
         );
     }
-    assert_eq!(html.matches("<svg ").count(), 5, "every picture inline");
-    // 2 × 60 filaments and the 2 model points of the spread plot.
-    assert_eq!(html.matches("<circle").count(), 122);
+    // Spread plot, and per height a cross-section, a history and 5 field maps.
+    assert_eq!(html.matches("<svg ").count(), 15, "every picture inline");
+    // 2 × 6 × 60 filaments and the 2 model points of the spread plot.
+    assert_eq!(html.matches("<circle").count(), 722);
     assert!(
         !html.contains("http://") && !html.contains("https://"),
         "external URL"
@@ -321,8 +325,10 @@ fn report_redraws_a_finished_run_and_adds_measurements() {
     let stdout = ok(&o);
     assert!(stdout.contains("report.html"), "{stdout}");
     let html = read(&out.join("report.html"));
-    // PNG pictures embedded as data, five of them.
-    assert_eq!(html.matches("src=\"data:image/png;base64,").count(), 5);
+    // PNG pictures embedded as data: the five redrawn ones and the ten
+    // field maps of the run (the report finds them; it redraws only from
+    // particles.csv).
+    assert_eq!(html.matches("src=\"data:image/png;base64,").count(), 15);
     assert!(!html.contains("http://") && !html.contains("https://"));
     assert!(html.contains("Mean absolute percentage error"));
     let after: serde_json::Value = serde_json::from_str(&read(&out.join("summary.json"))).unwrap();
@@ -466,6 +472,7 @@ fn a_new_particle_column_colours_the_picture_and_reaches_paraview() {
         plots: true,
         vtk: true,
         colour_by: "pressure".into(),
+        field_maps: true,
     };
     let h = HeightInfo {
         h_mm: 10.0,
@@ -518,6 +525,7 @@ fn a_new_particle_column_colours_the_picture_and_reaches_paraview() {
     // An unknown scalar is an error that lists the available ones.
     let bad = RunInfo {
         colour_by: "stress".into(),
+        field_maps: true,
         ..run
     };
     let e = cross_section(&t, &bad, &h, "test").unwrap_err();

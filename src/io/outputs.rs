@@ -63,7 +63,19 @@ pub struct RunInfo {
     pub vtk: bool,
     /// The scalar that colours the cross-section.
     pub colour_by: String,
+    /// Draw a field map per Voronoi field when the fields are present.
+    pub field_maps: bool,
 }
+
+/// The Voronoi fields drawn as maps (`field_<column>.svg/png` per height)
+/// when the particle table has them, with their captions.
+pub const FIELD_MAPS: [(&str, &str); 5] = [
+    ("p_mpa", "pressure P (compression positive)"),
+    ("nu", "volume fraction ν of the Voronoi cells"),
+    ("sxx_mpa", "stress σ_xx (compression negative)"),
+    ("syy_mpa", "stress σ_yy (compression negative)"),
+    ("txy_mpa", "shear stress τ_xy"),
+];
 
 /// What the pictures of one height show besides the particles.
 #[derive(Clone, Debug, PartialEq)]
@@ -116,6 +128,7 @@ impl RunInfo {
             plots: out["plots"].as_bool().unwrap_or(true),
             vtk: out["vtk"].as_bool().unwrap_or(true),
             colour_by: out["colour_by"].as_str().unwrap_or("tension").to_string(),
+            field_maps: out["field_maps"].as_bool().unwrap_or(true),
         })
     }
 }
@@ -146,10 +159,22 @@ pub fn cross_section(
     h: &HeightInfo,
     origin: &str,
 ) -> Result<CrossSection, String> {
-    let column = resolve_scalar(&t.names, &run.colour_by).ok_or_else(|| {
+    cross_section_by(t, &run.colour_by, run, h, origin)
+}
+
+/// The cross-section coloured by the scalar `wanted` (a column name, with
+/// or without its unit suffix).
+pub fn cross_section_by(
+    t: &NumTable,
+    wanted: &str,
+    run: &RunInfo,
+    h: &HeightInfo,
+    origin: &str,
+) -> Result<CrossSection, String> {
+    let column = resolve_scalar(&t.names, wanted).ok_or_else(|| {
         format!(
             "{origin}: no per-particle scalar `{}` to colour by (available: {})",
-            run.colour_by,
+            wanted,
             scalar_names(&t.names).join(", ")
         )
     })?;
@@ -203,6 +228,19 @@ pub fn height_outputs(
         if run.plots && run.formats.any() {
             let xs = cross_section(t, run, h, &origin).map_err(|e| fail(dir, e))?;
             picture(dir, CROSS_SECTION, &xs, run.formats, &mut written)?;
+            for (column, _) in FIELD_MAPS {
+                if run.field_maps && t.get(column).is_some() {
+                    let map =
+                        cross_section_by(t, column, run, h, &origin).map_err(|e| fail(dir, e))?;
+                    picture(
+                        dir,
+                        &format!("field_{column}"),
+                        &map,
+                        run.formats,
+                        &mut written,
+                    )?;
+                }
+            }
         }
         if run.vtk {
             let text = vtk::particles_vtp(t, &origin).map_err(|e| fail(dir, e))?;
@@ -327,6 +365,7 @@ impl RunInfo {
             plots: case.output.plots,
             vtk: case.output.vtk,
             colour_by: case.output.colour_by.clone(),
+            field_maps: case.output.field_maps,
         }
     }
 }

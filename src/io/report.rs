@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 use serde_json::Value;
 
 use super::height_dir;
-use super::outputs::{CROSS_SECTION, HISTORY, SPREAD};
+use super::outputs::{CROSS_SECTION, FIELD_MAPS, HISTORY, SPREAD};
 
 /// Escape text for HTML.
 pub fn esc(s: &str) -> String {
@@ -129,6 +129,17 @@ pub fn figures(dir: &Path, summary: &Value) -> Vec<Figure> {
             format!("{d}-{CROSS_SECTION}"),
             format!("Cross-section at h = {h} mm: the filaments to scale on the bar, with the spread width."),
         ));
+        for (column, caption) in FIELD_MAPS {
+            let stem = format!("field_{column}");
+            out.extend(find(
+                &hd,
+                &stem,
+                format!("{d}-{stem}"),
+                format!(
+                    "Field map at h = {h} mm: {caption}, per Voronoi cell (grey: cells left out)."
+                ),
+            ));
+        }
         out.extend(find(
             &hd,
             HISTORY,
