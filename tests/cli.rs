@@ -490,6 +490,19 @@ fn fields_colour_the_pictures_and_reach_paraview() {
             "field map {map}: a disk per filament"
         );
     }
+    // Principal-stress crosses: two bars per particle with a valid cell.
+    let fields = std::fs::read_to_string(out.join("h_10mm/fields.csv")).unwrap();
+    let valid = fields
+        .lines()
+        .skip(1)
+        .filter(|l| l.split(',').nth(7) == Some("ok"))
+        .count();
+    let svg = std::fs::read_to_string(out.join("h_10mm/field_principal.svg")).unwrap();
+    assert!(valid > 20, "{valid} cells");
+    assert!(
+        svg.matches("<polyline").count() >= 2 * valid,
+        "two bars per valid cell"
+    );
     let vtp = std::fs::read_to_string(out.join("h_10mm/particles.vtp")).unwrap();
     for name in ["p_mpa", "nu", "sxx_mpa", "syy_mpa", "txy_mpa"] {
         assert!(

@@ -271,16 +271,18 @@ fn a_run_draws_pictures_writes_paraview_files_compares_and_reports() {
         "fig-h_5mm-field_p_mpa",
         "fig-h_10mm-field_nu",
         "fig-h_10mm-field_txy_mpa",
+        "fig-h_10mm-field_principal",
     ] {
         assert!(
             html.contains(&format!("<figure id=\"{id}\">")),
             "report lacks {id}"
         );
     }
-    // Spread plot, and per height a cross-section, a history and 5 field maps.
-    assert_eq!(html.matches("<svg ").count(), 15, "every picture inline");
-    // 2 × 6 × 60 filaments and the 2 model points of the spread plot.
-    assert_eq!(html.matches("<circle").count(), 722);
+    // Spread plot, and per height a cross-section, a history, 5 field maps
+    // and the principal-stress map.
+    assert_eq!(html.matches("<svg ").count(), 17, "every picture inline");
+    // 2 × 7 × 60 filaments and the 2 model points of the spread plot.
+    assert_eq!(html.matches("<circle").count(), 842);
     assert!(
         !html.contains("http://") && !html.contains("https://"),
         "external URL"
@@ -325,10 +327,10 @@ fn report_redraws_a_finished_run_and_adds_measurements() {
     let stdout = ok(&o);
     assert!(stdout.contains("report.html"), "{stdout}");
     let html = read(&out.join("report.html"));
-    // PNG pictures embedded as data: the five redrawn ones and the ten
+    // PNG pictures embedded as data: the five redrawn ones and the twelve
     // field maps of the run (the report finds them; it redraws only from
     // particles.csv).
-    assert_eq!(html.matches("src=\"data:image/png;base64,").count(), 15);
+    assert_eq!(html.matches("src=\"data:image/png;base64,").count(), 17);
     assert!(!html.contains("http://") && !html.contains("https://"));
     assert!(html.contains("Mean absolute percentage error"));
     let after: serde_json::Value = serde_json::from_str(&read(&out.join("summary.json"))).unwrap();

@@ -19,6 +19,8 @@ use crate::plot::{Formats, Picture, render};
 
 /// Names of the picture files (without extension).
 pub const CROSS_SECTION: &str = "cross_section";
+/// Principal-stress crosses over the pressure map (thesis fig. 4.42–4.45).
+pub const PRINCIPAL: &str = "field_principal";
 pub const HISTORY: &str = "history";
 pub const SPREAD: &str = "spread_vs_h";
 /// ParaView files.
@@ -194,6 +196,7 @@ pub fn cross_section_by(
             "{} · solver {} · β = {:.2}° · w95 = {:.4} mm · thickness {:.4} mm ({:.1} layers)",
             run.case_name, run.solver, h.beta_deg, h.spread95_mm, h.thickness_mm, h.layers
         ),
+        crosses: None,
     })
 }
 
@@ -240,6 +243,22 @@ pub fn height_outputs(
                         &mut written,
                     )?;
                 }
+            }
+            if let (true, Some(s1), Some(s2), Some(angle), Some(p)) = (
+                run.field_maps,
+                t.get("s1_mpa"),
+                t.get("s2_mpa"),
+                t.get("angle_deg"),
+                t.get("p_mpa"),
+            ) {
+                let mut map =
+                    cross_section_by(t, "p_mpa", run, h, &origin).map_err(|e| fail(dir, e))?;
+                map.crosses = Some(
+                    (0..p.len())
+                        .map(|i| (s1[i] / p[i], s2[i] / p[i], angle[i].to_radians()))
+                        .collect(),
+                );
+                picture(dir, PRINCIPAL, &map, run.formats, &mut written)?;
             }
         }
         if run.vtk {

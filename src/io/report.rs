@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 use serde_json::Value;
 
 use super::height_dir;
-use super::outputs::{CROSS_SECTION, FIELD_MAPS, HISTORY, SPREAD};
+use super::outputs::{CROSS_SECTION, FIELD_MAPS, HISTORY, PRINCIPAL, SPREAD};
 
 /// Escape text for HTML.
 pub fn esc(s: &str) -> String {
@@ -140,6 +140,12 @@ pub fn figures(dir: &Path, summary: &Value) -> Vec<Figure> {
                 ),
             ));
         }
+        out.extend(find(
+            &hd,
+            PRINCIPAL,
+            format!("{d}-{PRINCIPAL}"),
+            format!("Principal stresses at h = {h} mm, normalised by the pressure, over the pressure map: white compression, red tension (thesis fig. 4.42–4.45)."),
+        ));
         out.extend(find(
             &hd,
             HISTORY,

@@ -23,6 +23,9 @@ pub struct CrossSection {
     pub h_mm: f64,
     /// A second title line (model, solver …).
     pub subtitle: String,
+    /// Principal-stress crosses (thesis fig. 4.42–4.45), one per particle
+    /// or none: `(σ_1/P, σ_2/P, direction of σ_1 in rad)`, NaN to skip.
+    pub crosses: Option<Vec<(f64, f64, f64)>>,
 }
 
 /// Left (y labels), bottom (x labels), top (title) and right margins, px.
@@ -234,6 +237,32 @@ impl Picture for CrossSection {
             )
         }))?;
 
+        // Principal stresses normalised by the pressure: two bars through
+        // each centre along the principal directions, half-length |σ_i|/P
+        // × 0.8 a (|σ_i| = P spans 80 % of the disk); white for
+        // compression (over the viridis disks), red for tension.
+        if let Some(crosses) = &self.crosses {
+            for (i, &(s1, s2, angle)) in crosses.iter().enumerate() {
+                if !(s1.is_finite() && s2.is_finite() && angle.is_finite()) {
+                    continue;
+                }
+                let (x, y, a) = (self.x_mm[i], self.y_mm[i], self.radius_mm[i]);
+                for (s, theta) in [(s1, angle), (s2, angle + std::f64::consts::FRAC_PI_2)] {
+                    let half = (s.abs() * 0.8 * a).min(1.5 * a);
+                    let (dx, dy) = (half * theta.cos(), half * theta.sin());
+                    let c = if s < 0.0 {
+                        RGBColor(255, 255, 255)
+                    } else {
+                        RGBColor(230, 20, 20)
+                    };
+                    chart.draw_series(std::iter::once(PathElement::new(
+                        vec![(x - dx, y - dy), (x + dx, y + dy)],
+                        c.stroke_width(1),
+                    )))?;
+                }
+            }
+        }
+
         // The spread width: edges and a dimension line above the tow.
         let red = RGBColor(200, 30, 30);
         let y_dim = l.top_mm + 22.0 / l.scale;
@@ -354,6 +383,7 @@ mod tests {
             y_mm: y,
             h_mm: 5.0,
             subtitle: String::new(),
+            crosses: None,
         }
     }
 
