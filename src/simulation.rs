@@ -306,6 +306,7 @@ impl Simulation {
             self.numerics
                 .virtual_damping(damping, mean_tension, g.free_length),
         );
+        field.symmetric_clamps = crate::force::tension::clamps_symmetric(&self.particles);
         field.cohesion.factor = spec.cohesion;
         field.cohesion.reference_force = self.cohesion_reference;
         if spec.wall_friction > 0.0 {

@@ -34,6 +34,11 @@ pub struct ForceField {
     /// ΔL of the strain model, carried between evaluations (warm start).
     #[serde(skip)]
     pub extension: Real,
+    /// Every particle's two clamp points coincide (set by whoever assigns
+    /// the clamps, see [`tension::clamps_symmetric`]): the tension needs one
+    /// square root per particle instead of two, with the same bits.
+    #[serde(skip)]
+    pub symmetric_clamps: bool,
     /// Per-chunk pair-force buffers of the parallel loop.
     #[serde(skip)]
     local: Vec<(Vec<Real>, Vec<Real>)>,
@@ -113,6 +118,7 @@ impl ForceField {
             cohesion: Cohesion::default(),
             wall_friction: None,
             extension: Real::NAN,
+            symmetric_clamps: false,
             local: Vec::new(),
         }
     }
@@ -215,33 +221,39 @@ impl ForceField {
         let local = &self.local;
         let b = self.virtual_damping;
         let friction = self.wall_friction;
+        let symmetric = self.symmetric_clamps;
         parallel::for_chunks(chunks, arrays, |chunk, [fx, fy, vx, vy]| {
-            // Earlier chunks whose pairs reach into this one.
-            let first = chunks
+            // The pair forces: this chunk's buffer, then the overflow of the
+            // earlier chunks whose pairs reach into it, in chunk order.
+            let me = chunks
                 .iter()
-                .position(|c| c.reach > chunk.start)
+                .position(|c| c.start == chunk.start)
                 .unwrap_or(0);
+            let len = chunk.len();
+            fx.copy_from_slice(&local[me].0[..len]);
+            fy.copy_from_slice(&local[me].1[..len]);
+            for (c, (bx, by)) in chunks[..me].iter().zip(&local[..me]) {
+                for k in chunk.start..c.reach.min(chunk.end) {
+                    fx[k - chunk.start] += bx[k - c.start];
+                    fy[k - chunk.start] += by[k - c.start];
+                }
+            }
             let mut energy = 0.0;
             let mut acc = [0.0; 4];
             for k in chunk.start..chunk.end {
                 let l = k - chunk.start;
-                let (mut fxk, mut fyk) = (0.0, 0.0);
-                for (c, (bx, by)) in chunks[first..].iter().zip(&local[first..]) {
-                    if c.start > k {
-                        break;
-                    }
-                    if k < c.reach {
-                        fxk += bx[k - c.start];
-                        fyk += by[k - c.start];
-                    }
-                }
+                let (mut fxk, mut fyk) = (fx[l], fy[l]);
                 let mut normal = 0.0;
                 if let Some((f, e)) = wall::bar_force(wall, p.y[k], vy[l], p.radius[k]) {
                     normal = f;
                     fyk += f;
                     energy += e;
                 }
-                let (tx, ty) = tension::tension_force(p, &self.clamp, k);
+                let (tx, ty) = if symmetric {
+                    tension::tension_force_symmetric(p, &self.clamp, k)
+                } else {
+                    tension::tension_force(p, &self.clamp, k)
+                };
                 fxk += tx - b * vx[l];
                 fyk += ty - b * vy[l];
                 if let Some(fr) = friction {
@@ -530,41 +542,86 @@ fn pair_rows<L: NormalForce>(
     offset: usize,
     fx: &mut [Real],
     fy: &mut [Real],
-    mut contacts: Option<&mut [u32]>,
+    contacts: Option<&mut [u32]>,
 ) -> Real {
-    let (x, y, vx, vy, a) = (&p.x[..], &p.y[..], &p.vx[..], &p.vy[..], &p.radius[..]);
+    match contacts {
+        Some(c) => pair_kernel::<L, true>(law, p, list, rows, offset, fx, fy, c),
+        None => pair_kernel::<L, false>(law, p, list, rows, offset, fx, fy, &mut []),
+    }
+}
+
+/// The kernel itself, without bounds checks: the list was built for these
+/// particles (`start.len() == N + 1`, every neighbour `i < j < N`, and a
+/// chunk's buffers reach one past its largest neighbour), which is checked
+/// once here instead of at every access.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn pair_kernel<L: NormalForce, const COUNT: bool>(
+    law: &L,
+    p: &Particles,
+    list: &VerletList,
+    rows: std::ops::Range<usize>,
+    offset: usize,
+    fx: &mut [Real],
+    fy: &mut [Real],
+    contacts: &mut [u32],
+) -> Real {
+    let n = p.len();
+    assert!(list.start.len() == n + 1 && rows.end <= n && rows.start >= offset);
+    let last = list.start[rows.end] as usize;
+    assert!(last <= list.nbr.len());
+    // Every neighbour of these rows must land inside the buffers.
+    let reach = list.nbr[list.start[rows.start] as usize..last]
+        .iter()
+        .fold(rows.end, |m, &j| m.max(j as usize + 1));
+    assert!(reach <= n && reach - offset <= fx.len() && reach - offset <= fy.len());
+    assert!(!COUNT || reach - offset <= contacts.len());
+    let (x, y, vx, vy, a) = (&p.x[..n], &p.y[..n], &p.vx[..n], &p.vy[..n], &p.radius[..n]);
     let mut energy = 0.0;
     for i in rows {
-        let (xi, yi, vxi, vyi, ai) = (x[i], y[i], vx[i], vy[i], a[i]);
-        let (mut fxi, mut fyi) = (0.0, 0.0);
-        let row = &list.nbr[list.start[i] as usize..list.start[i + 1] as usize];
-        for &j in row {
-            let j = j as usize;
-            let dx = xi - x[j];
-            let dy = yi - y[j];
-            let r2 = dx * dx + dy * dy;
-            let reach = ai + a[j];
-            if r2 < reach * reach {
-                let r = r2.sqrt();
-                let inv_r = 1.0 / r;
-                let (nx, ny) = (dx * inv_r, dy * inv_r);
-                let overlap = reach - r;
-                let approach = -((vxi - vx[j]) * nx + (vyi - vy[j]) * ny);
-                let f = law.force(overlap, approach);
-                let (cx, cy) = (f * nx, f * ny);
-                fxi += cx;
-                fyi += cy;
-                fx[j - offset] -= cx;
-                fy[j - offset] -= cy;
-                energy += law.energy(overlap);
-                if let Some(c) = contacts.as_deref_mut() {
-                    c[i - offset] += 1;
-                    c[j - offset] += 1;
+        // SAFETY: i < rows.end ≤ n; start has n + 1 entries; every j read
+        // from the row is < reach ≤ n and j − offset < the buffer lengths
+        // (asserted above); i − offset < reach − offset likewise.
+        unsafe {
+            let (xi, yi, vxi, vyi, ai) = (
+                *x.get_unchecked(i),
+                *y.get_unchecked(i),
+                *vx.get_unchecked(i),
+                *vy.get_unchecked(i),
+                *a.get_unchecked(i),
+            );
+            let (mut fxi, mut fyi) = (0.0, 0.0);
+            let s = *list.start.get_unchecked(i) as usize;
+            let e = *list.start.get_unchecked(i + 1) as usize;
+            for &j in list.nbr.get_unchecked(s..e) {
+                let j = j as usize;
+                let dx = xi - *x.get_unchecked(j);
+                let dy = yi - *y.get_unchecked(j);
+                let r2 = dx * dx + dy * dy;
+                let reach = ai + *a.get_unchecked(j);
+                if r2 < reach * reach {
+                    let r = r2.sqrt();
+                    let inv_r = 1.0 / r;
+                    let (nx, ny) = (dx * inv_r, dy * inv_r);
+                    let overlap = reach - r;
+                    let approach =
+                        -((vxi - *vx.get_unchecked(j)) * nx + (vyi - *vy.get_unchecked(j)) * ny);
+                    let f = law.force(overlap, approach);
+                    let (cx, cy) = (f * nx, f * ny);
+                    fxi += cx;
+                    fyi += cy;
+                    *fx.get_unchecked_mut(j - offset) -= cx;
+                    *fy.get_unchecked_mut(j - offset) -= cy;
+                    energy += law.energy(overlap);
+                    if COUNT {
+                        *contacts.get_unchecked_mut(i - offset) += 1;
+                        *contacts.get_unchecked_mut(j - offset) += 1;
+                    }
                 }
             }
+            *fx.get_unchecked_mut(i - offset) += fxi;
+            *fy.get_unchecked_mut(i - offset) += fyi;
         }
-        fx[i - offset] += fxi;
-        fy[i - offset] += fyi;
     }
     energy
 }

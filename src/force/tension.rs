@@ -241,6 +241,25 @@ pub fn tension_force(p: &Particles, clamp: &ClampPlacement, i: usize) -> (Real, 
     )
 }
 
+/// [`tension_force`] for a particle whose two clamp points coincide (point
+/// and bundle clamps): one square root instead of two, the same bits
+/// (`q + q = 2 q` exactly).
+#[inline(always)]
+pub fn tension_force_symmetric(p: &Particles, clamp: &ClampPlacement, i: usize) -> (Real, Real) {
+    let z2 = clamp.z * clamp.z;
+    let (x, y, t) = (p.x[i], p.y[i], p.tension[i]);
+    let dx = x - p.clamp_left_x[i];
+    let dy = y - (clamp.centroid_y + p.clamp_left_y[i]);
+    let inv = 1.0 / (dx * dx + dy * dy + z2).sqrt();
+    let (qx, qy) = (dx * inv, dy * inv);
+    (-t * (qx + qx), -t * (qy + qy))
+}
+
+/// True when every particle's left and right clamp points coincide.
+pub fn clamps_symmetric(p: &Particles) -> bool {
+    p.clamp_left_x == p.clamp_right_x && p.clamp_left_y == p.clamp_right_y
+}
+
 /// Free lengths `(d_left, d_right)` of particle i.
 pub fn free_lengths(p: &Particles, clamp: &ClampPlacement, i: usize) -> (Real, Real) {
     let z2 = clamp.z * clamp.z;
@@ -325,6 +344,34 @@ mod tests {
         let d = (q.x[0].powi(2) + (q.y[0] + 10e-3).powi(2) + clamp.z.powi(2)).sqrt();
         assert!((fy[0] + 2.0 * q.tension[0] * (q.y[0] + 10e-3) / d).abs() < 1e-15);
         assert!((fx[0] + 2.0 * q.tension[0] * q.x[0] / d).abs() < 1e-15);
+    }
+
+    #[test]
+    fn the_symmetric_shortcut_gives_the_same_bits() {
+        let mut p = Particles::new(
+            vec![0.4e-3, -1.1e-3, 0.0],
+            vec![0.05e-3, 0.2e-3, 1e-5],
+            vec![8e-6; 3],
+            vec![1.0; 3],
+        );
+        p.tension = vec![3.9e-3, 2.0e-3, 1.0e-3];
+        p.clamp_left_x = vec![0.02e-3, -0.03e-3, 0.0];
+        p.clamp_left_y = vec![0.01e-3, 0.04e-3, 0.0];
+        p.clamp_right_x = p.clamp_left_x.clone();
+        p.clamp_right_y = p.clamp_left_y.clone();
+        assert!(clamps_symmetric(&p));
+        let clamp = ClampPlacement {
+            centroid_y: -10e-3,
+            z: 95.9e-3,
+        };
+        for i in 0..3 {
+            assert_eq!(
+                tension_force(&p, &clamp, i),
+                tension_force_symmetric(&p, &clamp, i)
+            );
+        }
+        p.clamp_right_y[1] += 1e-6;
+        assert!(!clamps_symmetric(&p));
     }
 
     #[test]
