@@ -11,14 +11,16 @@ use rayon::prelude::*;
 
 use towspread::case::{Case, CaseError};
 use towspread::geometry::BarGeometry;
+use towspread::io::checkpoint::{self, Checkpoint};
 use towspread::io::measurements::{self, Comparison, Measurement};
 use towspread::io::outputs::{self, HeightInfo, RunInfo};
 use towspread::io::summary::{Protocol, Summary, Timing, to_json};
 use towspread::io::table::NumTable;
 use towspread::io::{csvfiles, fieldfiles, height_dir, report, write_atomic};
 use towspread::math::{MM, Real};
+use towspread::simulation::InitialState;
 use towspread::simulation::{HeightResult, Simulation, SimulationError};
-use towspread::solver::ProgressHook;
+use towspread::solver::{ProgressHook, StopFlag};
 use towspread::{bench, fields, wilson};
 
 #[derive(Parser)]
@@ -53,6 +55,15 @@ enum Command {
         /// Write report.html in the output folder at the end (as output.report = true).
         #[arg(long)]
         report: bool,
+        /// Continue an interrupted run or sweep in DIR (its case.toml and
+        /// checkpoints) from its last finished height; finished sweep
+        /// values are kept as they are.
+        #[arg(long, value_name = "DIR", conflicts_with_all = ["case", "out", "sets", "initial"])]
+        resume: Option<PathBuf>,
+        /// Start from this particle configuration instead of the hexagonal
+        /// bundle (CSV with columns x_mm, y_mm, radius_um, e.g. a particles.csv).
+        #[arg(long, value_name = "FILE.csv")]
+        initial: Option<PathBuf>,
     },
     /// Write DIR/report.html for a finished run folder (redrawing its pictures).
     Report {
@@ -142,6 +153,56 @@ impl Failure {
     }
 }
 
+/// Exit code of a run stopped by SIGINT/SIGTERM (128 + SIGINT).
+const INTERRUPTED: u8 = 130;
+
+/// The flag SIGINT/SIGTERM set (installed once by [`stop_flag`]).
+fn stop_flag() -> StopFlag {
+    static FLAG: std::sync::OnceLock<StopFlag> = std::sync::OnceLock::new();
+    FLAG.get_or_init(|| {
+        let flag = StopFlag::default();
+        let f = flag.clone();
+        let first = std::sync::atomic::AtomicBool::new(true);
+        let handler = ctrlc::set_handler(move || {
+            if first.swap(false, std::sync::atomic::Ordering::SeqCst) {
+                eprintln!("\ninterrupted: stopping at the next check (again to quit at once)");
+                f.set();
+            } else {
+                std::process::exit(i32::from(INTERRUPTED));
+            }
+        });
+        if let Err(e) = handler {
+            eprintln!(
+                "warning: cannot catch Ctrl-C ({e}); an interrupted run keeps its finished heights"
+            );
+        }
+        flag
+    })
+    .clone()
+}
+
+/// For tests: `TOWSPREAD_STOP_AFTER_HEIGHTS=k` stops a run as Ctrl-C would
+/// once it has finished its k-th height (counted from the first height of
+/// the case, so a resumed run counts the heights done before too).
+fn stop_after_heights() -> Option<usize> {
+    std::env::var("TOWSPREAD_STOP_AFTER_HEIGHTS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+}
+
+/// Whether `dir/summary.json` says its run is complete.
+fn is_complete(dir: &Path) -> bool {
+    std::fs::read_to_string(dir.join("summary.json"))
+        .ok()
+        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+        .is_some_and(|v| v["complete"] == true)
+}
+
+/// The case as run, saved beside its outputs for `run --resume`.
+const CASE_COPY: &str = "case.toml";
+/// The `--initial` configuration, copied for `run --resume`.
+const INITIAL_COPY: &str = "initial.csv";
+
 impl From<CaseError> for Failure {
     fn from(e: CaseError) -> Self {
         Self::input(e)
@@ -158,14 +219,20 @@ fn main() -> ExitCode {
             quiet,
             measurements,
             report,
-        } => run(
-            case.as_deref(),
-            out,
-            &sets,
-            quiet,
-            measurements.as_deref(),
-            report,
-        ),
+            resume,
+            initial,
+        } => match resume {
+            Some(dir) => resume_run(&dir, quiet, measurements.as_deref(), report),
+            None => run(
+                case.as_deref(),
+                out,
+                &sets,
+                quiet,
+                measurements.as_deref(),
+                report,
+                initial.as_deref(),
+            ),
+        },
         Command::Report { dir, measurements } => report_cmd(&dir, measurements.as_deref()),
         Command::Check { case, sets } => check(case.as_deref(), &sets),
         Command::Wilson {
@@ -243,8 +310,9 @@ fn run(
     quiet: bool,
     measurements_path: Option<&Path>,
     report_flag: bool,
+    initial: Option<&Path>,
 ) -> Result<(), Failure> {
-    let case = load_case(case_path, sets)?;
+    let mut case = load_case(case_path, sets)?;
     let measured: Option<Vec<Measurement>> = measurements_path
         .map(measurements::read)
         .transpose()
@@ -263,8 +331,132 @@ fn run(
             out.display()
         )));
     }
+    let initial_state = match initial {
+        Some(p) => {
+            let state = csvfiles::read_positions(p).map_err(Failure::input)?;
+            // The case as run has the file's particle count.
+            case.model.particles = state.2.len();
+            case.validate()?;
+            Some(state)
+        }
+        None => None,
+    };
+    start_run(
+        &case,
+        &out,
+        initial_state,
+        initial,
+        &Resume::No,
+        &RunFlags {
+            quiet,
+            show_progress,
+            measured: measured.as_deref(),
+            measurements_path,
+            report: report_flag,
+        },
+    )
+}
+
+/// Flags of `run` shared by every case of a sweep.
+struct RunFlags<'a> {
+    quiet: bool,
+    show_progress: bool,
+    measured: Option<&'a [Measurement]>,
+    measurements_path: Option<&'a Path>,
+    report: bool,
+}
+
+/// Whether a run starts afresh or continues the folder's checkpoints.
+#[derive(PartialEq)]
+enum Resume {
+    No,
+    Yes,
+}
+
+/// A simulation for `case` in `dir`: restored from `dir/checkpoint.bin`
+/// when resuming and there is one (with the stages done), else fresh.
+fn prepare(
+    case: &Case,
+    dir: &Path,
+    initial: Option<InitialState>,
+    resume: &Resume,
+) -> Result<(Simulation, Option<Checkpoint>), Failure> {
+    let mut sim = Simulation::with_state(case.spec(), initial).map_err(simulation_error)?;
+    if *resume == Resume::No {
+        return Ok((sim, None));
+    }
+    let Some(c) = Checkpoint::read(dir).map_err(Failure::input)? else {
+        return Ok((sim, None));
+    };
+    if c.results.len() > case.setup.heights_mm.len() {
+        return Err(Failure::input(format!(
+            "{}: {} heights done, the case has {}",
+            dir.display(),
+            c.results.len(),
+            case.setup.heights_mm.len()
+        )));
+    }
+    sim.restore(c.state.clone())
+        .map_err(|e| Failure::input(format!("{}: {e}", dir.display())))?;
+    sim.settled = Some(c.settled.clone());
+    Ok((sim, Some(c)))
+}
+
+/// Run a case or its sweep into `out` (afresh, or resuming its folder).
+fn start_run(
+    case: &Case,
+    out: &Path,
+    initial_state: Option<InitialState>,
+    initial_path: Option<&Path>,
+    resume: &Resume,
+    flags: &RunFlags,
+) -> Result<(), Failure> {
+    let &RunFlags {
+        quiet,
+        show_progress,
+        measured,
+        measurements_path,
+        report: report_flag,
+    } = flags;
+    let measured = measured.map(<[Measurement]>::to_vec);
+    let stop = stop_flag();
+    // Saved once every check has passed (a refused case writes nothing).
+    let save_case = || -> Result<(), Failure> {
+        if *resume == Resume::Yes {
+            return Ok(());
+        }
+        std::fs::create_dir_all(out).map_err(|e| {
+            Failure::runtime(format!(
+                "cannot create output directory {}: {e}",
+                out.display()
+            ))
+        })?;
+        let text = toml::to_string(case).map_err(Failure::runtime)?;
+        write_atomic(&out.join(CASE_COPY), text.as_bytes()).map_err(|e| {
+            Failure::runtime(format!(
+                "cannot write {}: {e}",
+                out.join(CASE_COPY).display()
+            ))
+        })?;
+        if let Some(p) = initial_path {
+            std::fs::copy(p, out.join(INITIAL_COPY)).map_err(|e| {
+                Failure::runtime(format!(
+                    "cannot copy {} into {}: {e}",
+                    p.display(),
+                    out.display()
+                ))
+            })?;
+        }
+        Ok(())
+    };
     let Some(sweep) = case.sweep()? else {
-        let sim = Simulation::new(case.spec()).map_err(simulation_error)?;
+        if *resume == Resume::Yes && is_complete(out) {
+            println!("{}: already complete, nothing to resume", out.display());
+            return Ok(());
+        }
+        let (mut sim, restored) = prepare(case, out, initial_state, resume)?;
+        save_case()?;
+        sim.stop = Some(stop.clone());
         let opts = RunOptions {
             quiet,
             label: "",
@@ -273,14 +465,36 @@ fn run(
             measurements_path,
             report: report_flag,
         };
-        return run_case(&case, sim, &out, &opts).map(|_| ());
+        return run_case(case, sim, out, &opts, restored).map(|_| ());
     };
-    // Every variant is built (and so checked) before anything is written.
-    let sims = sweep
+    // Every variant is built (and so checked) before anything is written;
+    // finished ones (when resuming) are read back instead of run.
+    enum Job {
+        Done(Vec<HeightResult>),
+        Run(Box<(Simulation, Option<Checkpoint>)>),
+    }
+    let jobs = sweep
         .variants
         .iter()
-        .map(|v| Simulation::new(v.case.spec()).map_err(simulation_error))
-        .collect::<Result<Vec<_>, _>>()?;
+        .map(|v| {
+            let dir = out.join(&v.label);
+            if *resume == Resume::Yes && is_complete(&dir) {
+                let c = Checkpoint::read(&dir)
+                    .map_err(Failure::input)?
+                    .ok_or_else(|| {
+                        Failure::input(format!(
+                            "{}: complete, but no checkpoint.bin",
+                            dir.display()
+                        ))
+                    })?;
+                return Ok(Job::Done(c.results));
+            }
+            let (mut sim, restored) = prepare(&v.case, &dir, initial_state.clone(), resume)?;
+            sim.stop = Some(stop.clone());
+            Ok(Job::Run(Box::new((sim, restored))))
+        })
+        .collect::<Result<Vec<_>, Failure>>()?;
+    save_case()?;
     if !quiet {
         println!(
             "towspread: {} — sweep of {} over {} values, run {} at a time",
@@ -294,8 +508,12 @@ fn run(
     let outcomes: Vec<Result<Vec<HeightResult>, Failure>> = sweep
         .variants
         .par_iter()
-        .zip(sims)
-        .map(|(v, sim)| {
+        .zip(jobs)
+        .map(|(v, job)| {
+            let (sim, restored) = match job {
+                Job::Done(results) => return Ok(results),
+                Job::Run(job) => *job,
+            };
             let opts = RunOptions {
                 quiet: true,
                 label: &v.label,
@@ -304,16 +522,33 @@ fn run(
                 measurements_path,
                 report: report_flag,
             };
-            run_case(&v.case, sim, &out.join(&v.label), &opts)
+            run_case(&v.case, sim, &out.join(&v.label), &opts, restored)
         })
         .collect();
     let mut rows = Vec::new();
     let mut failures = Vec::new();
+    let mut interrupted = 0;
     for (v, outcome) in sweep.variants.iter().zip(outcomes) {
         match outcome {
             Ok(results) => rows.push((v.value.clone(), results)),
+            Err(f) if f.code == INTERRUPTED => interrupted += 1,
             Err(f) => failures.push(format!("{}: {}", v.label, f.message)),
         }
+    }
+    if interrupted > 0 {
+        let mut message = format!(
+            "interrupted: {} of {} sweep values finished; the finished heights are saved. Continue with: towspread run --resume {}",
+            rows.len(),
+            sweep.variants.len(),
+            out.display()
+        );
+        if !failures.is_empty() {
+            message.push_str(&format!("\nfailed:\n  {}", failures.join("\n  ")));
+        }
+        return Err(Failure {
+            code: INTERRUPTED,
+            message,
+        });
     }
     let table = csvfiles::sweep_csv(&sweep.key, &rows);
     write_atomic(&out.join("sweep.csv"), table.as_bytes())
@@ -362,6 +597,7 @@ fn run_case(
     mut sim: Simulation,
     out: &Path,
     opts: &RunOptions,
+    restored: Option<Checkpoint>,
 ) -> Result<Vec<HeightResult>, Failure> {
     let RunOptions {
         quiet,
@@ -420,22 +656,74 @@ fn run_case(
         summary_full(results, settled, complete, None, None)
     };
     let bar = |stage: String| show_progress.then(|| StageProgress::new(stage, case));
-    let progress = bar(format!("settling h = {} mm", case.solver.settle_height_mm));
-    sim.progress = progress.as_ref().map(StageProgress::hook);
-    let settled = sim.settle();
-    if let Some(p) = progress {
-        p.finish();
-    }
-    let settled = settled.map_err(simulation_error)?;
-    if !quiet {
-        println!(
-            "settled at h = {} mm: spread {:.4} mm after {} iterations ({:.2} s)",
-            settled.h_mm, settled.spread_mm, settled.iterations, settled.seconds
-        );
-        println!("{TABLE_HEADER}");
-    }
-    let mut results: Vec<HeightResult> = Vec::new();
-    for k in 0..case.setup.heights_mm.len() {
+    let interrupted = |stage: &str| {
+        let whole = if label.is_empty() {
+            out.to_path_buf()
+        } else {
+            out.parent().unwrap_or(out).to_path_buf()
+        };
+        Failure {
+            code: INTERRUPTED,
+            message: format!(
+                "interrupted during {stage}; the heights finished before are saved in {}. Continue with: towspread run --resume {}",
+                out.display(),
+                whole.display()
+            ),
+        }
+    };
+    let checkpoint = |sim: &Simulation, settled: &HeightResult, results: &[HeightResult]| {
+        Checkpoint {
+            settled: settled.clone(),
+            results: results.to_vec(),
+            state: sim.state(),
+        }
+        .write(out)
+        .map_err(|e| {
+            Failure::runtime(format!(
+                "cannot write {}: {e}",
+                out.join(checkpoint::FILE_NAME).display()
+            ))
+        })
+    };
+    let (settled, mut results) = match restored {
+        Some(c) => {
+            if !quiet {
+                println!(
+                    "resuming after {} of {} heights",
+                    c.results.len(),
+                    case.setup.heights_mm.len()
+                );
+                println!("{TABLE_HEADER}");
+                for r in &c.results {
+                    println!("{}", table_row(r));
+                }
+            }
+            (c.settled, c.results)
+        }
+        None => {
+            let progress = bar(format!("settling h = {} mm", case.solver.settle_height_mm));
+            sim.progress = progress.as_ref().map(StageProgress::hook);
+            let settled = sim.settle();
+            if let Some(p) = progress {
+                p.finish();
+            }
+            let settled = match settled {
+                Err(SimulationError::Interrupted { stage, .. }) => return Err(interrupted(&stage)),
+                other => other.map_err(simulation_error)?,
+            };
+            checkpoint(&sim, &settled, &[])?;
+            if !quiet {
+                println!(
+                    "settled at h = {} mm: spread {:.4} mm after {} iterations ({:.2} s)",
+                    settled.h_mm, settled.spread_mm, settled.iterations, settled.seconds
+                );
+                println!("{TABLE_HEADER}");
+            }
+            (settled, Vec::new())
+        }
+    };
+    let stop_after = stop_after_heights();
+    for k in results.len()..case.setup.heights_mm.len() {
         let progress = bar(format!("h = {} mm", case.setup.heights_mm[k]));
         sim.progress = progress.as_ref().map(StageProgress::hook);
         let r = sim.run_height(k);
@@ -454,6 +742,9 @@ fn run_case(
                 let infos: Vec<HeightInfo> = results.iter().map(HeightInfo::of).collect();
                 if let Err(o) = outputs::run_outputs(out, &infos, &run_info, None) {
                     eprintln!("warning: cannot write {o}");
+                }
+                if let SimulationError::Interrupted { stage, .. } = &e {
+                    return Err(interrupted(stage));
                 }
                 return Err(simulation_error(e));
             }
@@ -527,6 +818,20 @@ fn run_case(
             &out.join("summary.json"),
             &summary_of(&results, Some(&settled), false),
         )?;
+        checkpoint(&sim, &settled, &results)?;
+        if stop_after == Some(results.len())
+            && let Some(s) = &sim.stop
+        {
+            s.set();
+        }
+        if sim.stop.as_ref().is_some_and(StopFlag::is_set)
+            && results.len() < case.setup.heights_mm.len()
+        {
+            return Err(interrupted(&format!(
+                "the run after h = {} mm",
+                case.setup.heights_mm[k]
+            )));
+        }
     }
     let t0 = Instant::now();
     let source = measurements_path.map(outputs::source_name);
@@ -582,6 +887,48 @@ fn run_case(
         );
     }
     Ok(results)
+}
+
+/// `run --resume DIR`: the case as run (DIR/case.toml), continued from
+/// the checkpoints in DIR (or its sweep folders).
+fn resume_run(
+    dir: &Path,
+    quiet: bool,
+    measurements_path: Option<&Path>,
+    report_flag: bool,
+) -> Result<(), Failure> {
+    let copy = dir.join(CASE_COPY);
+    if !copy.is_file() {
+        return Err(Failure::input(format!(
+            "{} is not a resumable run folder (no {CASE_COPY}: written by towspread run)",
+            dir.display()
+        )));
+    }
+    let case = Case::from_file(&copy, &[])?;
+    let measured: Option<Vec<Measurement>> = measurements_path
+        .map(measurements::read)
+        .transpose()
+        .map_err(Failure::input)?;
+    let initial_copy = dir.join(INITIAL_COPY);
+    let initial = if initial_copy.is_file() {
+        Some(csvfiles::read_positions(&initial_copy).map_err(Failure::input)?)
+    } else {
+        None
+    };
+    start_run(
+        &case,
+        dir,
+        initial,
+        None,
+        &Resume::Yes,
+        &RunFlags {
+            quiet,
+            show_progress: !quiet && std::io::stdout().is_terminal(),
+            measured: measured.as_deref(),
+            measurements_path,
+            report: report_flag,
+        },
+    )
 }
 
 /// The deviation table on the terminal.

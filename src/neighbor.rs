@@ -193,7 +193,15 @@ impl VerletList {
             }
         }
         self.start.push(self.nbr.len() as u32);
-        // Chunks for the parallel force loop, with the reach of their pairs.
+        self.set_chunks(n);
+        self.x_ref.clear();
+        self.x_ref.extend_from_slice(&p.x);
+        self.y_ref.clear();
+        self.y_ref.extend_from_slice(&p.y);
+    }
+
+    /// Chunks for the parallel force loop, with the reach of their pairs.
+    fn set_chunks(&mut self, n: usize) {
         self.chunks = chunks_for(n);
         for c in &mut self.chunks {
             let row = &self.nbr[self.start[c.start] as usize..self.start[c.end] as usize];
@@ -204,10 +212,46 @@ impl VerletList {
                 .unwrap_or(0)
                 .max(c.end);
         }
-        self.x_ref.clear();
-        self.x_ref.extend_from_slice(&p.x);
-        self.y_ref.clear();
-        self.y_ref.extend_from_slice(&p.y);
+    }
+
+    /// The list's state (`start`, `nbr`, reference positions x, y) for a
+    /// checkpoint; [`VerletList::restore`] brings it back bit for bit.
+    pub fn state(&self) -> (&[u32], &[u32], &[Real], &[Real]) {
+        (&self.start, &self.nbr, &self.x_ref, &self.y_ref)
+    }
+
+    /// Restore a state taken by [`VerletList::state`] for `n` particles
+    /// (in the order they had then); checks that it is consistent.
+    pub fn restore(
+        &mut self,
+        n: usize,
+        start: Vec<u32>,
+        nbr: Vec<u32>,
+        x_ref: Vec<Real>,
+        y_ref: Vec<Real>,
+        rebuilds: u64,
+    ) -> Result<(), String> {
+        let ok = n > 0
+            && start.len() == n + 1
+            && x_ref.len() == n
+            && y_ref.len() == n
+            && start.windows(2).all(|w| w[0] <= w[1])
+            && start[n] as usize == nbr.len()
+            && nbr.iter().all(|&j| (j as usize) < n);
+        if !ok {
+            return Err(format!(
+                "inconsistent neighbour list for {n} particles ({} starts, {} pairs)",
+                start.len(),
+                nbr.len()
+            ));
+        }
+        self.start = start;
+        self.nbr = nbr;
+        self.x_ref = x_ref;
+        self.y_ref = y_ref;
+        self.rebuilds = rebuilds;
+        self.set_chunks(n);
+        Ok(())
     }
 }
 

@@ -84,7 +84,7 @@ pub fn max_overlap(p: &Particles, list: &VerletList) -> Real {
 }
 
 /// Force balance and contact statistics of an equilibrium.
-#[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Balance {
     /// Particle–particle contacts.
     pub contacts: usize,
@@ -137,7 +137,7 @@ pub fn balance(field: &ForceField, p: &Particles, list: &VerletList) -> (Balance
 }
 
 /// Min / mean / max of the particle tensions and the slack count.
-#[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct TensionStats {
     pub min_n: Real,
     pub mean_n: Real,

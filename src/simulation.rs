@@ -103,10 +103,28 @@ pub enum SimulationError {
         #[source]
         source: Divergence,
     },
+    /// [`Simulation::stop`] was set during this stage (Ctrl-C).
+    #[error("{stage}: interrupted at iteration {iteration}")]
+    Interrupted { stage: String, iteration: u64 },
+}
+
+/// The state a run continues from after a finished stage: the particle
+/// arrays in their current (cell-sorted) order, the neighbour list built
+/// for them and the cohesion reference F_a. Restoring it into a fresh
+/// [`Simulation`] of the same spec continues bit for bit.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SimState {
+    pub particles: Particles,
+    pub list_start: Vec<u32>,
+    pub list_nbr: Vec<u32>,
+    pub list_x_ref: Vec<Real>,
+    pub list_y_ref: Vec<Real>,
+    pub list_rebuilds: u64,
+    pub cohesion_reference: Real,
 }
 
 /// Everything reported for one height (MODEL.md §7).
-#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct HeightResult {
     pub h_mm: Real,
     pub beta_deg: Real,
@@ -169,6 +187,9 @@ pub struct Simulation {
     pub settled: Option<HeightResult>,
     /// Passed to the relaxer of every following stage (progress display).
     pub progress: Option<crate::solver::ProgressHook>,
+    /// Set to true to stop the running stage at its next check (Ctrl-C):
+    /// it then fails with [`SimulationError::Interrupted`].
+    pub stop: Option<crate::solver::StopFlag>,
 }
 
 impl Simulation {
@@ -266,6 +287,7 @@ impl Simulation {
             cohesion_reference: 0.0,
             radii_moments,
             progress: None,
+            stop: None,
         })
     }
 
@@ -339,6 +361,7 @@ impl Simulation {
             },
             history_every: self.spec.solver.history_every,
             progress: self.progress.clone(),
+            stop: self.stop.clone(),
         };
         let outcome = self
             .relaxer
@@ -347,6 +370,12 @@ impl Simulation {
                 stage: stage.to_string(),
                 source,
             })?;
+        if outcome.interrupted {
+            return Err(SimulationError::Interrupted {
+                stage: stage.to_string(),
+                iteration: outcome.iterations,
+            });
+        }
         self.cohesion_reference = field.cohesion.reference_force;
         self.list.update(&mut self.particles);
         let (balance, _) = observables::balance(&field, &self.particles, &self.list);
@@ -384,6 +413,67 @@ impl Simulation {
             history: outcome.history,
             fields: None,
         })
+    }
+
+    /// The state to continue from (see [`SimState`]).
+    pub fn state(&self) -> SimState {
+        let (start, nbr, x_ref, y_ref) = self.list.state();
+        SimState {
+            particles: self.particles.clone(),
+            list_start: start.to_vec(),
+            list_nbr: nbr.to_vec(),
+            list_x_ref: x_ref.to_vec(),
+            list_y_ref: y_ref.to_vec(),
+            list_rebuilds: self.list.rebuilds,
+            cohesion_reference: self.cohesion_reference,
+        }
+    }
+
+    /// Continue from a state taken by [`Simulation::state`] of a simulation
+    /// with the same spec (the same particles, radii and masses by id).
+    pub fn restore(&mut self, s: SimState) -> Result<(), String> {
+        let n = self.particles.len();
+        let p = &s.particles;
+        let arrays = [
+            p.x.len(),
+            p.y.len(),
+            p.vx.len(),
+            p.vy.len(),
+            p.fx.len(),
+            p.fy.len(),
+            p.radius.len(),
+            p.mass.len(),
+            p.inv_mass.len(),
+            p.tension.len(),
+            p.clamp_left_x.len(),
+            p.clamp_left_y.len(),
+            p.clamp_right_x.len(),
+            p.clamp_right_y.len(),
+        ];
+        if p.id.len() != n || arrays.iter().any(|&l| l != n) {
+            return Err(format!(
+                "the saved state has {} particles, the case {n}",
+                p.id.len()
+            ));
+        }
+        let mut seen = vec![false; n];
+        for &id in &p.id {
+            match seen.get_mut(id as usize) {
+                Some(s) if !*s => *s = true,
+                _ => return Err(format!("the saved state has a bad particle id {id}")),
+            }
+        }
+        self.list.restore(
+            n,
+            s.list_start,
+            s.list_nbr,
+            s.list_x_ref,
+            s.list_y_ref,
+            s.list_rebuilds,
+        )?;
+        self.particles = s.particles;
+        self.cohesion_reference = s.cohesion_reference;
+        Ok(())
     }
 
     /// The settling stage (§4.2.5).

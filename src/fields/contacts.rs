@@ -47,7 +47,7 @@ pub fn per_unit_length(contacts: &[Contact], contact_length: Real) -> Vec<LineCo
 
 /// The distribution of particle–particle contact forces, `P(f/⟨f⟩)`, as a
 /// histogram of `|f|/⟨|f|⟩`.
-#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct ForceHistogram {
     /// Particle–particle contacts counted.
     pub contacts: usize,

@@ -91,7 +91,7 @@ pub struct ParticleField {
 /// Statistics of the fields at one height (for `summary.json`).
 /// Pressures and stresses in MPa; statistics over particles with
 /// [`CellStatus::Ok`] cells ("interior" particles).
-#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct FieldSummary {
     pub cells_ok: usize,
     pub cells_unbounded: usize,
@@ -117,7 +117,7 @@ pub struct FieldSummary {
 }
 
 /// The particle with the largest pressure.
-#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Hotspot {
     pub id: u32,
     pub x_mm: Real,
@@ -126,7 +126,7 @@ pub struct Hotspot {
 }
 
 /// Bar pressure against the bottom layer's stress.
-#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct BarCheck {
     /// Σ bar normal force, N.
     pub normal_force_n: Real,
@@ -144,7 +144,7 @@ pub struct BarCheck {
 }
 
 /// The coarse-graining grid.
-#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct CgSummary {
     pub width_um: Real,
     pub cutoff_widths: Real,

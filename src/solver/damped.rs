@@ -80,6 +80,10 @@ impl DampedDynamics {
             }
             if step % ctx.guard.every == 0 {
                 ctx.guard.check(p, list, step)?;
+                if ctx.stop_requested() {
+                    out.interrupted = true;
+                    break;
+                }
             }
             if ctx.history_every > 0 && step % ctx.history_every == 0 {
                 out.history.push(HistoryPoint {

@@ -169,6 +169,10 @@ impl Fire {
             acc = field.compute_then(p, list, power_and_worst).1;
             if it % ctx.guard.every == 0 {
                 ctx.guard.check(p, list, it)?;
+                if ctx.stop_requested() {
+                    out.interrupted = true;
+                    break;
+                }
             }
             if ctx.history_every > 0 && it % ctx.history_every == 0 {
                 out.history.push(HistoryPoint {

@@ -63,6 +63,38 @@ pub struct RelaxContext {
     /// Told the iteration count and the current stopping measure now and
     /// then (for a progress display; the physics never prints).
     pub progress: Option<ProgressHook>,
+    /// When set to true (Ctrl-C), the relaxer stops at its next guard
+    /// check and reports the outcome as interrupted.
+    pub stop: Option<StopFlag>,
+}
+
+impl RelaxContext {
+    /// True once a stop was asked for.
+    #[inline]
+    pub fn stop_requested(&self) -> bool {
+        self.stop.as_ref().is_some_and(StopFlag::is_set)
+    }
+}
+
+/// A shared "please stop" flag (set by a signal handler, read by the
+/// relaxers at their guard checks).
+#[derive(Clone, Debug, Default)]
+pub struct StopFlag(pub std::sync::Arc<std::sync::atomic::AtomicBool>);
+
+impl StopFlag {
+    pub fn set(&self) {
+        self.0.store(true, std::sync::atomic::Ordering::SeqCst);
+    }
+
+    pub fn is_set(&self) -> bool {
+        self.0.load(std::sync::atomic::Ordering::Relaxed)
+    }
+}
+
+impl PartialEq for StopFlag {
+    fn eq(&self, other: &Self) -> bool {
+        std::sync::Arc::ptr_eq(&self.0, &other.0)
+    }
 }
 
 /// A callback `(iteration, stopping measure)` called every `every`
@@ -135,7 +167,7 @@ impl Guard {
         list: &VerletList,
         iteration: u64,
     ) -> Result<(), Divergence> {
-        let hint_dt = "the time step is probably too large for the stiffness: lower solver.time_step_fraction (or raise solver.max_overlap)";
+        let hint_dt = "the time step is probably too large for the stiffness: lower solver.time_step_fraction (or raise solver.max_overlap); if solver.stiffness_n_per_m is set, it may be too soft for the load";
         for i in 0..p.len() {
             if !(p.x[i].is_finite()
                 && p.y[i].is_finite()
@@ -164,7 +196,7 @@ impl Guard {
             return Err(Divergence {
                 iteration,
                 quantity: format!("overlap reached {:.3} of a radius (limit {})", worst, self.overlap_limit),
-                hint: "contacts are too soft for the load or the time step too large: lower solver.max_overlap or solver.time_step_fraction".into(),
+                hint: "contacts are too soft for the load or the time step too large: raise solver.stiffness_n_per_m if it is set (else lower solver.max_overlap), or lower solver.time_step_fraction".into(),
             });
         }
         Ok(())
@@ -190,6 +222,8 @@ pub struct RelaxOutcome {
     /// Final value of the stopping measure (energy ratio or residual).
     pub stop_measure: Real,
     pub history: Vec<HistoryPoint>,
+    /// Stopped early because [`RelaxContext::stop`] was set.
+    pub interrupted: bool,
 }
 
 /// Iterations between refreshes of slowly updated force terms (the

@@ -1,0 +1,295 @@
+//! A run that blows up, is stopped or is interrupted keeps what it finished
+//! and can be continued (`run --resume`) to the very results of a run that
+//! was never stopped.
+
+use std::path::Path;
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+fn towspread(args: &[&str], dir: &Path, env: &[(&str, &str)]) -> Output {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_towspread"));
+    c.args(args).current_dir(dir);
+    for (k, v) in env {
+        c.env(k, v);
+    }
+    c.output().expect("runs towspread")
+}
+
+fn text(o: &Output) -> String {
+    format!(
+        "{}\n{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
+}
+
+fn summary(dir: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
+}
+
+/// The results with their wall times removed (all else must match exactly).
+fn results_without_timings(dir: &Path) -> serde_json::Value {
+    let s = summary(dir);
+    fn strip(v: &mut serde_json::Value) {
+        match v {
+            serde_json::Value::Object(m) => {
+                m.remove("seconds");
+                m.values_mut().for_each(strip);
+            }
+            serde_json::Value::Array(a) => a.iter_mut().for_each(strip),
+            _ => {}
+        }
+    }
+    let mut r = s["results"].clone();
+    strip(&mut r);
+    r
+}
+
+/// `complete` of a folder's summary.json, if it has one.
+fn summary_or_none(dir: &Path) -> Option<bool> {
+    dir.join("summary.json")
+        .exists()
+        .then(|| summary(dir)["complete"] == true)
+}
+
+const SMALL: [&str; 10] = [
+    "--set",
+    "model.particles=60",
+    "--set",
+    "setup.heights_mm=[5, 10, 20]",
+    "--set",
+    "output.plots=false",
+    "--set",
+    "output.vtk=false",
+    "--set",
+    "output.fields=false",
+];
+
+#[test]
+fn a_diverging_run_names_height_iteration_quantity_and_fix_and_keeps_earlier_heights() {
+    let tmp = tempfile::tempdir().unwrap();
+    // Contacts far too soft for the load from h = 10 mm on: the overlap
+    // guard trips there (h = 5 mm still relaxes fine).
+    let mut args = vec!["run", "--quiet", "--out", "res"];
+    args.extend(SMALL);
+    args.extend(["--set", "solver.stiffness_n_per_m=1000"]);
+    let o = towspread(&args, tmp.path(), &[]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    for needle in [
+        "height 10 mm",
+        "diverged at iteration",
+        "overlap reached",
+        "of a radius (limit 0.5)",
+        "solver.stiffness_n_per_m",
+        "solver.time_step_fraction",
+    ] {
+        assert!(err.contains(needle), "message lacks `{needle}`: {err}");
+    }
+    let out = tmp.path().join("res");
+    let s = summary(&out);
+    assert_eq!(s["complete"], false);
+    let results = s["results"].as_array().unwrap();
+    assert_eq!(results.len(), 1, "{results:?}");
+    assert_eq!(results[0]["h_mm"], 5.0);
+    assert_eq!(results[0]["converged"], true);
+    let particles = std::fs::read_to_string(out.join("h_5mm/particles.csv")).unwrap();
+    assert_eq!(particles.lines().count(), 61);
+    assert!(
+        particles
+            .lines()
+            .skip(1)
+            .all(|l| l.split(',').all(|v| v.parse::<f64>().unwrap().is_finite()))
+    );
+    assert!(!out.join("h_10mm/particles.csv").exists());
+    let spread = std::fs::read_to_string(out.join("spread.csv")).unwrap();
+    assert_eq!(spread.lines().count(), 2);
+}
+
+#[test]
+fn a_stopped_run_resumes_to_the_uninterrupted_results_bit_for_bit() {
+    let tmp = tempfile::tempdir().unwrap();
+    let mut whole = vec!["run", "--quiet", "--out", "whole"];
+    whole.extend(SMALL);
+    let o = towspread(&whole, tmp.path(), &[]);
+    assert!(o.status.success(), "{}", text(&o));
+
+    let mut part = vec!["run", "--quiet", "--out", "part"];
+    part.extend(SMALL);
+    let o = towspread(&part, tmp.path(), &[("TOWSPREAD_STOP_AFTER_HEIGHTS", "2")]);
+    assert_eq!(o.status.code(), Some(130), "{}", text(&o));
+    assert!(
+        text(&o).contains("towspread run --resume part"),
+        "{}",
+        text(&o)
+    );
+    let p = tmp.path().join("part");
+    let s = summary(&p);
+    assert_eq!(s["complete"], false);
+    assert_eq!(s["results"].as_array().unwrap().len(), 2);
+    assert!(!p.join("h_20mm").exists());
+
+    // --resume takes everything from the folder: no case, no --set.
+    let o = towspread(
+        &["run", "--resume", "part", "--set", "model.particles=70"],
+        tmp.path(),
+        &[],
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    let o = towspread(&["run", "--resume", "part"], tmp.path(), &[]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(
+        text(&o).contains("resuming after 2 of 3 heights"),
+        "{}",
+        text(&o)
+    );
+    assert_eq!(summary(&p)["complete"], true);
+    let (a, b) = (
+        results_without_timings(&tmp.path().join("whole")),
+        results_without_timings(&p),
+    );
+    assert_eq!(a.as_array().unwrap().len(), 3);
+    assert_eq!(a, b, "resumed results differ");
+    assert_eq!(
+        summary(&p)["case"],
+        summary(&tmp.path().join("whole"))["case"]
+    );
+    assert_eq!(
+        std::fs::read_to_string(tmp.path().join("whole/h_20mm/particles.csv")).unwrap(),
+        std::fs::read_to_string(p.join("h_20mm/particles.csv")).unwrap()
+    );
+    // A complete folder has nothing left to do.
+    let o = towspread(&["run", "--resume", "part"], tmp.path(), &[]);
+    assert!(o.status.success() && text(&o).contains("already complete"));
+    // A folder that is not a run is refused.
+    let o = towspread(&["run", "--resume", "."], tmp.path(), &[]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("not a resumable run folder"));
+}
+
+#[test]
+fn a_stopped_sweep_resumes_its_unfinished_values_only() {
+    let tmp = tempfile::tempdir().unwrap();
+    let case = "name = \"sweep\"\n[setup]\nclamp_distance_mm = 96.2\nbar_radius_mm = 3.0\n\
+        heights_mm = [5, 10, 20]\nweight_g = 200\n[model]\nparticles = 60\n\
+        [output]\nplots = false\nvtk = false\nfields = false\n\
+        [sweep]\n\"model.seed\" = [1, 2, 3]\n";
+    std::fs::write(tmp.path().join("sweep.toml"), case).unwrap();
+    let o = towspread(
+        &["run", "sweep.toml", "--quiet", "--out", "whole"],
+        tmp.path(),
+        &[],
+    );
+    assert!(o.status.success(), "{}", text(&o));
+    let o = towspread(
+        &["run", "sweep.toml", "--quiet", "--out", "part"],
+        tmp.path(),
+        &[("TOWSPREAD_STOP_AFTER_HEIGHTS", "2")],
+    );
+    assert_eq!(o.status.code(), Some(130), "{}", text(&o));
+    assert!(text(&o).contains("--resume part"), "{}", text(&o));
+    let p = tmp.path().join("part");
+    assert!(!p.join("sweep.csv").exists());
+    let unfinished = (1..=3)
+        .filter(|seed| summary_or_none(&p.join(format!("model.seed={seed}"))) != Some(true))
+        .count();
+    assert!(unfinished > 0, "the stop left every value finished");
+    let o = towspread(&["run", "--resume", "part", "--quiet"], tmp.path(), &[]);
+    assert!(o.status.success(), "{}", text(&o));
+    for seed in 1..=3 {
+        let label = format!("model.seed={seed}");
+        let (a, b) = (
+            results_without_timings(&tmp.path().join("whole").join(&label)),
+            results_without_timings(&p.join(&label)),
+        );
+        assert_eq!(a.as_array().unwrap().len(), 3);
+        assert_eq!(a, b, "{label}");
+    }
+    // Resuming again runs nothing and rewrites the same table from the checkpoints.
+    let before = std::fs::metadata(p.join("model.seed=1/summary.json"))
+        .unwrap()
+        .modified()
+        .unwrap();
+    let o = towspread(&["run", "--resume", "part", "--quiet"], tmp.path(), &[]);
+    assert!(o.status.success(), "{}", text(&o));
+    let after = std::fs::metadata(p.join("model.seed=1/summary.json"))
+        .unwrap()
+        .modified()
+        .unwrap();
+    assert_eq!(before, after, "a finished value was run again");
+    let rows = |d: &Path| {
+        std::fs::read_to_string(d.join("sweep.csv"))
+            .unwrap()
+            .lines()
+            .count()
+    };
+    assert_eq!(rows(&p), rows(&tmp.path().join("whole")));
+}
+
+/// SIGINT (Ctrl-C) while a height runs: exit 130, the finished heights and
+/// the checkpoint on disk, a hint how to resume; resuming finishes the run.
+#[test]
+fn ctrl_c_stops_cleanly_and_the_run_resumes() {
+    let tmp = tempfile::tempdir().unwrap();
+    // Never converges: every stage runs its 400k iterations (about a second).
+    let child = Command::new(env!("CARGO_BIN_EXE_towspread"))
+        .args([
+            "run",
+            "--quiet",
+            "--out",
+            "res",
+            "--set",
+            "model.particles=60",
+            "--set",
+            "setup.heights_mm=[5, 10, 20, 30]",
+            "--set",
+            "solver.force_tolerance=1e-14",
+            "--set",
+            "solver.max_steps=400000",
+            "--set",
+            "output.plots=false",
+            "--set",
+            "output.vtk=false",
+            "--set",
+            "output.fields=false",
+        ])
+        .current_dir(tmp.path())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let out = tmp.path().join("res");
+    let t0 = Instant::now();
+    while !out.join("summary.json").exists() {
+        assert!(
+            t0.elapsed() < Duration::from_secs(120),
+            "no height finished"
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let killed = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(killed.success());
+    let t1 = Instant::now();
+    let o = child.wait_with_output().unwrap();
+    assert!(
+        t1.elapsed() < Duration::from_secs(30),
+        "stopped at the next check"
+    );
+    assert_eq!(o.status.code(), Some(130), "{}", text(&o));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("interrupted"), "{err}");
+    assert!(err.contains("towspread run --resume"), "{err}");
+    let s = summary(&out);
+    assert_eq!(s["complete"], false);
+    let done = s["results"].as_array().unwrap().len();
+    assert!((1..4).contains(&done), "{done} heights done");
+    assert!(out.join("checkpoint.bin").is_file());
+    let o = towspread(&["run", "--resume", "res", "--quiet"], tmp.path(), &[]);
+    assert!(o.status.success(), "{}", text(&o));
+    let s = summary(&out);
+    assert_eq!(s["complete"], true);
+    assert_eq!(s["results"].as_array().unwrap().len(), 4);
+}
