@@ -293,3 +293,53 @@ fn ctrl_c_stops_cleanly_and_the_run_resumes() {
     assert_eq!(s["complete"], true);
     assert_eq!(s["results"].as_array().unwrap().len(), 4);
 }
+
+/// `run --initial FILE.csv` starts from the file's disks (their count and
+/// radii, by row), and a bad file is refused before anything is written.
+#[test]
+fn a_run_starts_from_a_given_configuration() {
+    let tmp = tempfile::tempdir().unwrap();
+    // A polydisperse configuration of 50 disks the default case would never draw.
+    let mut csv = String::from("x_mm,y_mm,radius_um\n");
+    for k in 0..50 {
+        let (row, col) = (k / 10, k % 10);
+        let r = 20.0 + (k % 7) as f64;
+        let x = (col as f64 - 4.5) * 0.06 + if row % 2 == 1 { 0.03 } else { 0.0 };
+        let y = 0.03 + row as f64 * 0.052;
+        csv.push_str(&format!("{x},{y},{r}\n"));
+    }
+    std::fs::write(tmp.path().join("start.csv"), &csv).unwrap();
+    let mut args = vec!["run", "--quiet", "--out", "res", "--initial", "start.csv"];
+    args.extend(SMALL);
+    let o = towspread(&args, tmp.path(), &[]);
+    assert!(o.status.success(), "{}", text(&o));
+    let out = tmp.path().join("res");
+    let s = summary(&out);
+    assert_eq!(s["case"]["model"]["particles"], 50);
+    assert_eq!(s["results"].as_array().unwrap().len(), 3);
+    let radii = |t: &str| -> Vec<f64> {
+        let mut lines = t.lines();
+        let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+        let col = header.iter().position(|h| *h == "radius_um").unwrap();
+        lines
+            .map(|l| l.split(',').nth(col).unwrap().parse().unwrap())
+            .collect()
+    };
+    let got = radii(&std::fs::read_to_string(out.join("h_20mm/particles.csv")).unwrap());
+    let want = radii(&csv);
+    assert_eq!(got.len(), 50);
+    for (g, w) in got.iter().zip(&want) {
+        assert!((g - w).abs() < 1e-9 * w, "radius {g} vs {w}");
+    }
+    assert!(out.join("initial.csv").is_file(), "kept for --resume");
+
+    std::fs::write(tmp.path().join("bad.csv"), "x_mm,radius_um\n0,20\n").unwrap();
+    let o = towspread(
+        &["run", "--out", "no", "--initial", "bad.csv"],
+        tmp.path(),
+        &[],
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("y_mm"), "{}", text(&o));
+    assert!(!tmp.path().join("no").exists());
+}
