@@ -355,6 +355,68 @@ fn bad_input_is_refused_with_a_named_key_and_no_output() {
             vec!["newton", "damped", "fire"],
         ),
         (
+            "unreadable file (a folder)",
+            Some(GOOD.into()),
+            vec!["--set", "name=x"],
+            vec!["cannot read case file"],
+        ),
+        (
+            "negative modulus",
+            Some(format!("{GOOD}\n[tow]\nmodulus_gpa = -230\n")),
+            vec![],
+            vec!["tow.modulus_gpa", "-230", "positive"],
+        ),
+        (
+            "sd not below the mean diameter",
+            Some(format!(
+                "{GOOD}\n[tow]\ndistribution = \"normal\"\ndiameter_sd_um = 7.5\n"
+            )),
+            vec![],
+            vec!["tow.diameter_sd_um", "7.5", "below tow.diameter_um = 6.99"],
+        ),
+        (
+            "size ratio above 1",
+            Some(format!("{GOOD}\n[tow]\nsize_ratio = 1.5\n")),
+            vec![],
+            vec!["tow.size_ratio", "1.5", "(0, 1]"],
+        ),
+        (
+            "size ratio zero",
+            Some(format!("{GOOD}\n[tow]\nsize_ratio = 0\n")),
+            vec![],
+            vec!["tow.size_ratio", "0", "(0, 1]"],
+        ),
+        (
+            "small fraction above 1",
+            Some(format!("{GOOD}\n[tow]\nsmall_fraction = 1.2\n")),
+            vec![],
+            vec!["tow.small_fraction", "1.2", "[0, 1]"],
+        ),
+        (
+            "small fraction negative",
+            Some(GOOD.into()),
+            vec!["--set", "tow.small_fraction=-0.1"],
+            vec!["tow.small_fraction", "-0.1", "[0, 1]"],
+        ),
+        (
+            "negative cohesion",
+            replace("particles = 60", "particles = 60\ncohesion = -1"),
+            vec![],
+            vec!["model.cohesion", "-1", "≥ 0"],
+        ),
+        (
+            "negative bar friction",
+            replace("particles = 60", "particles = 60\nwall_friction = -0.3"),
+            vec![],
+            vec!["model.wall_friction", "-0.3", "≥ 0"],
+        ),
+        (
+            "time step fraction too large",
+            Some(GOOD.into()),
+            vec!["--set", "solver.time_step_fraction=0.5"],
+            vec!["solver.time_step_fraction", "0.5", "(0, 0.2]"],
+        ),
+        (
             "height beyond 89 degrees",
             replace("heights_mm = [5, 10]", "heights_mm = [5, 10000]"),
             vec![],
@@ -363,7 +425,11 @@ fn bad_input_is_refused_with_a_named_key_and_no_output() {
     ];
     for (what, text, extra, needles) in cases {
         let tmp = tempfile::tempdir().unwrap();
-        let case = if let Some(t) = &text {
+        let case = if what.starts_with("unreadable") {
+            let d = tmp.path().join("case.toml");
+            std::fs::create_dir(&d).unwrap();
+            d
+        } else if let Some(t) = &text {
             write_case(tmp.path(), "case.toml", t)
         } else {
             tmp.path().join("missing.toml")
@@ -409,6 +475,41 @@ fn an_output_directory_that_is_a_file_is_refused() {
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("not a directory"));
     assert_eq!(std::fs::read_to_string(&out).unwrap(), "x");
+}
+
+/// An output folder that cannot be created (its parent is a regular file,
+/// which stops root too): a runtime error, exit 1, naming the folder.
+#[test]
+fn an_unwritable_output_directory_is_refused() {
+    let tmp = tempfile::tempdir().unwrap();
+    let case = write_case(tmp.path(), "good.toml", GOOD);
+    std::fs::write(tmp.path().join("file"), "x").unwrap();
+    let out = tmp.path().join("file").join("res");
+    let o = towspread(
+        &[
+            "run",
+            case.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        tmp.path(),
+    );
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("cannot create output directory") && err.contains("file/res"),
+        "{err}"
+    );
+    assert_eq!(
+        std::fs::read_to_string(tmp.path().join("file")).unwrap(),
+        "x"
+    );
+    let mut left: Vec<_> = std::fs::read_dir(tmp.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    left.sort();
+    assert_eq!(left, ["file", "good.toml"]);
 }
 
 #[test]

@@ -343,3 +343,29 @@ fn a_run_starts_from_a_given_configuration() {
     assert!(text(&o).contains("y_mm"), "{}", text(&o));
     assert!(!tmp.path().join("no").exists());
 }
+
+/// A damaged checkpoint is refused (exit 2, naming the file) and the folder
+/// is left as it was.
+#[test]
+fn a_damaged_checkpoint_is_refused() {
+    let tmp = tempfile::tempdir().unwrap();
+    let mut part = vec!["run", "--quiet", "--out", "part"];
+    part.extend(SMALL);
+    let o = towspread(&part, tmp.path(), &[("TOWSPREAD_STOP_AFTER_HEIGHTS", "1")]);
+    assert_eq!(o.status.code(), Some(130), "{}", text(&o));
+    let p = tmp.path().join("part");
+    let bytes = std::fs::read(p.join("checkpoint.bin")).unwrap();
+    std::fs::write(p.join("checkpoint.bin"), &bytes[..bytes.len() / 2]).unwrap();
+    let before = std::fs::read_to_string(p.join("summary.json")).unwrap();
+    let o = towspread(&["run", "--resume", "part"], tmp.path(), &[]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(
+        text(&o).contains("checkpoint.bin: not a towspread checkpoint (truncated)"),
+        "{}",
+        text(&o)
+    );
+    assert_eq!(
+        std::fs::read_to_string(p.join("summary.json")).unwrap(),
+        before
+    );
+}
