@@ -546,6 +546,20 @@ impl Case {
                 ),
             ));
         }
+        // Below this the variance vanishes in f64 and the equivalent
+        // bidisperse system does not exist (found by tests/fuzz_case.rs).
+        if t.distribution == DistributionKind::EquivalentBidisperse
+            && t.diameter_sd_um < 1e-6 * t.diameter_um
+        {
+            return Err(invalid(
+                "tow.diameter_sd_um",
+                format!("{:e}", t.diameter_sd_um),
+                &format!(
+                    "for distribution = \"equivalent_bidisperse\", at least 1e-6 × tow.diameter_um = {:e} µm",
+                    1e-6 * t.diameter_um
+                ),
+            ));
+        }
         if !(t.size_ratio.is_finite() && t.size_ratio > 0.0 && t.size_ratio <= 1.0) {
             return Err(invalid(
                 "tow.size_ratio",

@@ -375,6 +375,14 @@ fn bad_input_is_refused_with_a_named_key_and_no_output() {
             vec!["tow.diameter_sd_um", "7.5", "below tow.diameter_um = 6.99"],
         ),
         (
+            "sd too small for the equivalent bidisperse system",
+            Some(format!(
+                "{GOOD}\n[tow]\ndistribution = \"equivalent_bidisperse\"\ndiameter_sd_um = 1e-300\n"
+            )),
+            vec![],
+            vec!["tow.diameter_sd_um", "1e-300", "equivalent_bidisperse"],
+        ),
+        (
             "size ratio above 1",
             Some(format!("{GOOD}\n[tow]\nsize_ratio = 1.5\n")),
             vec![],
