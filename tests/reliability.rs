@@ -226,12 +226,11 @@ fn a_stopped_sweep_resumes_its_unfinished_values_only() {
     assert_eq!(rows(&p), rows(&tmp.path().join("whole")));
 }
 
-/// SIGINT (Ctrl-C) while a height runs: exit 130, the finished heights and
-/// the checkpoint on disk, a hint how to resume; resuming finishes the run.
-#[test]
-fn ctrl_c_stops_cleanly_and_the_run_resumes() {
+/// Start a run that never converges (every stage runs its 400k iterations,
+/// about a second), send `signal` once its first height is done, and
+/// return the folder and the run's output.
+fn interrupted_run(signal: &str) -> (tempfile::TempDir, Output) {
     let tmp = tempfile::tempdir().unwrap();
-    // Never converges: every stage runs its 400k iterations (about a second).
     let child = Command::new(env!("CARGO_BIN_EXE_towspread"))
         .args([
             "run",
@@ -268,7 +267,7 @@ fn ctrl_c_stops_cleanly_and_the_run_resumes() {
         std::thread::sleep(Duration::from_millis(10));
     }
     let killed = Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
+        .args([signal, &child.id().to_string()])
         .status()
         .unwrap();
     assert!(killed.success());
@@ -278,6 +277,15 @@ fn ctrl_c_stops_cleanly_and_the_run_resumes() {
         t1.elapsed() < Duration::from_secs(30),
         "stopped at the next check"
     );
+    (tmp, o)
+}
+
+/// SIGINT (Ctrl-C) while a height runs: exit 130, the finished heights and
+/// the checkpoint on disk, a hint how to resume; resuming finishes the run.
+#[test]
+fn ctrl_c_stops_cleanly_and_the_run_resumes() {
+    let (tmp, o) = interrupted_run("-INT");
+    let out = tmp.path().join("res");
     assert_eq!(o.status.code(), Some(130), "{}", text(&o));
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("interrupted"), "{err}");
@@ -292,6 +300,17 @@ fn ctrl_c_stops_cleanly_and_the_run_resumes() {
     let s = summary(&out);
     assert_eq!(s["complete"], true);
     assert_eq!(s["results"].as_array().unwrap().len(), 4);
+}
+
+/// SIGTERM (a batch system ending the job) is handled as Ctrl-C is.
+#[test]
+fn sigterm_stops_cleanly_too() {
+    let (tmp, o) = interrupted_run("-TERM");
+    assert_eq!(o.status.code(), Some(130), "{}", text(&o));
+    assert!(text(&o).contains("towspread run --resume"), "{}", text(&o));
+    let s = summary(&tmp.path().join("res"));
+    assert_eq!(s["complete"], false);
+    assert!(!s["results"].as_array().unwrap().is_empty());
 }
 
 /// `run --initial FILE.csv` starts from the file's disks (their count and
