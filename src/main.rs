@@ -211,6 +211,17 @@ impl From<CaseError> for Failure {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    // Run everything on a worker of the thread pool (RAYON_NUM_THREADS
+    // threads): the engine's parallel regions, several per step, then start
+    // on a worker instead of being handed across threads from outside the
+    // pool, which costs tens of microseconds each.
+    let pool = rayon::ThreadPoolBuilder::new()
+        .build()
+        .expect("thread pool");
+    pool.install(|| run_command(cli))
+}
+
+fn run_command(cli: Cli) -> ExitCode {
     let result = match cli.command {
         Command::Run {
             case,
