@@ -8,6 +8,9 @@ use plotters::prelude::*;
 use super::{DrawResult, Picture, Target, font, log_tick, tick};
 use crate::io::table::HistoryRow;
 
+/// A stopping measure of the history: how to read it, its legend, its colour.
+type Measure = (fn(&HistoryRow) -> f64, &'static str, RGBColor);
+
 #[derive(Clone, Debug, PartialEq)]
 pub struct HistoryPlot {
     pub rows: Vec<HistoryRow>,
@@ -138,33 +141,33 @@ impl Picture for HistoryPlot {
             .light_line_style(RGBColor(238, 238, 238))
             .bold_line_style(RGBColor(215, 215, 215))
             .draw()?;
-        let residual: Vec<(f64, f64)> = self
-            .rows
-            .iter()
-            .filter(|r| positive(r.residual))
-            .map(|r| (r.iteration, r.residual))
-            .collect();
-        if !residual.is_empty() {
-            bottom
-                .draw_series(LineSeries::new(residual, RESIDUAL_COLOUR.stroke_width(2)))?
-                .label("residual: max |F_i| / mean external load")
-                .legend(|(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 24, y)], RESIDUAL_COLOUR.stroke_width(2))
-                });
-        }
-        let energy: Vec<(f64, f64)> = self
-            .rows
-            .iter()
-            .filter(|r| positive(r.energy_ratio))
-            .map(|r| (r.iteration, r.energy_ratio))
-            .collect();
-        if !energy.is_empty() {
-            bottom
-                .draw_series(LineSeries::new(energy, ENERGY_COLOUR.stroke_width(2)))?
-                .label("energy ratio E_kin / E_pot")
-                .legend(|(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 24, y)], ENERGY_COLOUR.stroke_width(2))
-                });
+        let measures: [Measure; 2] = [
+            (
+                |r| r.residual,
+                "residual: max |F_i| / mean external load",
+                RESIDUAL_COLOUR,
+            ),
+            (
+                |r| r.energy_ratio,
+                "energy ratio E_kin / E_pot",
+                ENERGY_COLOUR,
+            ),
+        ];
+        for (value, label, colour) in measures {
+            let points: Vec<(f64, f64)> = self
+                .rows
+                .iter()
+                .filter(|r| positive(value(r)))
+                .map(|r| (r.iteration, value(r)))
+                .collect();
+            if !points.is_empty() {
+                bottom
+                    .draw_series(LineSeries::new(points, colour.stroke_width(2)))?
+                    .label(label)
+                    .legend(move |(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 24, y)], colour.stroke_width(2))
+                    });
+            }
         }
         if let Some((t, what)) = self.tolerance {
             let grey = RGBColor(90, 90, 90);
