@@ -2,6 +2,8 @@
 //! balance on real equilibria, the coarse-graining identity, principal
 //! stresses.
 
+mod common;
+
 use towspread::case::Case;
 use towspread::fields::stress::Tensor2;
 use towspread::fields::voronoi::CellStatus;
@@ -146,14 +148,7 @@ fn coarse_grained_volume_fraction_tends_to_the_hexagonal_value() {
 }
 
 fn run(extra: &[&str]) -> Simulation {
-    let mut sets: Vec<String> = vec![
-        "model.particles=100".into(),
-        "setup.heights_mm=[10]".into(),
-        "output.history=false".into(),
-        "solver.force_tolerance=1e-4".into(),
-    ];
-    sets.extend(extra.iter().map(|s| s.to_string()));
-    let case = Case::default_case(&sets).unwrap();
+    let case = common::small_case(extra);
     let mut sim = Simulation::new(case.spec()).unwrap();
     sim.run().unwrap();
     sim

@@ -1,5 +1,8 @@
 //! Physics checks against analytic results and invariants (MODEL.md §4–§6).
 
+mod common;
+
+use common::small_case;
 use towspread::case::Case;
 use towspread::force::ForceField;
 use towspread::force::contact::{LinearSpringDashpot, NormalLaw};
@@ -81,17 +84,6 @@ fn two_disk_impact_matches_contact_time_and_restitution() {
             "restitution {rebound} vs {eps} (γ = {gamma})"
         );
     }
-}
-
-fn small_case(extra: &[&str]) -> Case {
-    let mut sets: Vec<String> = vec![
-        "model.particles=100".into(),
-        "setup.heights_mm=[10]".into(),
-        "output.history=false".into(),
-        "solver.force_tolerance=1e-4".into(),
-    ];
-    sets.extend(extra.iter().map(|s| s.to_string()));
-    Case::default_case(&sets).unwrap()
 }
 
 /// At equilibrium the bar carries what the tension pulls down, and the

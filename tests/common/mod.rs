@@ -1,0 +1,16 @@
+//! Shared by the integration tests: the small equilibrium case they build on.
+
+use towspread::case::Case;
+
+/// The default case cut down to 100 particles at h = 10 mm, no history, a
+/// tight FIRE tolerance (1e-4), with further `--set` overrides.
+pub fn small_case(extra: &[&str]) -> Case {
+    let mut sets: Vec<String> = vec![
+        "model.particles=100".into(),
+        "setup.heights_mm=[10]".into(),
+        "output.history=false".into(),
+        "solver.force_tolerance=1e-4".into(),
+    ];
+    sets.extend(extra.iter().map(|s| s.to_string()));
+    Case::default_case(&sets).unwrap()
+}
