@@ -853,6 +853,7 @@ impl Case {
                 } else {
                     0
                 },
+                guard_every: 256,
             },
         }
     }

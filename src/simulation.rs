@@ -20,6 +20,12 @@ use crate::solver::{DampedDynamics, Divergence, Fire, Guard, HistoryPoint, Relax
 use crate::tow::{RadiusMoments, SizeDistribution, TowMaterial, hex_bundle};
 use crate::wilson;
 
+/// Energy created beyond this share of the vibrational energy at
+/// [`ENERGY_CHECKS`] divergence checks in a row stops a run as diverged
+/// (see [`crate::solver::EnergyWatch`]).
+pub const ENERGY_LIMIT: Real = 0.5;
+pub const ENERGY_CHECKS: u32 = 3;
+
 /// Positions and radii `(x, y, radius)` of a given configuration, m.
 pub type InitialState = (Vec<Real>, Vec<Real>, Vec<Real>);
 
@@ -64,6 +70,9 @@ pub struct SolverSpec {
     pub mass_scale: Real,
     /// Record a history point every this many iterations (0: none).
     pub history_every: u64,
+    /// Run the divergence checks every this many iterations (256; smaller
+    /// for tests that watch the energy budget closely).
+    pub guard_every: u64,
 }
 
 /// A complete run description in SI units (built from a case file by `case`).
@@ -153,6 +162,12 @@ pub struct HeightResult {
     pub virtual_damping: Real,
     /// F_a of the cohesion model at the end (0 without cohesion), N.
     pub cohesion_reference_n: Real,
+    /// Largest share of the vibrational energy that the total energy rose
+    /// above its lowest value, seen at the divergence checks
+    /// ([`crate::solver::EnergyWatch`]): ≪ 1 in a sound run; above
+    /// [`ENERGY_LIMIT`] for [`ENERGY_CHECKS`] checks in a row the run stops.
+    #[serde(default)]
+    pub energy_peak: Real,
     #[serde(skip)]
     pub history: Vec<HistoryPoint>,
     /// Continuum-field statistics (MODEL.md §7), when computed (see [`crate::fields`]).
@@ -358,7 +373,9 @@ impl Simulation {
             guard: Guard {
                 domain: self.spec.clamp_distance,
                 overlap_limit: 0.5,
-                every: 256,
+                every: self.spec.solver.guard_every.max(1),
+                energy_limit: ENERGY_LIMIT,
+                energy_checks: ENERGY_CHECKS,
             },
             history_every: self.spec.solver.history_every,
             progress: self.progress.clone(),
@@ -411,6 +428,7 @@ impl Simulation {
             balance,
             virtual_damping: field.virtual_damping,
             cohesion_reference_n: field.cohesion.reference_force,
+            energy_peak: outcome.energy_peak,
             history: outcome.history,
             fields: None,
         })

@@ -319,3 +319,49 @@ fn bar_friction_holds_below_mu_n_and_slides_above() {
         );
     }
 }
+
+/// Damped dynamics and FIRE only remove energy: the mechanical energy
+/// (kinetic + elastic + cohesion + the tension's potential, less the strain
+/// model's non-conservative wrap work) never rises above its lowest value
+/// by more than a few per cent of the vibrational energy (MODEL.md §6,
+/// [`towspread::solver::EnergyWatch`]; measured peaks 0 – 0.017). Checked
+/// every 16 iterations of every stage on each force model; the divergence
+/// guard stops a run at 0.5 (the unstable-step test in
+/// `tests/reliability.rs` shows it growing to 1 – 75 there).
+#[test]
+fn the_mechanical_energy_never_grows_in_a_stable_relaxation() {
+    let models: [&[&str]; 6] = [
+        &["solver.method=damped"],
+        &["solver.method=fire"],
+        &["model.tension=\"strain\"", "model.clamp=\"bundle\""],
+        &[
+            "model.tension=\"strain\"",
+            "model.clamp=\"randomized\"",
+            "solver.method=damped",
+        ],
+        &["model.cohesion=0.5", "tow.distribution=\"normal\""],
+        &[
+            "model.wall_friction=0.3",
+            "solver.method=damped",
+            "solver.settle_height_mm=3",
+            "solver.virtual_damping=0",
+        ],
+    ];
+    for sets in models {
+        let mut sets = sets.to_vec();
+        sets.extend(["model.particles=60", "setup.heights_mm=[5, 20]"]);
+        let mut spec = small_case(&sets).spec();
+        spec.solver.guard_every = 16;
+        let mut sim = Simulation::new(spec).unwrap();
+        let mut peaks = vec![sim.settle().unwrap().energy_peak];
+        for k in 0..2 {
+            peaks.push(sim.run_height(k).unwrap().energy_peak);
+        }
+        for (stage, peak) in peaks.iter().enumerate() {
+            assert!(
+                *peak < 0.05,
+                "{sets:?}, stage {stage}: the energy rose by {peak} of the vibrational energy"
+            );
+        }
+    }
+}

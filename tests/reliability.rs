@@ -435,3 +435,52 @@ fn a_damped_run_with_every_model_term_resumes_bit_for_bit() {
         std::fs::read_to_string(tmp.path().join("part/h_20mm/particles.csv")).unwrap()
     );
 }
+
+mod common;
+
+/// A time step past the stability limit of the stiffest contacts (Δt/t_c
+/// beyond the validated 0.2, set through the library): velocity Verlet
+/// creates energy, and the energy watch stops the run within a few
+/// thousand steps, naming the quantity and the fix, where the overlap
+/// guard alone needs 10 to 100 times longer (measured: 29 184 steps at
+/// Δt = 0.5 t_c, 792 576 at 0.4 t_c) or never trips.
+#[test]
+fn an_unstable_time_step_is_caught_by_the_growing_energy() {
+    for (fraction, tension) in [(0.5, "constant"), (0.4, "constant"), (0.5, "strain")] {
+        let mut spec = common::small_case(&[
+            "model.particles=60",
+            "solver.method=damped",
+            &format!("model.tension=\"{tension}\""),
+        ])
+        .spec();
+        spec.solver.numerics.time_step_fraction = fraction;
+        let mut sim = towspread::simulation::Simulation::new(spec).unwrap();
+        let err = sim.run().unwrap_err();
+        let towspread::simulation::SimulationError::Diverged { stage, source } = &err else {
+            panic!("{fraction}, {tension}: not a divergence: {err}");
+        };
+        assert_eq!(stage, "settling", "{err}");
+        assert!(
+            source.iteration <= 10_000,
+            "{fraction}, {tension}: caught late: {err}"
+        );
+        for needle in [
+            "the energy is growing",
+            "checks in a row",
+            "solver.time_step_fraction",
+        ] {
+            assert!(err.to_string().contains(needle), "lacks `{needle}`: {err}");
+        }
+    }
+    // The same case at the validated time step runs through.
+    let mut sim = towspread::simulation::Simulation::new(
+        common::small_case(&["model.particles=60", "solver.method=damped"]).spec(),
+    )
+    .unwrap();
+    let r = sim.run().unwrap();
+    assert!(
+        r[0].converged && r[0].energy_peak < 0.05,
+        "{:?}",
+        r[0].energy_peak
+    );
+}

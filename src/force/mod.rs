@@ -82,6 +82,23 @@ pub struct ForceTotals {
     pub potential: Real,
 }
 
+/// The mechanical energy of the conservative forces (MODEL.md §6), J.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Energy {
+    /// Σ ½ k δ² of particle contacts and the bar.
+    pub elastic: Real,
+    /// −s F_a Σ δ over particle contacts (≤ 0).
+    pub cohesion: Real,
+    /// The tension's potential ([`TensionModel::potential`]).
+    pub tension: Real,
+}
+
+impl Energy {
+    pub fn potential(&self) -> Real {
+        self.elastic + self.cohesion + self.tension
+    }
+}
+
 /// A normal law with a constant attraction while in contact (cohesion).
 #[derive(Clone, Copy, Debug)]
 struct Cohesive<L> {
@@ -311,6 +328,33 @@ impl ForceField {
         for i in 0..p.len() {
             fx[i] -= friction_force(fr, fx[i], p.vx[i], p.mass[i], normal[i]);
         }
+    }
+
+    /// The potential energy of the current configuration, by kind (a serial
+    /// pass; the divergence guard calls it every few hundred steps).
+    /// `list` must be up to date.
+    pub fn energy(&self, p: &Particles, list: &VerletList) -> Energy {
+        let (contact, wall) = match (self.contact, self.wall) {
+            (NormalLaw::LinearSpringDashpot(c), NormalLaw::LinearSpringDashpot(w)) => (c, w),
+        };
+        let attraction = self.cohesion.attraction();
+        let mut e = Energy::default();
+        for i in 0..p.len() {
+            for &j in &list.nbr[list.start[i] as usize..list.start[i + 1] as usize] {
+                let j = j as usize;
+                let r = (p.x[i] - p.x[j]).hypot(p.y[i] - p.y[j]);
+                let overlap = p.radius[i] + p.radius[j] - r;
+                if overlap > 0.0 {
+                    e.elastic += contact.energy(overlap);
+                    e.cohesion -= attraction * overlap;
+                }
+            }
+            if let Some((_, stored)) = wall::bar_force(&wall, p.y[i], 0.0, p.radius[i]) {
+                e.elastic += stored;
+            }
+        }
+        e.tension = self.tension.potential(p, &self.clamp, self.extension);
+        e
     }
 
     /// Recompute the cohesion reference F_a (§4.3.5): the mean net normal

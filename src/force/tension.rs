@@ -62,6 +62,51 @@ impl TensionModel {
         }
     }
 
+    /// The potential whose negative gradient is the tension force, J:
+    /// `Σ T_i (d_i^left + d_i^right)` for constant tension; for the strain
+    /// model `Σ ½ c_i (L_i − L_0 + ΔL)₊² − T ΔL` at the current ΔL
+    /// (`extension`), whose gradient is `T_i ∇L_i` because ΔL makes it
+    /// stationary (`Σ T_i = T`). The strain model's force leaves out the
+    /// wrap term's `2 β T_i ŷ` of that gradient (the clamp directions
+    /// already carry the pull towards the bar): its work is
+    /// [`TensionModel::wrap_angle`] × `Σ T_i Δy_i`, not part of this.
+    pub fn potential(&self, p: &Particles, clamp: &ClampPlacement, extension: Real) -> Real {
+        match self {
+            TensionModel::Constant { .. } => (0..p.len())
+                .map(|i| {
+                    let (dl, dr) = free_lengths(p, clamp, i);
+                    p.tension[i] * (dl + dr)
+                })
+                .sum(),
+            TensionModel::Strain(s) => {
+                let dl = if extension.is_finite() {
+                    extension
+                } else {
+                    0.0
+                };
+                let stored: Real = s
+                    .lengths(p, clamp)
+                    .iter()
+                    .zip(&p.radius)
+                    .map(|(l, &a)| {
+                        let e = (l - s.reference_length + dl).max(0.0);
+                        0.5 * s.stiffness(a) * e * e
+                    })
+                    .sum();
+                stored - s.total * dl
+            }
+        }
+    }
+
+    /// The wrap angle 2β whose term the strain model's force leaves out
+    /// (see [`TensionModel::potential`]); 0 for constant tension.
+    pub fn wrap_angle(&self) -> Real {
+        match self {
+            TensionModel::Constant { .. } => 0.0,
+            TensionModel::Strain(s) => 2.0 * s.beta,
+        }
+    }
+
     /// True when the tensions depend on the positions (and are updated
     /// every force evaluation).
     pub fn is_dynamic(&self) -> bool {

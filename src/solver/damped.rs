@@ -3,8 +3,8 @@
 //! `window` steps falls below `energy_tolerance` (MODEL.md §6).
 
 use super::{
-    Divergence, HistoryPoint, REFRESH_EVERY, REFRESH_SETTLED, RelaxContext, RelaxOutcome,
-    kick_drift, residual,
+    Divergence, EnergyWatch, HistoryPoint, REFRESH_EVERY, REFRESH_SETTLED, RelaxContext,
+    RelaxOutcome, kick_drift, residual,
 };
 use crate::force::ForceField;
 use crate::math::Real;
@@ -54,6 +54,7 @@ impl DampedDynamics {
         list.update(p);
         field.refresh(p, list);
         field.compute(p, list);
+        let mut watch = EnergyWatch::default();
         let mut last_change: Real = 0.0;
         let window = self.window.max(1) as usize;
         let mut ring = vec![0.0; window];
@@ -79,7 +80,7 @@ impl DampedDynamics {
                 last_change = field.refresh(p, list);
             }
             if step % ctx.guard.every == 0 {
-                ctx.guard.check(p, list, step)?;
+                ctx.guard.check(field, p, list, step, &mut watch)?;
                 if ctx.stop_requested() {
                     out.interrupted = true;
                     break;
@@ -104,8 +105,10 @@ impl DampedDynamics {
                 hook.tick(step, if average.is_finite() { average } else { ratio });
             }
         }
-        ctx.guard.check(p, list, out.iterations)?;
+        ctx.guard
+            .check(field, p, list, out.iterations, &mut watch)?;
         out.stop_measure = average;
+        out.energy_peak = watch.peak;
         Ok(out)
     }
 }

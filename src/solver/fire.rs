@@ -5,7 +5,8 @@
 //! particle (MODEL.md §6).
 
 use super::{
-    Divergence, HistoryPoint, REFRESH_EVERY, RelaxContext, RelaxOutcome, kick_drift, residual,
+    Divergence, EnergyWatch, HistoryPoint, REFRESH_EVERY, RelaxContext, RelaxOutcome, kick_drift,
+    residual,
 };
 use crate::force::ForceField;
 use crate::math::Real;
@@ -81,6 +82,7 @@ impl Fire {
                 [fx * *vx + fy * *vy, 0.0, 0.0, fx * fx + fy * fy]
             };
         let (_, mut acc) = field.compute_then(p, list, power_and_worst);
+        let mut watch = EnergyWatch::default();
         let mut dt = self.time_step;
         let mut alpha = self.alpha_start;
         let (mut downhill, mut uphill) = (0u64, 0u64);
@@ -168,7 +170,7 @@ impl Fire {
             }
             acc = field.compute_then(p, list, power_and_worst).1;
             if it % ctx.guard.every == 0 {
-                ctx.guard.check(p, list, it)?;
+                ctx.guard.check(field, p, list, it, &mut watch)?;
                 if ctx.stop_requested() {
                     out.interrupted = true;
                     break;
@@ -186,9 +188,11 @@ impl Fire {
                 hook.tick(it, measure);
             }
         }
-        ctx.guard.check(p, list, out.iterations)?;
+        ctx.guard
+            .check(field, p, list, out.iterations, &mut watch)?;
         p.stop();
         out.stop_measure = measure;
+        out.energy_peak = watch.peak;
         Ok(out)
     }
 }

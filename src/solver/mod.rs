@@ -148,6 +148,84 @@ pub struct Guard {
     pub overlap_limit: Real,
     /// Check every this many steps.
     pub every: u64,
+    /// `H` this share of the vibrational energy above its lowest value
+    /// ([`EnergyWatch`]) at `energy_checks` checks in a row means the
+    /// integrator is creating energy.
+    pub energy_limit: Real,
+    pub energy_checks: u32,
+}
+
+/// Watches the mechanical energy `H = E_kin + E_elastic + E_cohesion +
+/// U_tension` of a relaxation (MODEL.md §6). Damped dynamics and FIRE only
+/// ever remove energy from the conservative system, so `H` can rise above
+/// its lowest value only by the integrator's error, a small fraction of the
+/// vibrational energy `E_kin + E_elastic` for a stable time step. A time
+/// step past the stability limit creates energy instead: the excess of `H`
+/// over its lowest value becomes most of the vibrational energy, check
+/// after check. The watch reports that excess as a share of the
+/// vibrational energy (a test measures its peak on every model).
+///
+/// The strain model's force is not a gradient: it leaves out the wrap
+/// term `2 β T_i ŷ` (see [`crate::force::tension::TensionModel::potential`]),
+/// whose work `2β Σ T_i Δy_i` the watch adds up between checks (trapezoid
+/// rule; T_i varies slowly) and subtracts. A refresh of the cohesion
+/// reference moves `H` and restarts the watch.
+#[derive(Clone, Debug, Default)]
+pub struct EnergyWatch {
+    lowest: Option<Real>,
+    attraction: Real,
+    /// Work of the wrap term so far, J.
+    wrap_work: Real,
+    /// y and T_i by particle id at the last check (strain model only).
+    last: Vec<(Real, Real)>,
+    /// Checks in a row whose share was above the guard's limit.
+    above: u32,
+    /// Largest share seen.
+    pub peak: Real,
+}
+
+impl EnergyWatch {
+    /// Take the energy of the current state; returns the share of the
+    /// vibrational energy that `H` has gained over its lowest value.
+    pub fn observe(&mut self, field: &ForceField, p: &Particles, list: &VerletList) -> Real {
+        let kinetic = p.kinetic_energy();
+        let energy = field.energy(p, list);
+        let wrap = field.tension.wrap_angle();
+        if wrap != 0.0 {
+            if self.last.len() == p.len() {
+                let mut work = 0.0;
+                for i in 0..p.len() {
+                    let (y0, t0) = self.last[p.id[i] as usize];
+                    work += 0.5 * (t0 + p.tension[i]) * (p.y[i] - y0);
+                }
+                self.wrap_work += wrap * work;
+            } else {
+                self.last = vec![(0.0, 0.0); p.len()];
+            }
+            for i in 0..p.len() {
+                self.last[p.id[i] as usize] = (p.y[i], p.tension[i]);
+            }
+        }
+        let attraction = field.cohesion.attraction();
+        if attraction != self.attraction {
+            self.lowest = None;
+            self.attraction = attraction;
+        }
+        let h = kinetic + energy.potential() - self.wrap_work;
+        let lowest = self.lowest.map_or(h, |l| l.min(h));
+        self.lowest = Some(lowest);
+        let vibration = kinetic + energy.elastic;
+        // Sums of terms as large as the tension's potential lose this much.
+        let roundoff = 1e-14 * (energy.tension.abs() + energy.cohesion.abs() + vibration);
+        let excess = (h - lowest - roundoff).max(0.0);
+        let share = if excess > 0.0 {
+            excess / vibration
+        } else {
+            0.0
+        };
+        self.peak = self.peak.max(share);
+        share
+    }
 }
 
 /// A run that blew up: where, what, and what to do about it.
@@ -160,12 +238,16 @@ pub struct Divergence {
 }
 
 impl Guard {
-    /// Ok, or the first sign of divergence found in `p`.
+    /// Ok, or the first sign of divergence found in `p`: a non-finite
+    /// number, energy created for several checks in a row ([`EnergyWatch`]),
+    /// a particle out of the domain, an absurd overlap (in this order).
     pub fn check(
         &self,
+        field: &ForceField,
         p: &Particles,
         list: &VerletList,
         iteration: u64,
+        watch: &mut EnergyWatch,
     ) -> Result<(), Divergence> {
         let hint_dt = "the time step is probably too large for the stiffness: lower solver.time_step_fraction (or raise solver.max_overlap); if solver.stiffness_n_per_m is set, it may be too soft for the load";
         for i in 0..p.len() {
@@ -180,6 +262,28 @@ impl Guard {
                     hint: hint_dt.into(),
                 });
             }
+        }
+        let share = watch.observe(field, p, list);
+        watch.above = if share > self.energy_limit {
+            watch.above + 1
+        } else {
+            0
+        };
+        if watch.above >= self.energy_checks {
+            return Err(Divergence {
+                iteration,
+                quantity: format!(
+                    "the energy is growing: kinetic + potential energy has risen above its lowest value by {:.2} of the vibrational energy (kinetic {:.3e} J) at {} checks in a row, {} iterations apart (limit {}); a stable time step only removes energy",
+                    share,
+                    p.kinetic_energy(),
+                    watch.above,
+                    self.every,
+                    self.energy_limit,
+                ),
+                hint: hint_dt.into(),
+            });
+        }
+        for i in 0..p.len() {
             if p.x[i].abs() > self.domain || p.y[i] > self.domain || p.y[i] < -p.radius[i] {
                 return Err(Divergence {
                     iteration,
@@ -224,6 +328,8 @@ pub struct RelaxOutcome {
     pub history: Vec<HistoryPoint>,
     /// Stopped early because [`RelaxContext::stop`] was set.
     pub interrupted: bool,
+    /// Largest share of the vibrational energy created ([`EnergyWatch`]).
+    pub energy_peak: Real,
 }
 
 /// Iterations between refreshes of slowly updated force terms (the
