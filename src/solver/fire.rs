@@ -5,8 +5,8 @@
 //! particle (MODEL.md §6).
 
 use super::{
-    Divergence, EnergyWatch, HistoryPoint, REFRESH_EVERY, RelaxContext, RelaxOutcome, kick_drift,
-    residual,
+    Divergence, EnergyWatch, HistoryPoint, REFRESH_EVERY, RelaxContext, RelaxOutcome, residual,
+    update_drift,
 };
 use crate::force::ForceField;
 use crate::math::Real;
@@ -152,16 +152,8 @@ impl Fire {
                 0.0
             };
             let keep = 1.0 - alpha;
-            {
-                let (fx, fy) = (&p.fx, &p.fy);
-                crate::parallel::for_chunks(&list.chunks, [&mut p.vx, &mut p.vy], |c, [vx, vy]| {
-                    for l in 0..c.len() {
-                        vx[l] = keep * vx[l] + mix * fx[c.start + l];
-                        vy[l] = keep * vy[l] + mix * fy[c.start + l];
-                    }
-                });
-            }
-            kick_drift(p, list, 0.0, dt);
+            // Mix and drift in one pass (the same operations as two).
+            update_drift(p, list, dt, |v, f, _| keep * v + mix * f);
             if it % REFRESH_EVERY == 0 {
                 field.refresh(p, list);
             }

@@ -343,6 +343,17 @@ pub const REFRESH_SETTLED: Real = 1e-3;
 /// `x += dt v`; rebuild the neighbour list when some particle moved more
 /// than half the skin (checked in the same parallel pass).
 pub(crate) fn kick_drift(p: &mut Particles, list: &mut VerletList, kick: Real, dt: Real) {
+    update_drift(p, list, dt, |v, f, inv_m| v + kick * f * inv_m);
+}
+
+/// Move every particle: `v ← velocity(v, F, 1/m)` per component, then
+/// `x += dt v`; rebuild the neighbour list when some particle moved more
+/// than half the skin (checked in the same parallel pass).
+#[inline(always)]
+pub(crate) fn update_drift<V>(p: &mut Particles, list: &mut VerletList, dt: Real, velocity: V)
+where
+    V: Fn(Real, Real, Real) -> Real + Sync + Send,
+{
     debug_assert_eq!(
         list.chunks.last().map_or(0, |c| c.end),
         p.len(),
@@ -359,8 +370,8 @@ pub(crate) fn kick_drift(p: &mut Particles, list: &mut VerletList, kick: Real, d
                 let mut worst: Real = 0.0;
                 for l in 0..c.len() {
                     let k = c.start + l;
-                    vx[l] += kick * fx[k] * inv_m[k];
-                    vy[l] += kick * fy[k] * inv_m[k];
+                    vx[l] = velocity(vx[l], fx[k], inv_m[k]);
+                    vy[l] = velocity(vy[l], fy[k], inv_m[k]);
                     x[l] += dt * vx[l];
                     y[l] += dt * vy[l];
                     let (dx, dy) = (x[l] - xr[k], y[l] - yr[k]);
