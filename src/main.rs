@@ -202,6 +202,8 @@ fn is_complete(dir: &Path) -> bool {
 const CASE_COPY: &str = "case.toml";
 /// The `--initial` configuration, copied for `run --resume`.
 const INITIAL_COPY: &str = "initial.csv";
+/// The `--measurements` file, copied for `run --resume`.
+const MEASUREMENTS_COPY: &str = "measurements.csv";
 
 impl From<CaseError> for Failure {
     fn from(e: CaseError) -> Self {
@@ -449,8 +451,13 @@ fn start_run(
                 out.join(CASE_COPY).display()
             ))
         })?;
-        if let Some(p) = initial_path {
-            std::fs::copy(p, out.join(INITIAL_COPY)).map_err(|e| {
+        let copies = [
+            (initial_path, INITIAL_COPY),
+            (measurements_path, MEASUREMENTS_COPY),
+        ];
+        for (p, name) in copies {
+            let Some(p) = p else { continue };
+            std::fs::copy(p, out.join(name)).map_err(|e| {
                 Failure::runtime(format!(
                     "cannot copy {} into {}: {e}",
                     p.display(),
@@ -916,6 +923,9 @@ fn resume_run(
         )));
     }
     let case = Case::from_file(&copy, &[])?;
+    // The measurements given to the first run, unless others are given now.
+    let saved = dir.join(MEASUREMENTS_COPY);
+    let measurements_path = measurements_path.or(saved.is_file().then_some(saved.as_path()));
     let measured: Option<Vec<Measurement>> = measurements_path
         .map(measurements::read)
         .transpose()

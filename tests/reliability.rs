@@ -484,3 +484,26 @@ fn an_unstable_time_step_is_caught_by_the_growing_energy() {
         r[0].energy_peak
     );
 }
+
+/// `--measurements` given to the first run is kept in the folder
+/// (`measurements.csv`) and used again by `run --resume`.
+#[test]
+fn a_resumed_run_compares_with_the_measurements_of_the_first_run() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = concat!(env!("CARGO_MANIFEST_DIR"), "/data/thesis_desized_zc96.csv");
+    let mut part = vec!["run", "--quiet", "--out", "part", "--measurements", data];
+    part.extend(SMALL);
+    let o = towspread(&part, tmp.path(), &[("TOWSPREAD_STOP_AFTER_HEIGHTS", "1")]);
+    assert_eq!(o.status.code(), Some(130), "{}", text(&o));
+    let p = tmp.path().join("part");
+    assert_eq!(
+        std::fs::read(p.join("measurements.csv")).unwrap(),
+        std::fs::read(data).unwrap()
+    );
+    let o = towspread(&["run", "--resume", "part"], tmp.path(), &[]);
+    assert!(o.status.success(), "{}", text(&o));
+    let s = summary(&p);
+    assert_eq!(s["complete"], true);
+    let rows = s["measurements"]["rows"].as_array().expect("a comparison");
+    assert!(!rows.is_empty(), "{s}");
+}
