@@ -13,14 +13,15 @@ use crate::particles::Particles;
 pub struct VerletList {
     /// Verlet skin, m.
     pub skin: Real,
-    pub start: Vec<u32>,
-    pub nbr: Vec<u32>,
+    start: Vec<u32>,
+    nbr: Vec<u32>,
     x_ref: Vec<Real>,
     y_ref: Vec<Real>,
     /// Number of rebuilds so far (a diagnostic).
     pub rebuilds: u64,
-    /// Fixed chunks of the particles for the parallel loops (bounds depend on N only).
-    pub chunks: Vec<Chunk>,
+    /// Fixed chunks of the particles for the parallel loops (bounds depend
+    /// on N only), with the reach of their pairs.
+    chunks: Vec<Chunk>,
     // Scratch buffers reused across rebuilds.
     cell_of: Vec<u32>,
     cell_start: Vec<u32>,
@@ -33,6 +34,29 @@ impl VerletList {
             skin,
             ..Default::default()
         }
+    }
+
+    /// Row offsets: the neighbours of i are `nbr()[start()[i]..start()[i + 1]]`.
+    pub fn start(&self) -> &[u32] {
+        &self.start
+    }
+
+    /// Neighbour indices, every one greater than its row's particle.
+    pub fn nbr(&self) -> &[u32] {
+        &self.nbr
+    }
+
+    /// The neighbours j > i of particle i.
+    #[inline]
+    pub fn row(&self, i: usize) -> &[u32] {
+        &self.nbr[self.start[i] as usize..self.start[i + 1] as usize]
+    }
+
+    /// The fixed chunks of the parallel loops. Each chunk's `reach` is one
+    /// past the largest neighbour any of its rows lists (the force loop's
+    /// buffers rely on it; the fields are private so it stays true).
+    pub fn chunks(&self) -> &[Chunk] {
+        &self.chunks
     }
 
     /// Positions at the last build (displacement checks).

@@ -68,7 +68,7 @@ pub fn layers(p: &Particles) -> Real {
 pub fn max_overlap(p: &Particles, list: &VerletList) -> Real {
     let mut worst: Real = 0.0;
     for i in 0..p.len() {
-        for &j in &list.nbr[list.start[i] as usize..list.start[i + 1] as usize] {
+        for &j in list.row(i) {
             let j = j as usize;
             let r = (p.x[i] - p.x[j]).hypot(p.y[i] - p.y[j]);
             let reach = p.radius[i] + p.radius[j];

@@ -225,7 +225,7 @@ fn thread_count_does_not_change_a_bit() {
             assert_eq!(
                 {
                     sim.list.rebuild(&mut sim.particles);
-                    sim.list.chunks.len()
+                    sim.list.chunks().len()
                 },
                 4
             );

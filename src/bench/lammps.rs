@@ -365,7 +365,7 @@ fn positions_csv(p: &Particles) -> String {
 fn contacts(p: &Particles, list: &crate::neighbor::VerletList) -> (usize, usize) {
     let mut pairs = 0;
     for i in 0..p.len() {
-        for &j in &list.nbr[list.start[i] as usize..list.start[i + 1] as usize] {
+        for &j in list.row(i) {
             let j = j as usize;
             let r = (p.x[i] - p.x[j]).hypot(p.y[i] - p.y[j]);
             if r < p.radius[i] + p.radius[j] {

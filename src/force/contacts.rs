@@ -52,11 +52,11 @@ pub fn enumerate<L: NormalForce, W: NormalForce>(
     list: &VerletList,
 ) -> Vec<Contact> {
     let n = p.len();
-    assert_eq!(list.start.len(), n + 1, "neighbour list is out of date");
+    assert_eq!(list.start().len(), n + 1, "neighbour list is out of date");
     let mut out = Vec::with_capacity(3 * n);
     for i in 0..n {
         let (xi, yi, ai) = (p.x[i], p.y[i], p.radius[i]);
-        for &j in &list.nbr[list.start[i] as usize..list.start[i + 1] as usize] {
+        for &j in list.row(i) {
             let j = j as usize;
             let dx = xi - p.x[j];
             let dy = yi - p.y[j];

@@ -180,14 +180,14 @@ impl ForceField {
         F: Fn(Real, Real, &mut Real, &mut Real, Real, Real) -> Acc + Sync + Send,
     {
         assert_eq!(
-            list.start.len(),
+            list.start().len(),
             p.len() + 1,
             "neighbour list is out of date"
         );
         if self.tension.is_dynamic() {
             self.update_tension(p);
         }
-        let chunks = &list.chunks;
+        let chunks = list.chunks();
         self.local.resize_with(chunks.len(), Default::default);
         let attraction = self.cohesion.attraction();
         let pair_energy = match self.contact {
@@ -234,7 +234,7 @@ impl ForceField {
     where
         F: Fn(Real, Real, &mut Real, &mut Real, Real, Real) -> Acc + Sync + Send,
     {
-        let chunks = &list.chunks;
+        let chunks = list.chunks();
         let local = &self.local;
         let b = self.virtual_damping;
         let friction = self.wall_friction;
@@ -340,7 +340,7 @@ impl ForceField {
         let attraction = self.cohesion.attraction();
         let mut e = Energy::default();
         for i in 0..p.len() {
-            for &j in &list.nbr[list.start[i] as usize..list.start[i + 1] as usize] {
+            for &j in list.row(i) {
                 let j = j as usize;
                 let r = (p.x[i] - p.x[j]).hypot(p.y[i] - p.y[j]);
                 let overlap = p.radius[i] + p.radius[j] - r;
@@ -379,7 +379,7 @@ impl ForceField {
         let reach2 = (6.0 * mean_a).powi(2);
         let (mut sum, mut count) = (0.0, 0usize);
         for i in 0..p.len() {
-            for &j in &list.nbr[list.start[i] as usize..list.start[i + 1] as usize] {
+            for &j in list.row(i) {
                 let j = j as usize;
                 let (dx, dy) = (p.x[i] - p.x[j], p.y[i] - p.y[j]);
                 let r = dx.hypot(dy);
@@ -505,13 +505,13 @@ fn pair_pass<L: NormalForce>(
     list: &VerletList,
     local: &mut [(Vec<Real>, Vec<Real>)],
 ) -> Real {
-    let chunks = &list.chunks;
+    let chunks = list.chunks();
     let run = |(c, (bx, by)): (&crate::parallel::Chunk, &mut (Vec<Real>, Vec<Real>))| {
         bx.clear();
         bx.resize(c.reach - c.start, 0.0);
         by.clear();
         by.resize(c.reach - c.start, 0.0);
-        pair_rows(law, p, list, c.start..c.end, c.start, bx, by, None)
+        pair_rows(law, p, list, Some(c), bx, by, None)
     };
     let energies: Vec<Real> = if chunks.len() <= 1 {
         chunks.iter().zip(local.iter_mut()).map(run).collect()
@@ -561,43 +561,55 @@ pub fn add_contact_forces<L: NormalForce>(
     contacts: Option<&mut Vec<u32>>,
 ) -> Real {
     let n = p.len();
-    assert_eq!(list.start.len(), n + 1, "neighbour list is out of date");
+    assert_eq!(list.start().len(), n + 1, "neighbour list is out of date");
     pair_rows(
         law,
         p,
         list,
-        0..n,
-        0,
+        None,
         fx,
         fy,
         contacts.map(|c| c.as_mut_slice()),
     )
 }
 
-/// The pair kernel: rows `rows` of the list, forces added to `fx`, `fy`
-/// at index `particle − offset` (a chunk's buffer, or the whole arrays).
-#[allow(clippy::too_many_arguments)]
+/// The pair kernel over the rows of `chunk` (one of `list`'s chunks;
+/// forces added to its buffers `fx`, `fy` at index `particle −
+/// chunk.start`) or of every particle (`None`: the whole arrays).
 #[inline(always)]
 fn pair_rows<L: NormalForce>(
     law: &L,
     p: &Particles,
     list: &VerletList,
-    rows: std::ops::Range<usize>,
-    offset: usize,
+    chunk: Option<&crate::parallel::Chunk>,
     fx: &mut [Real],
     fy: &mut [Real],
     contacts: Option<&mut [u32]>,
 ) -> Real {
+    let n = p.len();
+    // Rows, buffer offset, and one past the largest neighbour they list.
+    let (rows, offset, reach) = match chunk {
+        Some(c) => {
+            assert!(
+                list.chunks().iter().any(|k| std::ptr::eq(k, c)),
+                "a chunk of this list"
+            );
+            (c.start..c.end, c.start, c.reach)
+        }
+        None => (0..n, 0, n),
+    };
     match contacts {
-        Some(c) => pair_kernel::<L, true>(law, p, list, rows, offset, fx, fy, c),
-        None => pair_kernel::<L, false>(law, p, list, rows, offset, fx, fy, &mut []),
+        Some(c) => pair_kernel::<L, true>(law, p, list, rows, offset, reach, fx, fy, c),
+        None => pair_kernel::<L, false>(law, p, list, rows, offset, reach, fx, fy, &mut []),
     }
 }
 
 /// The kernel itself, without bounds checks: the list was built for these
-/// particles (`start.len() == N + 1`, every neighbour `i < j < N`, and a
-/// chunk's buffers reach one past its largest neighbour), which is checked
-/// once here instead of at every access.
+/// particles (`start.len() == N + 1`, rows increasing to `nbr.len()`,
+/// every neighbour `i < j < N` — [`VerletList`] keeps these, its fields
+/// are private) and every neighbour of `rows` is below `reach` (a chunk's
+/// reach, computed from its rows when the list was built, or N), which
+/// the buffers must cover: checked once here instead of at every access.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 fn pair_kernel<L: NormalForce, const COUNT: bool>(
@@ -606,26 +618,24 @@ fn pair_kernel<L: NormalForce, const COUNT: bool>(
     list: &VerletList,
     rows: std::ops::Range<usize>,
     offset: usize,
+    reach: usize,
     fx: &mut [Real],
     fy: &mut [Real],
     contacts: &mut [u32],
 ) -> Real {
     let n = p.len();
-    assert!(list.start.len() == n + 1 && rows.end <= n && rows.start >= offset);
-    let last = list.start[rows.end] as usize;
-    assert!(last <= list.nbr.len());
-    // Every neighbour of these rows must land inside the buffers.
-    let reach = list.nbr[list.start[rows.start] as usize..last]
-        .iter()
-        .fold(rows.end, |m, &j| m.max(j as usize + 1));
+    assert!(list.start().len() == n + 1 && rows.end <= n && rows.start >= offset);
+    assert!(reach >= rows.end);
     assert!(reach <= n && reach - offset <= fx.len() && reach - offset <= fy.len());
     assert!(!COUNT || reach - offset <= contacts.len());
     let (x, y, vx, vy, a) = (&p.x[..n], &p.y[..n], &p.vx[..n], &p.vy[..n], &p.radius[..n]);
     let mut energy = 0.0;
     for i in rows {
-        // SAFETY: i < rows.end ≤ n; start has n + 1 entries; every j read
-        // from the row is < reach ≤ n and j − offset < the buffer lengths
-        // (asserted above); i − offset < reach − offset likewise.
+        // SAFETY: i < rows.end ≤ n; start has n + 1 increasing entries
+        // ending at nbr.len() (the list's invariant); every j read from
+        // these rows is < reach ≤ n (the chunk's reach, or j < n) and
+        // j − offset < the buffer lengths (asserted above); i − offset <
+        // reach − offset likewise.
         unsafe {
             let (xi, yi, vxi, vyi, ai) = (
                 *x.get_unchecked(i),
@@ -635,9 +645,9 @@ fn pair_kernel<L: NormalForce, const COUNT: bool>(
                 *a.get_unchecked(i),
             );
             let (mut fxi, mut fyi) = (0.0, 0.0);
-            let s = *list.start.get_unchecked(i) as usize;
-            let e = *list.start.get_unchecked(i + 1) as usize;
-            for &j in list.nbr.get_unchecked(s..e) {
+            let s = *list.start().get_unchecked(i) as usize;
+            let e = *list.start().get_unchecked(i + 1) as usize;
+            for &j in list.nbr().get_unchecked(s..e) {
                 let j = j as usize;
                 let dx = xi - *x.get_unchecked(j);
                 let dy = yi - *y.get_unchecked(j);

@@ -133,7 +133,7 @@ impl Fire {
             // Semi-implicit Euler with FIRE mixing: kick, norms, mix, drift.
             let norms = {
                 let (fx, fy, inv_m) = (&p.fx, &p.fy, &p.inv_mass);
-                crate::parallel::for_chunks(&list.chunks, [&mut p.vx, &mut p.vy], |c, [vx, vy]| {
+                crate::parallel::for_chunks(list.chunks(), [&mut p.vx, &mut p.vy], |c, [vx, vy]| {
                     let (mut v2, mut f2) = (0.0, 0.0);
                     for l in 0..c.len() {
                         let k = c.start + l;

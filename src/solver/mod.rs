@@ -355,7 +355,7 @@ where
     V: Fn(Real, Real, Real) -> Real + Sync + Send,
 {
     debug_assert_eq!(
-        list.chunks.last().map_or(0, |c| c.end),
+        list.chunks().last().map_or(0, |c| c.end),
         p.len(),
         "list built for these particles"
     );
@@ -364,7 +364,7 @@ where
         let (xr, yr) = list.reference();
         let (fx, fy, inv_m) = (&p.fx, &p.fy, &p.inv_mass);
         crate::parallel::for_chunks(
-            &list.chunks,
+            list.chunks(),
             [&mut p.x, &mut p.y, &mut p.vx, &mut p.vy],
             |c, [x, y, vx, vy]| {
                 let mut worst: Real = 0.0;
