@@ -257,30 +257,58 @@ impl ForceField {
             }
             let mut energy = 0.0;
             let mut acc = [0.0; 4];
-            for k in chunk.start..chunk.end {
-                let l = k - chunk.start;
+            // This chunk's slices of every array (no bounds checks below).
+            let r = chunk.start..chunk.end;
+            let (x, y, radius) = (&p.x[r.clone()], &p.y[r.clone()], &p.radius[r.clone()]);
+            let (mass, inv_mass, tension) = (
+                &p.mass[r.clone()],
+                &p.inv_mass[r.clone()],
+                &p.tension[r.clone()],
+            );
+            let (clx, cly) = (&p.clamp_left_x[r.clone()], &p.clamp_left_y[r.clone()]);
+            let (crx, cry) = (&p.clamp_right_x[r.clone()], &p.clamp_right_y[r]);
+            let (fx, fy, vx, vy) = (
+                &mut fx[..len],
+                &mut fy[..len],
+                &mut vx[..len],
+                &mut vy[..len],
+            );
+            for l in 0..len {
                 let (mut fxk, mut fyk) = (fx[l], fy[l]);
                 let mut normal = 0.0;
-                if let Some((f, e)) = wall::bar_force(wall, p.y[k], vy[l], p.radius[k]) {
+                if let Some((f, e)) = wall::bar_force(wall, y[l], vy[l], radius[l]) {
                     normal = f;
                     fyk += f;
                     energy += e;
                 }
                 let (tx, ty) = if symmetric {
-                    tension::tension_force_symmetric(p, &self.clamp, k)
+                    tension::force_towards_one(
+                        &self.clamp,
+                        x[l],
+                        y[l],
+                        tension[l],
+                        (clx[l], cly[l]),
+                    )
                 } else {
-                    tension::tension_force(p, &self.clamp, k)
+                    tension::force_towards(
+                        &self.clamp,
+                        x[l],
+                        y[l],
+                        tension[l],
+                        (clx[l], cly[l]),
+                        (crx[l], cry[l]),
+                    )
                 };
                 fxk += tx - b * vx[l];
                 fyk += ty - b * vy[l];
                 if let Some(fr) = friction {
-                    fxk -= friction_force(fr, fxk, vx[l], p.mass[k], normal);
+                    fxk -= friction_force(fr, fxk, vx[l], mass[l], normal);
                 }
                 fx[l] = fxk;
                 fy[l] = fyk;
                 acc = parallel::combine(
                     acc,
-                    finish(fxk, fyk, &mut vx[l], &mut vy[l], p.inv_mass[k], p.mass[k]),
+                    finish(fxk, fyk, &mut vx[l], &mut vy[l], inv_mass[l], mass[l]),
                 );
             }
             (energy, acc)

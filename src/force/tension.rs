@@ -272,12 +272,32 @@ pub fn add_tension_forces(p: &Particles, clamp: &ClampPlacement, fx: &mut [Real]
 /// The tension force `−T_i Σ_s Δ_s/d_s` on particle i.
 #[inline(always)]
 pub fn tension_force(p: &Particles, clamp: &ClampPlacement, i: usize) -> (Real, Real) {
+    force_towards(
+        clamp,
+        p.x[i],
+        p.y[i],
+        p.tension[i],
+        (p.clamp_left_x[i], p.clamp_left_y[i]),
+        (p.clamp_right_x[i], p.clamp_right_y[i]),
+    )
+}
+
+/// [`tension_force`] from the particle's numbers: position (x, y),
+/// tension `t` and its clamp offsets `left`, `right`.
+#[inline(always)]
+pub fn force_towards(
+    clamp: &ClampPlacement,
+    x: Real,
+    y: Real,
+    t: Real,
+    left: (Real, Real),
+    right: (Real, Real),
+) -> (Real, Real) {
     let z2 = clamp.z * clamp.z;
-    let (x, y, t) = (p.x[i], p.y[i], p.tension[i]);
-    let dxl = x - p.clamp_left_x[i];
-    let dyl = y - (clamp.centroid_y + p.clamp_left_y[i]);
-    let dxr = x - p.clamp_right_x[i];
-    let dyr = y - (clamp.centroid_y + p.clamp_right_y[i]);
+    let dxl = x - left.0;
+    let dyl = y - (clamp.centroid_y + left.1);
+    let dxr = x - right.0;
+    let dyr = y - (clamp.centroid_y + right.1);
     let inv_l = 1.0 / (dxl * dxl + dyl * dyl + z2).sqrt();
     let inv_r = 1.0 / (dxr * dxr + dyr * dyr + z2).sqrt();
     (
@@ -291,10 +311,27 @@ pub fn tension_force(p: &Particles, clamp: &ClampPlacement, i: usize) -> (Real, 
 /// (`q + q = 2 q` exactly).
 #[inline(always)]
 pub fn tension_force_symmetric(p: &Particles, clamp: &ClampPlacement, i: usize) -> (Real, Real) {
+    force_towards_one(
+        clamp,
+        p.x[i],
+        p.y[i],
+        p.tension[i],
+        (p.clamp_left_x[i], p.clamp_left_y[i]),
+    )
+}
+
+/// [`tension_force_symmetric`] from the particle's numbers.
+#[inline(always)]
+pub fn force_towards_one(
+    clamp: &ClampPlacement,
+    x: Real,
+    y: Real,
+    t: Real,
+    both: (Real, Real),
+) -> (Real, Real) {
     let z2 = clamp.z * clamp.z;
-    let (x, y, t) = (p.x[i], p.y[i], p.tension[i]);
-    let dx = x - p.clamp_left_x[i];
-    let dy = y - (clamp.centroid_y + p.clamp_left_y[i]);
+    let dx = x - both.0;
+    let dy = y - (clamp.centroid_y + both.1);
     let inv = 1.0 / (dx * dx + dy * dy + z2).sqrt();
     let (qx, qy) = (dx * inv, dy * inv);
     (-t * (qx + qx), -t * (qy + qy))

@@ -368,13 +368,17 @@ where
             [&mut p.x, &mut p.y, &mut p.vx, &mut p.vy],
             |c, [x, y, vx, vy]| {
                 let mut worst: Real = 0.0;
-                for l in 0..c.len() {
-                    let k = c.start + l;
-                    vx[l] = velocity(vx[l], fx[k], inv_m[k]);
-                    vy[l] = velocity(vy[l], fy[k], inv_m[k]);
+                let r = c.start..c.end;
+                let (fx, fy, inv_m) = (&fx[r.clone()], &fy[r.clone()], &inv_m[r.clone()]);
+                let (xr, yr) = (&xr[r.clone()], &yr[r]);
+                let len = c.len();
+                let (x, y, vx, vy) = (&mut x[..len], &mut y[..len], &mut vx[..len], &mut vy[..len]);
+                for l in 0..len {
+                    vx[l] = velocity(vx[l], fx[l], inv_m[l]);
+                    vy[l] = velocity(vy[l], fy[l], inv_m[l]);
                     x[l] += dt * vx[l];
                     y[l] += dt * vy[l];
-                    let (dx, dy) = (x[l] - xr[k], y[l] - yr[k]);
+                    let (dx, dy) = (x[l] - xr[l], y[l] - yr[l]);
                     let d2 = dx * dx + dy * dy;
                     worst = if d2.is_nan() {
                         Real::INFINITY
