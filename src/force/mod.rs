@@ -39,6 +39,9 @@ pub struct ForceField {
     /// square root per particle instead of two, with the same bits.
     #[serde(skip)]
     pub symmetric_clamps: bool,
+    /// Buffers of the strain model's update.
+    #[serde(skip)]
+    strain_scratch: tension::StrainScratch,
     /// Per-chunk pair-force buffers of the parallel loop.
     #[serde(skip)]
     local: Vec<(Vec<Real>, Vec<Real>)>,
@@ -136,6 +139,7 @@ impl ForceField {
             wall_friction: None,
             extension: Real::NAN,
             symmetric_clamps: false,
+            strain_scratch: Default::default(),
             local: Vec::new(),
         }
     }
@@ -153,7 +157,12 @@ impl ForceField {
 
     /// Update the tensions for the current positions (strain model).
     pub fn update_tension(&mut self, p: &mut Particles) {
-        self.tension.update(p, &self.clamp, &mut self.extension);
+        self.tension.update(
+            p,
+            &self.clamp,
+            &mut self.extension,
+            &mut self.strain_scratch,
+        );
     }
 
     /// Evaluate all forces into `p.fx`, `p.fy`. `list` must be up to date.

@@ -51,14 +51,21 @@ impl TensionModel {
     }
 
     /// Set `p.tension` for the current configuration. `extension` carries
-    /// ΔL from one call to the next (a warm start; the solve is exact).
-    pub fn update(&self, p: &mut Particles, clamp: &ClampPlacement, extension: &mut Real) {
+    /// ΔL from one call to the next (a warm start; the solve is exact);
+    /// `scratch` holds buffers reused from call to call.
+    pub fn update(
+        &self,
+        p: &mut Particles,
+        clamp: &ClampPlacement,
+        extension: &mut Real,
+        scratch: &mut StrainScratch,
+    ) {
         match self {
             TensionModel::Constant { total } => {
                 let t = total / p.len() as Real;
                 p.tension.fill(t);
             }
-            TensionModel::Strain(s) => s.update(p, clamp, extension),
+            TensionModel::Strain(s) => s.update(p, clamp, extension, scratch),
         }
     }
 
@@ -131,15 +138,46 @@ impl StrainTension {
             .collect()
     }
 
-    fn update(&self, p: &mut Particles, clamp: &ClampPlacement, extension: &mut Real) {
-        let lengths = self.lengths(p, clamp);
-        let strain: Vec<Real> = lengths.iter().map(|l| l - self.reference_length).collect();
-        let stiffness: Vec<Real> = p.radius.iter().map(|&a| self.stiffness(a)).collect();
-        *extension = solve_extension(&strain, &stiffness, self.total, *extension);
-        for i in 0..p.len() {
-            p.tension[i] = stiffness[i] * (strain[i] + *extension).max(0.0);
+    /// The same numbers as [`StrainTension::lengths`] and
+    /// [`StrainTension::stiffness`], in one pass into reused buffers.
+    fn update(
+        &self,
+        p: &mut Particles,
+        clamp: &ClampPlacement,
+        extension: &mut Real,
+        scratch: &mut StrainScratch,
+    ) {
+        let n = p.len();
+        let (strain, stiffness) = (&mut scratch.strain, &mut scratch.stiffness);
+        strain.resize(n, 0.0);
+        stiffness.resize(n, 0.0);
+        let z2 = clamp.z * clamp.z;
+        let (x, y, a) = (&p.x[..n], &p.y[..n], &p.radius[..n]);
+        let (clx, cly) = (&p.clamp_left_x[..n], &p.clamp_left_y[..n]);
+        let (crx, cry) = (&p.clamp_right_x[..n], &p.clamp_right_y[..n]);
+        for i in 0..n {
+            let dl =
+                ((x[i] - clx[i]).powi(2) + (y[i] - clamp.centroid_y - cly[i]).powi(2) + z2).sqrt();
+            let dr =
+                ((x[i] - crx[i]).powi(2) + (y[i] - clamp.centroid_y - cry[i]).powi(2) + z2).sqrt();
+            let length = dl + dr + 2.0 * self.beta * (self.bar_radius + y[i]);
+            strain[i] = length - self.reference_length;
+            stiffness[i] = self.stiffness(a[i]);
+        }
+        *extension = solve_extension(strain, stiffness, self.total, *extension);
+        let tension = &mut p.tension[..n];
+        for i in 0..n {
+            tension[i] = stiffness[i] * (strain[i] + *extension).max(0.0);
         }
     }
+}
+
+/// Buffers of the strain model's update (strains and stiffnesses per
+/// particle), kept between force evaluations.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct StrainScratch {
+    strain: Vec<Real>,
+    stiffness: Vec<Real>,
 }
 
 /// The ΔL with `Σ c_i max(0, s_i + ΔL) = total` (c_i > 0, total > 0).
@@ -463,7 +501,12 @@ mod tests {
             centroid_y: -1.0,
             z: 1.0,
         };
-        TensionModel::Constant { total: 2.0 }.update(&mut p, &clamp, &mut 0.0);
+        TensionModel::Constant { total: 2.0 }.update(
+            &mut p,
+            &clamp,
+            &mut 0.0,
+            &mut StrainScratch::default(),
+        );
         assert_eq!(p.tension, vec![0.5; 4]);
     }
 
@@ -531,7 +574,12 @@ mod tests {
             reference_length: 2.0 * (d + beta * 3e-3),
         };
         let mut ext = Real::NAN;
-        TensionModel::Strain(model(0.0)).update(&mut p, &clamp, &mut ext);
+        TensionModel::Strain(model(0.0)).update(
+            &mut p,
+            &clamp,
+            &mut ext,
+            &mut StrainScratch::default(),
+        );
         let sum: Real = p.tension.iter().sum();
         assert!((sum - 1.962).abs() < 1e-12, "Σ T_i = {sum}");
         assert!(p.tension.iter().all(|&t| t >= 0.0));
@@ -548,7 +596,12 @@ mod tests {
             "the tensions differ in the stiff tow: {stiff}"
         );
         for (extra, bound) in [(0.3, stiff), (1e3, 1e-3), (1e9, 1e-9)] {
-            TensionModel::Strain(model(extra)).update(&mut p, &clamp, &mut ext);
+            TensionModel::Strain(model(extra)).update(
+                &mut p,
+                &clamp,
+                &mut ext,
+                &mut StrainScratch::default(),
+            );
             let s = spread(&p.tension);
             assert!(s < bound, "L_e = {extra} m: relative spread of T_i {s}");
             assert!((p.tension.iter().sum::<Real>() - 1.962).abs() < 1e-12);

@@ -135,12 +135,14 @@ impl Fire {
                 let (fx, fy, inv_m) = (&p.fx, &p.fy, &p.inv_mass);
                 crate::parallel::for_chunks(list.chunks(), [&mut p.vx, &mut p.vy], |c, [vx, vy]| {
                     let (mut v2, mut f2) = (0.0, 0.0);
+                    let r = c.start..c.end;
+                    let (fx, fy, inv_m) = (&fx[r.clone()], &fy[r.clone()], &inv_m[r]);
+                    let (vx, vy) = (&mut vx[..c.len()], &mut vy[..c.len()]);
                     for l in 0..c.len() {
-                        let k = c.start + l;
-                        vx[l] += dt * fx[k] * inv_m[k];
-                        vy[l] += dt * fy[k] * inv_m[k];
+                        vx[l] += dt * fx[l] * inv_m[l];
+                        vy[l] += dt * fy[l] * inv_m[l];
                         v2 += vx[l] * vx[l] + vy[l] * vy[l];
-                        f2 += fx[k] * fx[k] + fy[k] * fy[k];
+                        f2 += fx[l] * fx[l] + fy[l] * fy[l];
                     }
                     [v2, f2, 0.0, 0.0]
                 })
