@@ -367,7 +367,10 @@ where
             list.chunks(),
             [&mut p.x, &mut p.y, &mut p.vx, &mut p.vy],
             |c, [x, y, vx, vy]| {
-                let mut worst: Real = 0.0;
+                // The largest d² by its bit pattern: for d² ≥ 0 the order of
+                // the bits is the order of the numbers, and a NaN's bits
+                // exceed infinity's (a NaN displacement forces a rebuild).
+                let mut worst: u64 = 0;
                 let r = c.start..c.end;
                 let (fx, fy, inv_m) = (&fx[r.clone()], &fy[r.clone()], &inv_m[r.clone()]);
                 let (xr, yr) = (&xr[r.clone()], &yr[r]);
@@ -379,14 +382,14 @@ where
                     x[l] += dt * vx[l];
                     y[l] += dt * vy[l];
                     let (dx, dy) = (x[l] - xr[l], y[l] - yr[l]);
-                    let d2 = dx * dx + dy * dy;
-                    worst = if d2.is_nan() {
-                        Real::INFINITY
-                    } else {
-                        worst.max(d2)
-                    };
+                    worst = worst.max((dx * dx + dy * dy).to_bits());
                 }
-                worst
+                let worst = Real::from_bits(worst);
+                if worst.is_nan() {
+                    Real::INFINITY
+                } else {
+                    worst
+                }
             },
         )
         .into_iter()
