@@ -3,13 +3,12 @@
 //! `window` steps falls below `energy_tolerance` (MODEL.md §6).
 
 use super::{
-    Divergence, EnergyWatch, HistoryPoint, REFRESH_EVERY, REFRESH_SETTLED, RelaxContext,
-    RelaxOutcome, kick_drift, residual,
+    Divergence, EnergyWatch, REFRESH_EVERY, REFRESH_SETTLED, RelaxContext, RelaxOutcome,
+    kick_drift, periodic,
 };
 use crate::force::ForceField;
 use crate::math::Real;
 use crate::neighbor::VerletList;
-use crate::observables;
 use crate::particles::Particles;
 
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
@@ -79,20 +78,8 @@ impl DampedDynamics {
             if step % REFRESH_EVERY == 0 {
                 last_change = field.refresh(p, list);
             }
-            if step % ctx.guard.every == 0 {
-                ctx.guard.check(field, p, list, step, &mut watch)?;
-                if ctx.stop_requested() {
-                    out.interrupted = true;
-                    break;
-                }
-            }
-            if ctx.history_every > 0 && step % ctx.history_every == 0 {
-                out.history.push(HistoryPoint {
-                    iteration: step,
-                    spread: observables::spread(p),
-                    energy_ratio: ratio,
-                    residual: residual(p, ctx.reference_load),
-                });
+            if periodic(ctx, field, p, list, step, &mut watch, ratio, &mut out)? {
+                break;
             }
             if step as usize >= window {
                 average = sum / window as Real;

@@ -5,13 +5,12 @@
 //! particle (MODEL.md §6).
 
 use super::{
-    Divergence, EnergyWatch, HistoryPoint, REFRESH_EVERY, RelaxContext, RelaxOutcome, residual,
+    Divergence, EnergyWatch, REFRESH_EVERY, RelaxContext, RelaxOutcome, periodic, residual,
     update_drift,
 };
 use crate::force::ForceField;
 use crate::math::Real;
 use crate::neighbor::VerletList;
-use crate::observables;
 use crate::particles::Particles;
 
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
@@ -163,20 +162,8 @@ impl Fire {
                 f.time_step = dt;
             }
             acc = field.compute_then(p, list, power_and_worst).1;
-            if it % ctx.guard.every == 0 {
-                ctx.guard.check(field, p, list, it, &mut watch)?;
-                if ctx.stop_requested() {
-                    out.interrupted = true;
-                    break;
-                }
-            }
-            if ctx.history_every > 0 && it % ctx.history_every == 0 {
-                out.history.push(HistoryPoint {
-                    iteration: it,
-                    spread: observables::spread(p),
-                    energy_ratio: Real::NAN,
-                    residual: residual(p, ctx.reference_load),
-                });
+            if periodic(ctx, field, p, list, it, &mut watch, Real::NAN, &mut out)? {
+                break;
             }
             if let Some(hook) = &ctx.progress {
                 hook.tick(it, measure);

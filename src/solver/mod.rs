@@ -400,6 +400,39 @@ where
     }
 }
 
+/// The periodic work of a relaxation after iteration `it`: every
+/// `guard.every` iterations the divergence checks and a look at the stop
+/// flag (`out.interrupted`), every `history_every` a history point with
+/// `energy_ratio`. Returns true when the relaxer must stop (interrupted).
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn periodic(
+    ctx: &RelaxContext,
+    field: &ForceField,
+    p: &Particles,
+    list: &VerletList,
+    it: u64,
+    watch: &mut EnergyWatch,
+    energy_ratio: Real,
+    out: &mut RelaxOutcome,
+) -> Result<bool, Divergence> {
+    if it % ctx.guard.every == 0 {
+        ctx.guard.check(field, p, list, it, watch)?;
+        if ctx.stop_requested() {
+            out.interrupted = true;
+            return Ok(true);
+        }
+    }
+    if ctx.history_every > 0 && it % ctx.history_every == 0 {
+        out.history.push(HistoryPoint {
+            iteration: it,
+            spread: observables::spread(p),
+            energy_ratio,
+            residual: residual(p, ctx.reference_load),
+        });
+    }
+    Ok(false)
+}
+
 /// Largest |F_i| over the reference load.
 pub(crate) fn residual(p: &Particles, reference_load: Real) -> Real {
     let mut worst: Real = 0.0;
