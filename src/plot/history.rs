@@ -5,7 +5,7 @@
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use super::{DrawResult, Picture, Target, font, log_tick, tick};
+use super::{DrawResult, Picture, Target, font, house_mesh, log_tick, tick};
 use crate::io::table::HistoryRow;
 
 /// A stopping measure of the history: how to read it, its legend, its colour.
@@ -71,17 +71,16 @@ impl Picture for HistoryPlot {
             .x_label_area_size(40)
             .y_label_area_size(76)
             .build_cartesian_2d(0.0..it_max, (w_lo - pad)..(w_hi + pad))?;
-        top.configure_mesh()
-            .x_desc("iteration")
-            .y_desc("spread w (mm)")
-            .x_label_formatter(&|v| tick(*v))
-            .y_label_formatter(&|v| tick(*v))
-            .label_style(font(13.0))
-            .axis_desc_style(font(15.0))
-            .max_light_lines(4)
-            .light_line_style(RGBColor(238, 238, 238))
-            .bold_line_style(RGBColor(215, 215, 215))
-            .draw()?;
+        house_mesh(
+            top.configure_mesh()
+                .x_desc("iteration")
+                .y_desc("spread w (mm)")
+                .x_label_formatter(&|v| tick(*v))
+                .y_label_formatter(&|v| tick(*v)),
+            13.0,
+        )
+        .draw()?;
+
         top.draw_series(LineSeries::new(
             self.rows
                 .iter()
@@ -129,18 +128,17 @@ impl Picture for HistoryPlot {
             .x_label_area_size(40)
             .y_label_area_size(76)
             .build_cartesian_2d(0.0..it_max, (lo..hi).log_scale())?;
-        bottom
-            .configure_mesh()
-            .x_desc("iteration")
-            .y_desc("stopping measure (log)")
-            .x_label_formatter(&|v| tick(*v))
-            .y_label_formatter(&|v| log_tick(*v))
-            .label_style(font(13.0))
-            .axis_desc_style(font(15.0))
-            .max_light_lines(4)
-            .light_line_style(RGBColor(238, 238, 238))
-            .bold_line_style(RGBColor(215, 215, 215))
-            .draw()?;
+        house_mesh(
+            bottom
+                .configure_mesh()
+                .x_desc("iteration")
+                .y_desc("stopping measure (log)")
+                .x_label_formatter(&|v| tick(*v))
+                .y_label_formatter(&|v| log_tick(*v)),
+            13.0,
+        )
+        .draw()?;
+
         let measures: [Measure; 2] = [
             (
                 |r| r.residual,

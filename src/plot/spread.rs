@@ -4,7 +4,7 @@
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use super::{DrawResult, Picture, Target, font, tick};
+use super::{DrawResult, Picture, Target, font, house_mesh, tick};
 use crate::wilson;
 
 /// A measured point: h, mean spread and standard deviation (NaN: unknown), mm.
@@ -76,18 +76,16 @@ impl Picture for SpreadPlot {
             .x_label_area_size(52)
             .y_label_area_size(70)
             .build_cartesian_2d(0.0..h_max, 0.0..w_max)?;
-        chart
-            .configure_mesh()
-            .x_desc("height h (mm)")
-            .y_desc("spread width w (mm)")
-            .x_label_formatter(&|v| tick(*v))
-            .y_label_formatter(&|v| tick(*v))
-            .label_style(font(14.0))
-            .axis_desc_style(font(16.0))
-            .max_light_lines(4)
-            .light_line_style(RGBColor(238, 238, 238))
-            .bold_line_style(RGBColor(215, 215, 215))
-            .draw()?;
+        house_mesh(
+            chart
+                .configure_mesh()
+                .x_desc("height h (mm)")
+                .y_desc("spread width w (mm)")
+                .x_label_formatter(&|v| tick(*v))
+                .y_label_formatter(&|v| tick(*v)),
+            14.0,
+        )
+        .draw()?;
 
         // Wilson's curve.
         let a = self.area_mm2;

@@ -415,14 +415,14 @@ pub(crate) fn periodic(
     energy_ratio: Real,
     out: &mut RelaxOutcome,
 ) -> Result<bool, Divergence> {
-    if it % ctx.guard.every == 0 {
+    if it.is_multiple_of(ctx.guard.every) {
         ctx.guard.check(field, p, list, it, watch)?;
         if ctx.stop_requested() {
             out.interrupted = true;
             return Ok(true);
         }
     }
-    if ctx.history_every > 0 && it % ctx.history_every == 0 {
+    if ctx.history_every > 0 && it.is_multiple_of(ctx.history_every) {
         out.history.push(HistoryPoint {
             iteration: it,
             spread: observables::spread(p),
