@@ -212,6 +212,15 @@ impl From<CaseError> for Failure {
 }
 
 fn main() -> ExitCode {
+    // A closed pipe (`towspread run | head`) ends the program quietly, as it
+    // does any Unix tool, instead of a panic at the next line printed. The
+    // files are written atomically, so this leaves no half-written output.
+    #[cfg(unix)]
+    // SAFETY: restoring the default disposition of SIGPIPE at the start of
+    // main, before any thread exists, is what every C program starts with.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     let cli = Cli::parse();
     // Run everything on a worker of the thread pool (RAYON_NUM_THREADS
     // threads): the engine's parallel regions, several per step, then start

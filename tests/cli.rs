@@ -635,3 +635,33 @@ fn fields_colour_the_pictures_and_reach_paraview() {
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("output.colour_by"));
 }
+
+/// `towspread run | head -1`: the closed pipe ends the run quietly (the
+/// default SIGPIPE disposition, as any Unix tool), not with a panic.
+#[cfg(unix)]
+#[test]
+fn a_closed_pipe_ends_a_run_without_a_panic() {
+    use std::io::{BufRead, BufReader};
+    use std::os::unix::process::ExitStatusExt;
+    use std::process::Stdio;
+    let tmp = tempfile::tempdir().unwrap();
+    let case = write_case(tmp.path(), "good.toml", GOOD);
+    let mut child = Command::new(env!("CARGO_BIN_EXE_towspread"))
+        .args(["run", case.to_str().unwrap(), "--out", "res"])
+        .args(["--set", "output.plots=false", "--set", "output.vtk=false"])
+        .current_dir(tmp.path())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut first = String::new();
+    BufReader::new(child.stdout.take().unwrap())
+        .read_line(&mut first)
+        .unwrap();
+    assert!(first.starts_with("towspread:"), "{first}");
+    // The reader is gone: the next line printed meets a closed pipe.
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!err.contains("panicked"), "{err}");
+    assert_eq!(out.status.signal(), Some(libc::SIGPIPE), "{:?}", out.status);
+}
