@@ -209,14 +209,25 @@ impl ForceField {
         };
         let (mut fx, mut fy) = (std::mem::take(&mut p.fx), std::mem::take(&mut p.fy));
         let (mut vx, mut vy) = (std::mem::take(&mut p.vx), std::mem::take(&mut p.vy));
-        let parts = match self.wall {
-            NormalLaw::LinearSpringDashpot(wall) => self.particle_pass(
-                &wall,
-                p,
-                list,
-                [&mut fx, &mut fy, &mut vx, &mut vy],
-                &finish,
-            ),
+        let arrays = [&mut fx[..], &mut fy[..], &mut vx[..], &mut vy[..]];
+        // The loop-invariant choices become constants of the loop.
+        let parts = match (
+            self.wall,
+            self.symmetric_clamps,
+            self.wall_friction.is_some(),
+        ) {
+            (NormalLaw::LinearSpringDashpot(w), true, false) => {
+                self.particle_pass::<_, _, true, false>(&w, p, list, arrays, &finish)
+            }
+            (NormalLaw::LinearSpringDashpot(w), false, false) => {
+                self.particle_pass::<_, _, false, false>(&w, p, list, arrays, &finish)
+            }
+            (NormalLaw::LinearSpringDashpot(w), true, true) => {
+                self.particle_pass::<_, _, true, true>(&w, p, list, arrays, &finish)
+            }
+            (NormalLaw::LinearSpringDashpot(w), false, true) => {
+                self.particle_pass::<_, _, false, true>(&w, p, list, arrays, &finish)
+            }
         };
         (p.fx, p.fy, p.vx, p.vy) = (fx, fy, vx, vy);
         let wall_energy: Real = parts.iter().map(|(e, _)| e).sum();
@@ -232,7 +243,9 @@ impl ForceField {
     /// Per particle: reduce the pair buffers, add bar, tension, damping and
     /// friction, store the force and call `finish`. Returns per chunk the
     /// bar's elastic energy and `finish`'s accumulators.
-    fn particle_pass<W: NormalForce, F>(
+    /// `SYMMETRIC`: [`ForceField::symmetric_clamps`]; `FRICTION`: bar
+    /// friction is on.
+    fn particle_pass<W: NormalForce, F, const SYMMETRIC: bool, const FRICTION: bool>(
         &self,
         wall: &W,
         p: &Particles,
@@ -246,8 +259,10 @@ impl ForceField {
         let chunks = list.chunks();
         let local = &self.local;
         let b = self.virtual_damping;
-        let friction = self.wall_friction;
-        let symmetric = self.symmetric_clamps;
+        let friction = self.wall_friction.unwrap_or(WallFriction {
+            coefficient: 0.0,
+            time_step: 1.0,
+        });
         parallel::for_chunks(chunks, arrays, |chunk, [fx, fy, vx, vy]| {
             // The pair forces: this chunk's buffer, then the overflow of the
             // earlier chunks whose pairs reach into it, in chunk order.
@@ -290,7 +305,7 @@ impl ForceField {
                     fyk += f;
                     energy += e;
                 }
-                let (tx, ty) = if symmetric {
+                let (tx, ty) = if SYMMETRIC {
                     tension::force_towards_one(
                         &self.clamp,
                         x[l],
@@ -310,8 +325,8 @@ impl ForceField {
                 };
                 fxk += tx - b * vx[l];
                 fyk += ty - b * vy[l];
-                if let Some(fr) = friction {
-                    fxk -= friction_force(fr, fxk, vx[l], mass[l], normal);
+                if FRICTION {
+                    fxk -= friction_force(friction, fxk, vx[l], mass[l], normal);
                 }
                 fx[l] = fxk;
                 fy[l] = fyk;
