@@ -188,6 +188,29 @@ impl ForceField {
     where
         F: Fn(Real, Real, &mut Real, &mut Real, Real, Real) -> Acc + Sync + Send,
     {
+        self.evaluate(p, list, finish, true)
+    }
+
+    /// [`ForceField::compute_then`] without the elastic energy (a relaxer
+    /// that does not need it, FIRE, saves its sum over the contacts): the
+    /// same forces, the same bits. Returns `finish`'s accumulators.
+    pub fn compute_forces_then<F>(&mut self, p: &mut Particles, list: &VerletList, finish: F) -> Acc
+    where
+        F: Fn(Real, Real, &mut Real, &mut Real, Real, Real) -> Acc + Sync + Send,
+    {
+        self.evaluate(p, list, finish, false).1
+    }
+
+    fn evaluate<F>(
+        &mut self,
+        p: &mut Particles,
+        list: &VerletList,
+        finish: F,
+        energy: bool,
+    ) -> (ForceTotals, Acc)
+    where
+        F: Fn(Real, Real, &mut Real, &mut Real, Real, Real) -> Acc + Sync + Send,
+    {
         assert_eq!(
             list.start().len(),
             p.len() + 1,
@@ -201,10 +224,11 @@ impl ForceField {
         let attraction = self.cohesion.attraction();
         let pair_energy = match self.contact {
             NormalLaw::LinearSpringDashpot(law) if attraction == 0.0 => {
-                pair_pass(&law, p, list, &mut self.local)
+                pair_pass(&law, p, list, &mut self.local, energy)
             }
             NormalLaw::LinearSpringDashpot(law) => {
-                pair_pass(&Cohesive { law, attraction }, p, list, &mut self.local)
+                let law = Cohesive { law, attraction };
+                pair_pass(&law, p, list, &mut self.local, energy)
             }
         };
         let (mut fx, mut fy) = (std::mem::take(&mut p.fx), std::mem::take(&mut p.fy));
@@ -550,12 +574,14 @@ fn friction_force(fr: WallFriction, lateral: Real, vx: Real, mass: Real, normal:
     }
 }
 
-/// The pair loop over every chunk into its buffer; returns the elastic energy.
+/// The pair loop over every chunk into its buffer; returns the elastic
+/// energy (0 unless `energy`).
 fn pair_pass<L: NormalForce>(
     law: &L,
     p: &Particles,
     list: &VerletList,
     local: &mut [(Vec<Real>, Vec<Real>)],
+    energy: bool,
 ) -> Real {
     let chunks = list.chunks();
     let run = |(c, (bx, by)): (&crate::parallel::Chunk, &mut (Vec<Real>, Vec<Real>))| {
@@ -563,7 +589,11 @@ fn pair_pass<L: NormalForce>(
         bx.resize(c.reach - c.start, 0.0);
         by.clear();
         by.resize(c.reach - c.start, 0.0);
-        pair_rows(law, p, list, Some(c), bx, by, None)
+        if energy {
+            pair_rows::<L, true>(law, p, list, Some(c), bx, by, None)
+        } else {
+            pair_rows::<L, false>(law, p, list, Some(c), bx, by, None)
+        }
     };
     let energies: Vec<Real> = if chunks.len() <= 1 {
         chunks.iter().zip(local.iter_mut()).map(run).collect()
@@ -614,7 +644,7 @@ pub fn add_contact_forces<L: NormalForce>(
 ) -> Real {
     let n = p.len();
     assert_eq!(list.start().len(), n + 1, "neighbour list is out of date");
-    pair_rows(
+    pair_rows::<L, true>(
         law,
         p,
         list,
@@ -627,9 +657,10 @@ pub fn add_contact_forces<L: NormalForce>(
 
 /// The pair kernel over the rows of `chunk` (one of `list`'s chunks;
 /// forces added to its buffers `fx`, `fy` at index `particle −
-/// chunk.start`) or of every particle (`None`: the whole arrays).
+/// chunk.start`) or of every particle (`None`: the whole arrays); the
+/// elastic energy summed when `ENERGY` (else 0).
 #[inline(always)]
-fn pair_rows<L: NormalForce>(
+fn pair_rows<L: NormalForce, const ENERGY: bool>(
     law: &L,
     p: &Particles,
     list: &VerletList,
@@ -651,8 +682,8 @@ fn pair_rows<L: NormalForce>(
         None => (0..n, 0, n),
     };
     match contacts {
-        Some(c) => pair_kernel::<L, true>(law, p, list, rows, offset, reach, fx, fy, c),
-        None => pair_kernel::<L, false>(law, p, list, rows, offset, reach, fx, fy, &mut []),
+        Some(c) => pair_kernel::<L, true, ENERGY>(law, p, list, rows, offset, reach, fx, fy, c),
+        None => pair_kernel::<L, false, ENERGY>(law, p, list, rows, offset, reach, fx, fy, &mut []),
     }
 }
 
@@ -664,7 +695,7 @@ fn pair_rows<L: NormalForce>(
 /// the buffers must cover: checked once here instead of at every access.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn pair_kernel<L: NormalForce, const COUNT: bool>(
+fn pair_kernel<L: NormalForce, const COUNT: bool, const ENERGY: bool>(
     law: &L,
     p: &Particles,
     list: &VerletList,
@@ -718,7 +749,9 @@ fn pair_kernel<L: NormalForce, const COUNT: bool>(
                     fyi += cy;
                     *fx.get_unchecked_mut(j - offset) -= cx;
                     *fy.get_unchecked_mut(j - offset) -= cy;
-                    energy += law.energy(overlap);
+                    if ENERGY {
+                        energy += law.energy(overlap);
+                    }
                     if COUNT {
                         *contacts.get_unchecked_mut(i - offset) += 1;
                         *contacts.get_unchecked_mut(j - offset) += 1;

@@ -80,7 +80,7 @@ impl Fire {
             |fx: Real, fy: Real, vx: &mut Real, vy: &mut Real, _: Real, _: Real| {
                 [fx * *vx + fy * *vy, 0.0, 0.0, fx * fx + fy * fy]
             };
-        let (_, mut acc) = field.compute_then(p, list, power_and_worst);
+        let mut acc = field.compute_forces_then(p, list, power_and_worst);
         let mut watch = EnergyWatch::default();
         let mut dt = self.time_step;
         let mut alpha = self.alpha_start;
@@ -98,7 +98,7 @@ impl Fire {
                     out.converged = true;
                     break;
                 }
-                acc = field.compute_then(p, list, power_and_worst).1;
+                acc = field.compute_forces_then(p, list, power_and_worst);
                 if residual(p, ctx.reference_load) < self.force_tolerance {
                     out.converged = true;
                     break;
@@ -161,7 +161,7 @@ impl Fire {
             if let Some(f) = field.wall_friction.as_mut() {
                 f.time_step = dt;
             }
-            acc = field.compute_then(p, list, power_and_worst).1;
+            acc = field.compute_forces_then(p, list, power_and_worst);
             if periodic(ctx, field, p, list, it, &mut watch, Real::NAN, &mut out)? {
                 break;
             }
