@@ -382,15 +382,27 @@ pub fn clamps_symmetric(p: &Particles) -> bool {
 
 /// Free lengths `(d_left, d_right)` of particle i.
 pub fn free_lengths(p: &Particles, clamp: &ClampPlacement, i: usize) -> (Real, Real) {
+    free_lengths_of(
+        clamp,
+        p.x[i],
+        p.y[i],
+        (p.clamp_left_x[i], p.clamp_left_y[i]),
+        (p.clamp_right_x[i], p.clamp_right_y[i]),
+    )
+}
+
+/// [`free_lengths`] from the particle's position and clamp offsets.
+#[inline(always)]
+pub fn free_lengths_of(
+    clamp: &ClampPlacement,
+    x: Real,
+    y: Real,
+    left: (Real, Real),
+    right: (Real, Real),
+) -> (Real, Real) {
     let z2 = clamp.z * clamp.z;
-    let dl = ((p.x[i] - p.clamp_left_x[i]).powi(2)
-        + (p.y[i] - clamp.centroid_y - p.clamp_left_y[i]).powi(2)
-        + z2)
-        .sqrt();
-    let dr = ((p.x[i] - p.clamp_right_x[i]).powi(2)
-        + (p.y[i] - clamp.centroid_y - p.clamp_right_y[i]).powi(2)
-        + z2)
-        .sqrt();
+    let dl = ((x - left.0).powi(2) + (y - clamp.centroid_y - left.1).powi(2) + z2).sqrt();
+    let dr = ((x - right.0).powi(2) + (y - clamp.centroid_y - right.1).powi(2) + z2).sqrt();
     (dl, dr)
 }
 
