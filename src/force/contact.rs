@@ -33,6 +33,26 @@ impl NormalForce for LinearSpringDashpot {
     }
 }
 
+/// The linear spring alone, `F = k δ`: what a [`LinearSpringDashpot`]
+/// with γ = 0 is (the force loop uses it then, and skips the approach
+/// speed it would multiply by zero: the same bits for any finite state).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LinearSpring {
+    /// k, N/m.
+    pub stiffness: Real,
+}
+
+impl NormalForce for LinearSpring {
+    #[inline(always)]
+    fn force(&self, overlap: Real, _approach_speed: Real) -> Real {
+        self.stiffness * overlap
+    }
+    #[inline(always)]
+    fn energy(&self, overlap: Real) -> Real {
+        0.5 * self.stiffness * overlap * overlap
+    }
+}
+
 impl LinearSpringDashpot {
     /// Damped natural frequency for reduced mass `m`: ω = √(k/m − (γ/2m)²) (eq. 4.7).
     pub fn frequency(&self, reduced_mass: Real) -> Real {
@@ -115,5 +135,20 @@ mod tests {
         assert_eq!(law.force(1e-8, 0.5), 2.0e5 * 1e-8 + 0.03 * 0.5);
         assert!((law.force(4.0e-8, -0.1) - 0.005).abs() < 1e-18);
         assert!((law.energy(4.0e-8) - 1.6e-10).abs() < 1e-24);
+    }
+
+    #[test]
+    fn the_spring_is_the_undamped_spring_dashpot_to_the_bit() {
+        let with = LinearSpringDashpot {
+            stiffness: 2.9661e5,
+            damping: 0.0,
+        };
+        let without = LinearSpring {
+            stiffness: with.stiffness,
+        };
+        for (overlap, speed) in [(1e-9, 0.3), (3.7e-8, -2.0e-4), (5e-7, 0.0), (2e-12, -7.5)] {
+            assert_eq!(with.force(overlap, speed), without.force(overlap, speed));
+            assert_eq!(with.energy(overlap), without.energy(overlap));
+        }
     }
 }

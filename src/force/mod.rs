@@ -222,13 +222,17 @@ impl ForceField {
         let chunks = list.chunks();
         self.local.resize_with(chunks.len(), Default::default);
         let attraction = self.cohesion.attraction();
+        let local = &mut self.local;
         let pair_energy = match self.contact {
-            NormalLaw::LinearSpringDashpot(law) if attraction == 0.0 => {
-                pair_pass(&law, p, list, &mut self.local, energy)
+            // Without a dashpot the loop need not compute approach speeds.
+            NormalLaw::LinearSpringDashpot(law) if law.damping == 0.0 => {
+                let spring = contact::LinearSpring {
+                    stiffness: law.stiffness,
+                };
+                pair_pass_with(&spring, attraction, p, list, local, energy)
             }
             NormalLaw::LinearSpringDashpot(law) => {
-                let law = Cohesive { law, attraction };
-                pair_pass(&law, p, list, &mut self.local, energy)
+                pair_pass_with(&law, attraction, p, list, local, energy)
             }
         };
         let (mut fx, mut fy) = (std::mem::take(&mut p.fx), std::mem::take(&mut p.fy));
@@ -571,6 +575,27 @@ fn friction_force(fr: WallFriction, lateral: Real, vx: Real, mass: Real, normal:
         (lateral + mass / fr.time_step * vx).clamp(-limit, limit)
     } else {
         0.0
+    }
+}
+
+/// [`pair_pass`] with the law, wrapped in [`Cohesive`] when there is an
+/// attraction.
+fn pair_pass_with<L: NormalForce>(
+    law: &L,
+    attraction: Real,
+    p: &Particles,
+    list: &VerletList,
+    local: &mut [(Vec<Real>, Vec<Real>)],
+    energy: bool,
+) -> Real {
+    if attraction == 0.0 {
+        pair_pass(law, p, list, local, energy)
+    } else {
+        let law = Cohesive {
+            law: *law,
+            attraction,
+        };
+        pair_pass(&law, p, list, local, energy)
     }
 }
 
