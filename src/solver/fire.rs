@@ -75,10 +75,12 @@ impl Fire {
         if let Some(f) = field.wall_friction.as_mut() {
             f.time_step = self.time_step;
         }
-        // F·v and max |F|² of the current forces, from the force pass itself.
+        // F·v, Σ |F|² and max |F|² of the current forces, from the force
+        // pass itself (summed in the order the kick pass would use).
         let power_and_worst =
             |fx: Real, fy: Real, vx: &mut Real, vy: &mut Real, _: Real, _: Real| {
-                [fx * *vx + fy * *vy, 0.0, 0.0, fx * fx + fy * fy]
+                let f2 = fx * fx + fy * fy;
+                [fx * *vx + fy * *vy, f2, 0.0, f2]
             };
         let mut acc = field.compute_forces_then(p, list, power_and_worst);
         let mut watch = EnergyWatch::default();
@@ -133,7 +135,7 @@ impl Fire {
             let norms = {
                 let (fx, fy, inv_m) = (&p.fx, &p.fy, &p.inv_mass);
                 crate::parallel::for_chunks(list.chunks(), [&mut p.vx, &mut p.vy], |c, [vx, vy]| {
-                    let (mut v2, mut f2) = (0.0, 0.0);
+                    let mut v2 = 0.0;
                     let r = c.start..c.end;
                     let (fx, fy, inv_m) = (&fx[r.clone()], &fy[r.clone()], &inv_m[r]);
                     let (vx, vy) = (&mut vx[..c.len()], &mut vy[..c.len()]);
@@ -141,12 +143,12 @@ impl Fire {
                         vx[l] += dt * fx[l] * inv_m[l];
                         vy[l] += dt * fy[l] * inv_m[l];
                         v2 += vx[l] * vx[l] + vy[l] * vy[l];
-                        f2 += fx[l] * fx[l] + fy[l] * fy[l];
                     }
-                    [v2, f2, 0.0, 0.0]
+                    [v2, 0.0, 0.0, 0.0]
                 })
             };
-            let [v2, f2, _, _] = crate::parallel::combine_all(&norms);
+            let v2 = crate::parallel::combine_all(&norms)[0];
+            let f2 = acc[1];
             let mix = if f2 > 0.0 {
                 alpha * (v2 / f2).sqrt()
             } else {
