@@ -163,6 +163,7 @@ pub struct Solver {
     pub energy_window: u64,
     pub force_tolerance: Real,
     pub fire_max_time_step: Real,
+    pub fire_soft_start: Real,
     pub max_steps: u64,
     pub skin: Real,
 }
@@ -182,6 +183,7 @@ impl Default for Solver {
             energy_window: 5000,
             force_tolerance: 1e-3,
             fire_max_time_step: 10.0,
+            fire_soft_start: 8.0,
             max_steps: 2_000_000,
             skin: 0.3,
         }
@@ -681,6 +683,14 @@ impl Case {
                 "a multiple of the MD time step in [1, 30]",
             ));
         }
+        if !(v.fire_soft_start.is_finite() && v.fire_soft_start >= 1.0 && v.fire_soft_start <= 64.0)
+        {
+            return Err(invalid(
+                "solver.fire_soft_start",
+                v.fire_soft_start,
+                "a softening factor of the contacts in [1, 64] (1: no soft stage)",
+            ));
+        }
         if v.max_steps == 0 {
             return Err(invalid("solver.max_steps", 0, "a positive number of steps"));
         }
@@ -845,6 +855,7 @@ impl Case {
                 energy_window: v.energy_window,
                 force_tolerance: v.force_tolerance,
                 fire_max_time_step: v.fire_max_time_step,
+                fire_soft_start: v.fire_soft_start,
                 max_steps: v.max_steps,
                 skin: v.skin,
                 mass_scale: 1.0,

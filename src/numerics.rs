@@ -8,6 +8,10 @@
 use crate::force::contact::{LinearSpringDashpot, damping_ratio_for_restitution};
 use crate::math::Real;
 
+/// The largest expected overlap, as a fraction of the mean radius, that
+/// FIRE's soft first stage allows (16 × the default `max_overlap`).
+pub const SOFT_OVERLAP_LIMIT: Real = 0.08;
+
 /// Inputs that fix the numerics of a run.
 #[derive(Clone, Debug, PartialEq)]
 pub struct NumericsInput {
@@ -40,6 +44,9 @@ pub struct Numerics {
     pub wall_restitution: Real,
     /// Mean particle mass, kg.
     pub mean_mass: Real,
+    /// Largest expected overlap under the load, fraction of the mean radius
+    /// (`max_overlap` unless the stiffness was given).
+    pub expected_overlap: Real,
 }
 
 impl Numerics {
@@ -70,7 +77,17 @@ impl Numerics {
             restitution: contact.restitution(pair_mass),
             wall_restitution: wall.restitution(mean_mass),
             mean_mass,
+            expected_overlap: load / (stiffness * mean_radius),
         }
+    }
+
+    /// FIRE's soft-start factor: `requested`, but never so soft that the
+    /// expected overlap exceeds [`SOFT_OVERLAP_LIMIT`] of a radius (and
+    /// never stiffer than the real contacts).
+    pub fn soft_start(&self, requested: Real) -> Real {
+        requested
+            .min(SOFT_OVERLAP_LIMIT / self.expected_overlap)
+            .max(1.0)
     }
 
     /// Virtual damping b for a damping ratio `ratio` relative to the critical
@@ -112,5 +129,25 @@ mod tests {
         assert!((n.time_step / n.contact_time - 0.02).abs() < 1e-15);
         let omega = (n.stiffness / 2e-7 - (n.contact.damping / 4e-7).powi(2)).sqrt();
         assert!((n.contact_time - std::f64::consts::PI / omega).abs() < 1e-12 * n.contact_time);
+    }
+
+    /// The soft start is capped so that the expected overlap stays at or
+    /// below 8 % of a radius, and never stiffens the contacts.
+    #[test]
+    fn the_soft_start_is_capped_by_the_overlap_it_allows() {
+        let at = |max_overlap: Real| {
+            let input = NumericsInput {
+                max_overlap,
+                stiffness: None,
+                restitution: 0.5,
+                time_step_fraction: 0.02,
+            };
+            Numerics::new(&input, 8.56e-6, &[4e-7, 4e-7], 1e-2)
+        };
+        assert!((at(0.005).expected_overlap - 0.005).abs() < 1e-15);
+        assert!((at(0.005).soft_start(8.0) - 8.0).abs() < 1e-12);
+        assert!((at(0.005).soft_start(64.0) - 16.0).abs() < 1e-9);
+        assert!((at(0.02).soft_start(8.0) - 4.0).abs() < 1e-9);
+        assert_eq!(at(0.1).soft_start(8.0), 1.0);
     }
 }

@@ -63,6 +63,9 @@ pub struct SolverSpec {
     pub force_tolerance: Real,
     /// FIRE's Δt_max as a multiple of the MD time step.
     pub fire_max_time_step: Real,
+    /// FIRE's first stage runs with contacts this many times softer (1: one
+    /// stage; capped by [`crate::numerics::SOFT_OVERLAP_LIMIT`]).
+    pub fire_soft_start: Real,
     pub max_steps: u64,
     /// Verlet skin as a fraction of the mean radius.
     pub skin: Real,
@@ -289,6 +292,7 @@ impl Simulation {
                 s.fire_max_time_step,
                 s.force_tolerance,
                 s.max_steps,
+                numerics.soft_start(s.fire_soft_start),
             )),
         };
         let list = VerletList::new(s.skin * mean_radius);

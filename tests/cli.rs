@@ -425,6 +425,12 @@ fn bad_input_is_refused_with_a_named_key_and_no_output() {
             vec!["solver.time_step_fraction", "0.5", "(0, 0.2]"],
         ),
         (
+            "soft start below one",
+            Some(GOOD.into()),
+            vec!["--set", "solver.fire_soft_start=0.5"],
+            vec!["solver.fire_soft_start", "0.5", "[1, 64]"],
+        ),
+        (
             "height beyond 89 degrees",
             replace("heights_mm = [5, 10]", "heights_mm = [5, 10000]"),
             vec![],

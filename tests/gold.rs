@@ -29,13 +29,22 @@ struct Gold {
     sets: &'static [&'static str],
 }
 
-const GOLDS: [Gold; 3] = [
+const GOLDS: [Gold; 4] = [
     Gold {
         name: "constant_point_n60",
         sets: &[
             "model.particles=60",
             "setup.heights_mm=[10]",
             "solver.method=fire",
+        ],
+    },
+    Gold {
+        name: "constant_point_n60_one_stage",
+        sets: &[
+            "model.particles=60",
+            "setup.heights_mm=[10]",
+            "solver.method=fire",
+            "solver.fire_soft_start=1",
         ],
     },
     Gold {

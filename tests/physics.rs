@@ -365,3 +365,53 @@ fn the_mechanical_energy_never_grows_in_a_stable_relaxation() {
         }
     }
 }
+
+/// FIRE's soft start (solver/fire.rs, docs/performance.md): the first
+/// stage's soft contacts leave no trace in the end state — it balances the
+/// real contacts to the tolerance, with the real contacts' overlaps (the
+/// soft ones are 8 times deeper) — it saves iterations, and it lands near
+/// the one-stage spread. Cohesion keeps one stage: the same bits.
+#[test]
+fn the_soft_start_ends_at_the_real_stiffness_in_fewer_iterations() {
+    let run = |sets: &[&str]| {
+        let mut sim = Simulation::new(small_case(sets).spec()).unwrap();
+        let r = sim.run().unwrap().remove(0);
+        let settling = sim.settled.as_ref().unwrap().iterations;
+        (r, settling)
+    };
+    let (one, one_settling) = run(&["solver.fire_soft_start=1"]);
+    let (soft, soft_settling) = run(&["solver.fire_soft_start=8"]);
+    assert!(
+        soft.converged && soft.max_residual < 1e-4,
+        "{}",
+        soft.max_residual
+    );
+    assert!(
+        soft.max_overlap < 1.3 * one.max_overlap && soft.max_overlap < 0.0075,
+        "max overlap {} vs one stage {}",
+        soft.max_overlap,
+        one.max_overlap
+    );
+    let (a, b) = (
+        one.iterations + one_settling,
+        soft.iterations + soft_settling,
+    );
+    assert!(
+        (b as f64) < 0.6 * a as f64,
+        "{b} iterations with the soft start, {a} without"
+    );
+    assert!(
+        (soft.spread_mm - one.spread_mm).abs() < 0.05 * one.spread_mm,
+        "spread {} vs one stage {}",
+        soft.spread_mm,
+        one.spread_mm
+    );
+    println!(
+        "one stage: {a} iterations, spread {:.4} mm, overlap {:.5}; soft start: {b}, {:.4} mm, {:.5}",
+        one.spread_mm, one.max_overlap, soft.spread_mm, soft.max_overlap
+    );
+    let (c1, _) = run(&["model.cohesion=1", "solver.fire_soft_start=1"]);
+    let (c8, _) = run(&["model.cohesion=1", "solver.fire_soft_start=8"]);
+    assert_eq!(c1.spread_mm.to_bits(), c8.spread_mm.to_bits());
+    assert_eq!(c1.iterations, c8.iterations);
+}

@@ -56,9 +56,17 @@ fn progress_is_reported_and_changes_nothing() {
             n <= expected && n + 2 >= expected,
             "{method}: {n} calls, {expected} expected"
         );
-        // The measure falls towards the tolerance by the end of a stage.
+        // The iterations count on through a relaxation (FIRE's soft and
+        // stiff stages are one count): they fall back once, at the height.
+        let restarts = calls.windows(2).filter(|w| w[1].0 <= w[0].0).count();
+        assert!(
+            restarts <= 1,
+            "{method}: the count restarted {restarts} times"
+        );
+        // The measure falls towards the tolerance (FIRE's residual jumps
+        // when the contacts stiffen, then falls again).
         let first = calls.first().unwrap().1;
-        let last = calls.last().unwrap().1;
-        assert!(last < first, "{method}: {what} {first} → {last}");
+        let lowest = calls.iter().map(|c| c.1).fold(f64::INFINITY, f64::min);
+        assert!(lowest < 0.5 * first, "{method}: {what} {first} → {lowest}");
     }
 }

@@ -31,8 +31,11 @@ fn constant_tension_ignores_the_clamp_distance_strain_tension_does_not() {
     let h = "setup.heights_mm=[20]";
     let near = spreads(&[h, "setup.clamp_distance_mm=35"]);
     let far = spreads(&[h, "setup.clamp_distance_mm=96.2"]);
+    // At 200 particles one column of the pile is 1.35 % of the spread, and
+    // the path to a metastable pile moves it by a column or two (MODEL.md
+    // §6): 3 % allows two, far below the strain model's ≥ 10 %.
     assert!(
-        (near[0] - far[0]).abs() / far[0] < 0.02,
+        (near[0] - far[0]).abs() / far[0] < 0.03,
         "constant: {near:?} vs {far:?}"
     );
     let h = "setup.heights_mm=[10, 20]";

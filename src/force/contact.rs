@@ -73,6 +73,14 @@ impl LinearSpringDashpot {
             ..self
         }
     }
+    /// The law `factor` times softer with the same restitution: k/factor,
+    /// γ/√factor (ζ = γ/2√(km) unchanged), t_c √factor times longer.
+    pub fn softer(self, factor: Real) -> Self {
+        Self {
+            stiffness: self.stiffness / factor,
+            damping: self.damping / factor.sqrt(),
+        }
+    }
 }
 
 /// Damping ratio ζ = γ / (2√(k m)) that gives restitution ε (inverse of eq. 4.5).
@@ -101,6 +109,13 @@ impl NormalLaw {
             NormalLaw::LinearSpringDashpot(l) => l.stiffness,
         }
     }
+    /// The law `factor` times softer, restitution kept (see
+    /// [`LinearSpringDashpot::softer`]).
+    pub fn softer(self, factor: Real) -> Self {
+        match self {
+            NormalLaw::LinearSpringDashpot(l) => NormalLaw::LinearSpringDashpot(l.softer(factor)),
+        }
+    }
 }
 
 #[cfg(test)]
@@ -123,6 +138,26 @@ mod tests {
                 law.restitution(m)
             );
         }
+    }
+
+    /// A softer law keeps the restitution and lengthens the contact by
+    /// √factor (FIRE's soft start relies on both).
+    #[test]
+    fn a_softer_law_keeps_the_restitution_and_stretches_the_contact() {
+        let m = 2.5;
+        let k = 1e5;
+        let law = LinearSpringDashpot {
+            stiffness: k,
+            damping: 2.0 * damping_ratio_for_restitution(0.5) * (k * m).sqrt(),
+        };
+        let soft = law.softer(8.0);
+        assert!((soft.stiffness - k / 8.0).abs() < 1e-9);
+        assert!((soft.restitution(m) - 0.5).abs() < 1e-12);
+        let stretch = soft.contact_time(m) / law.contact_time(m);
+        assert!((stretch - 8f64.sqrt()).abs() < 1e-12, "{stretch}");
+        let NormalLaw::LinearSpringDashpot(via_enum) =
+            NormalLaw::LinearSpringDashpot(law).softer(8.0);
+        assert_eq!(via_enum, soft);
     }
 
     #[test]

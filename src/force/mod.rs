@@ -155,6 +155,16 @@ impl ForceField {
         }
     }
 
+    /// The same field with the bar and particle contacts `factor` times
+    /// softer (restitution kept): FIRE's soft first stage.
+    pub fn with_softer_contacts(&self, factor: Real) -> Self {
+        Self {
+            contact: self.contact.softer(factor),
+            wall: self.wall.softer(factor),
+            ..self.clone()
+        }
+    }
+
     /// Update the tensions for the current positions (strain model).
     pub fn update_tension(&mut self, p: &mut Particles) {
         self.tension.update(

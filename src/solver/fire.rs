@@ -3,6 +3,24 @@
 //! inertial descent on the conservative forces, stopped when the largest
 //! residual force is below `force_tolerance` × the mean external load per
 //! particle (MODEL.md §6).
+//!
+//! Stiffness continuation ([`Fire::soft_start`]): the slowest mode of a
+//! tow is its sideways flow, whose period in iterations grows as the
+//! square root of the contact stiffness over the soft tension stiffness
+//! (at Δt_max a 500-particle pile sloshes with a period of ~10⁴
+//! iterations when nothing damps it). A first stage with contacts
+//! `soft_start` times softer — and a time step √`soft_start` times longer,
+//! so that the stiff contacts stay exactly as stable — lets the pile flow
+//! to its shape in a quarter of the iterations; a second stage at the real
+//! stiffness then only re-expands the overlaps (a few hundred iterations).
+//! The end state is an equilibrium of the real model to the same
+//! tolerance; which metastable state it is depends on the path
+//! (docs/performance.md measures the spreads against one stage: the mean
+//! over seeds moves by +0.2 … 1.3 % at the default factor 8, +1.2 … 2 % at
+//! 16). Cohesion keeps one stage: its reference force F_a builds up from
+//! zero over a fixed number of iterations (§4.3.5), so a pile that flows in
+//! fewer iterations spreads before the attraction holds it, and cohesive
+//! piles barely flow anyway (no iterations saved, measured).
 
 use super::{
     Divergence, EnergyWatch, REFRESH_EVERY, RelaxContext, RelaxOutcome, periodic, residual,
@@ -33,7 +51,11 @@ pub struct Fire {
     pub max_uphill: u64,
     /// Converged when max |F_i| < this × the reference load.
     pub force_tolerance: Real,
+    /// Iterations in all (both stages).
     pub max_steps: u64,
+    /// Contacts this many times softer in a first stage (1: one stage at
+    /// the real stiffness). Not used with cohesion (module docs).
+    pub soft_start: Real,
 }
 
 impl Fire {
@@ -44,6 +66,7 @@ impl Fire {
         max_factor: Real,
         force_tolerance: Real,
         max_steps: u64,
+        soft_start: Real,
     ) -> Self {
         Self {
             time_step: dt,
@@ -57,6 +80,20 @@ impl Fire {
             max_uphill: 2000,
             force_tolerance,
             max_steps,
+            soft_start,
+        }
+    }
+
+    /// The same method for contacts `factor` times softer: every time step
+    /// √factor times longer, so that ω Δt is unchanged.
+    fn for_softer_contacts(&self, factor: Real) -> Self {
+        let stretch = factor.sqrt();
+        Self {
+            time_step: self.time_step * stretch,
+            max_time_step: self.max_time_step * stretch,
+            min_time_step: self.min_time_step * stretch,
+            soft_start: 1.0,
+            ..self.clone()
         }
     }
 
@@ -67,6 +104,39 @@ impl Fire {
         p: &mut Particles,
         list: &mut VerletList,
         ctx: &RelaxContext,
+    ) -> Result<RelaxOutcome, Divergence> {
+        if self.soft_start <= 1.0 || field.cohesion.factor != 0.0 {
+            return self.relax_stage(field, p, list, ctx, 0, self.max_steps);
+        }
+        let mut soft = field.with_softer_contacts(self.soft_start);
+        let first = self.for_softer_contacts(self.soft_start).relax_stage(
+            &mut soft,
+            p,
+            list,
+            ctx,
+            0,
+            self.max_steps,
+        )?;
+        field.cohesion = soft.cohesion;
+        field.extension = soft.extension;
+        if first.interrupted {
+            return Ok(first);
+        }
+        let budget = self.max_steps.saturating_sub(first.iterations);
+        let second = self.relax_stage(field, p, list, ctx, first.iterations, budget)?;
+        Ok(first.followed_by(second))
+    }
+
+    /// One FIRE relaxation of at most `budget` iterations, counted from
+    /// `offset` in the history, the progress display and the diagnoses.
+    fn relax_stage(
+        &self,
+        field: &mut ForceField,
+        p: &mut Particles,
+        list: &mut VerletList,
+        ctx: &RelaxContext,
+        offset: u64,
+        budget: u64,
     ) -> Result<RelaxOutcome, Divergence> {
         let n = p.len();
         p.stop();
@@ -90,7 +160,7 @@ impl Fire {
         let mut out = RelaxOutcome::default();
         let tol2 = (self.force_tolerance * ctx.reference_load).powi(2);
         let mut measure = residual(p, ctx.reference_load);
-        for it in 1..=self.max_steps {
+        for it in offset + 1..=offset + budget {
             let (power, worst) = (acc[0], acc[3]);
             measure = worst.sqrt() / ctx.reference_load;
             if worst < tol2 {
@@ -107,7 +177,7 @@ impl Fire {
                 }
                 continue;
             }
-            out.iterations = it;
+            out.iterations = it - offset;
             if power > 0.0 {
                 downhill += 1;
                 uphill = 0;
@@ -121,7 +191,7 @@ impl Fire {
                 if uphill > self.max_uphill {
                     break;
                 }
-                if it >= self.delay {
+                if it - offset >= self.delay {
                     dt = (dt * self.shrink).max(self.min_time_step);
                     alpha = self.alpha_start;
                 }
@@ -157,7 +227,7 @@ impl Fire {
             let keep = 1.0 - alpha;
             // Mix and drift in one pass (the same operations as two).
             update_drift(p, list, dt, |v, f, _| keep * v + mix * f);
-            if it % REFRESH_EVERY == 0 {
+            if (it - offset).is_multiple_of(REFRESH_EVERY) {
                 field.refresh(p, list);
             }
             if let Some(f) = field.wall_friction.as_mut() {
@@ -172,7 +242,7 @@ impl Fire {
             }
         }
         ctx.guard
-            .check(field, p, list, out.iterations, &mut watch)?;
+            .check(field, p, list, offset + out.iterations, &mut watch)?;
         p.stop();
         out.stop_measure = measure;
         out.energy_peak = watch.peak;

@@ -332,6 +332,22 @@ pub struct RelaxOutcome {
     pub energy_peak: Real,
 }
 
+impl RelaxOutcome {
+    /// This stage's outcome followed by `next`'s (a later stage whose
+    /// history counts on from this one's iterations).
+    pub fn followed_by(mut self, next: RelaxOutcome) -> RelaxOutcome {
+        self.history.extend(next.history);
+        RelaxOutcome {
+            iterations: self.iterations + next.iterations,
+            converged: next.converged,
+            stop_measure: next.stop_measure,
+            history: self.history,
+            interrupted: next.interrupted,
+            energy_peak: self.energy_peak.max(next.energy_peak),
+        }
+    }
+}
+
 /// Iterations between refreshes of slowly updated force terms (the
 /// cohesion reference F_a, §4.3.5: "once every thousand time steps").
 pub const REFRESH_EVERY: u64 = 1000;
