@@ -17,6 +17,7 @@ pub mod parallel;
 pub mod particles;
 pub mod simulation;
 pub mod solver;
+pub mod team;
 pub mod tow;
 pub mod wilson;
 

@@ -229,7 +229,14 @@ fn main() -> ExitCode {
     let pool = rayon::ThreadPoolBuilder::new()
         .build()
         .expect("thread pool");
-    pool.install(|| run_command(cli))
+    pool.install(|| {
+        // The per-step regions of one run go to a spinning helper team
+        // (towspread::team); TOWSPREAD_TEAM=0 leaves them on rayon.
+        let threads = rayon::current_num_threads();
+        let team = std::env::var("TOWSPREAD_TEAM").map_or(true, |v| v != "0");
+        towspread::team::enable(team && threads > 1, threads - 1);
+        run_command(cli)
+    })
 }
 
 fn run_command(cli: Cli) -> ExitCode {
@@ -531,7 +538,9 @@ fn start_run(
             rayon::current_num_threads()
         );
     }
-    // Whole-case parallelism: the variants are independent runs.
+    // Whole-case parallelism: the variants are independent runs (they keep
+    // the cores busy; the helper team would only compete with them).
+    towspread::team::enable(false, 0);
     let outcomes: Vec<Result<Vec<HeightResult>, Failure>> = sweep
         .variants
         .par_iter()

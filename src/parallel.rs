@@ -6,6 +6,8 @@
 //! with 1, 2 or 16 threads (a test checks it). Small systems are one chunk
 //! and run inline without touching the thread pool.
 
+use std::sync::Mutex;
+
 use rayon::prelude::*;
 
 use crate::math::Real;
@@ -53,11 +55,41 @@ pub fn chunks_for(n: usize) -> Vec<Chunk> {
 /// Run `f` on every chunk index, in parallel when there are several, and
 /// return the results in chunk order.
 pub fn map_chunks<R: Send>(count: usize, f: impl Fn(usize) -> R + Sync + Send) -> Vec<R> {
-    if count <= 1 {
-        (0..count).map(f).collect()
-    } else {
-        (0..count).into_par_iter().map(f).collect()
+    map_items((0..count).collect(), f)
+}
+
+/// Run `f` on every item (each taken once, by value), in parallel when
+/// there are several: on the [`crate::team`] when it is on and free, else
+/// on rayon's pool. Results in item order, whichever thread ran an item.
+pub fn map_items<T: Send, R: Send>(items: Vec<T>, f: impl Fn(T) -> R + Sync + Send) -> Vec<R> {
+    if items.len() <= 1 {
+        return items.into_iter().map(f).collect();
     }
+    let slots: Vec<Mutex<(Option<T>, Option<R>)>> = items
+        .into_iter()
+        .map(|t| Mutex::new((Some(t), None)))
+        .collect();
+    let work = |k: usize| {
+        let item = lock(&slots[k]).0.take().expect("every item runs once");
+        let r = f(item);
+        lock(&slots[k]).1 = Some(r);
+    };
+    if !crate::team::run(slots.len(), &work) {
+        (0..slots.len()).into_par_iter().for_each(work);
+    }
+    slots
+        .into_iter()
+        .map(|m| {
+            m.into_inner()
+                .unwrap_or_else(|e| e.into_inner())
+                .1
+                .expect("every item ran")
+        })
+        .collect()
+}
+
+fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(|e| e.into_inner())
 }
 
 /// Split `v` into the disjoint slices of `chunks`.
@@ -109,14 +141,7 @@ pub fn for_chunks<'a, const M: usize, R: Send>(
         })
         .enumerate()
         .collect();
-    if chunks.len() <= 1 {
-        items.into_iter().map(|(c, s)| f(&chunks[c], s)).collect()
-    } else {
-        items
-            .into_par_iter()
-            .map(|(c, s)| f(&chunks[c], s))
-            .collect()
-    }
+    map_items(items, |(c, s)| f(&chunks[c], s))
 }
 
 #[cfg(test)]

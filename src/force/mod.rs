@@ -630,16 +630,8 @@ fn pair_pass<L: NormalForce>(
             pair_rows::<L, false>(law, p, list, Some(c), bx, by, None)
         }
     };
-    let energies: Vec<Real> = if chunks.len() <= 1 {
-        chunks.iter().zip(local.iter_mut()).map(run).collect()
-    } else {
-        use rayon::prelude::*;
-        chunks
-            .par_iter()
-            .zip(local.par_iter_mut())
-            .map(run)
-            .collect()
-    };
+    let energies: Vec<Real> =
+        crate::parallel::map_items(chunks.iter().zip(local.iter_mut()).collect(), run);
     energies.iter().sum()
 }
 

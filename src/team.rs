@@ -1,0 +1,281 @@
+//! A persistent team of helper threads for the engine's per-step parallel
+//! regions (docs/performance.md, issue 4).
+//!
+//! A rayon fork–join costs a few microseconds when the other worker has to
+//! be woken or has yielded its core to another process; a step at
+//! N = 3000 is ~35 µs of work per thread and has three such regions. The
+//! team's helpers instead spin on one atomic word for a short while after
+//! each region (then park), so handing a region over costs well under a
+//! microsecond while the steps follow each other.
+//!
+//! Work is claimed, not assigned: the leader publishes `(epoch, count)` in
+//! one word, and every thread of the team (the leader is number 0) takes
+//! first the item of its own number, then any other still free, each by a
+//! compare-and-swap of that item's epoch. A helper that is late, parked or
+//! descheduled simply finds every item taken — the leader does them itself
+//! — so the team can never deadlock, and which thread ran an item never
+//! changes a result (each item writes only its own chunk's data). Trying
+//! one's own item first keeps a chunk on the same core from region to
+//! region (its arrays stay in that core's cache). A helper still holding
+//! an old epoch cannot take an item of a newer one: every item it could
+//! try was taken in its epoch already.
+//!
+//! The team is off unless [`enable`]d (the CLI turns it on for single
+//! runs and `bench`, not for sweeps, whose cases already keep the cores
+//! busy); one region at a time uses it, others fall back to rayon.
+
+use std::panic::{AssertUnwindSafe, catch_unwind};
+use std::sync::atomic::{AtomicBool, AtomicPtr, AtomicU64, AtomicUsize, Ordering};
+use std::sync::{Mutex, OnceLock, TryLockError};
+use std::thread::Thread;
+
+/// Spin iterations (`spin_loop` hints, ~10 ns each) before a helper parks.
+const SPIN_BEFORE_PARK: u32 = 20_000;
+
+/// The largest number of items one region may have.
+pub const MAX_ITEMS: usize = 256;
+
+static ENABLED: AtomicBool = AtomicBool::new(false);
+static TEAM: OnceLock<Team> = OnceLock::new();
+
+/// Use the team (with `helpers` helper threads, created on first use) for
+/// the parallel regions from now on, or stop using it.
+pub fn enable(on: bool, helpers: usize) {
+    if on && helpers > 0 {
+        TEAM.get_or_init(|| Team::new(helpers));
+    }
+    ENABLED.store(on && helpers > 0, Ordering::SeqCst);
+}
+
+/// Whether [`run`] would use the team now.
+pub fn enabled() -> bool {
+    ENABLED.load(Ordering::Relaxed) && TEAM.get().is_some()
+}
+
+/// Run `f(0..count)` on the team, or return false without running anything
+/// when the team is off or busy with another region.
+pub fn run(count: usize, f: &(dyn Fn(usize) + Sync)) -> bool {
+    if !enabled() || count > MAX_ITEMS {
+        return false;
+    }
+    let Some(team) = TEAM.get() else {
+        return false;
+    };
+    let panicked = {
+        let mut epoch = match team.leader.try_lock() {
+            Ok(guard) => guard,
+            Err(TryLockError::WouldBlock) => return false,
+            Err(TryLockError::Poisoned(e)) => e.into_inner(),
+        };
+        *epoch += 1;
+        team.lead(*epoch, count, f)
+    };
+    // Re-raised once the team is free again.
+    if panicked {
+        panic!("a parallel region panicked");
+    }
+    true
+}
+
+/// The job of one region, on the leader's stack while the region runs.
+struct Job<'a> {
+    f: &'a (dyn Fn(usize) + Sync),
+}
+
+struct Shared {
+    /// `epoch << 16 | count`: the published region.
+    published: AtomicU64,
+    /// Per item: the last epoch in which it was taken.
+    taken: Vec<AtomicU64>,
+    /// The current region's [`Job`] (valid while an item of it is claimed
+    /// and not yet done).
+    job: AtomicPtr<()>,
+    /// Items of the current region finished.
+    done: AtomicUsize,
+    /// An item panicked on a helper.
+    panicked: AtomicBool,
+    /// Per helper: parked (or about to park) and needing an unpark.
+    sleeping: Vec<AtomicBool>,
+}
+
+struct Team {
+    shared: &'static Shared,
+    helpers: Vec<Thread>,
+    /// Held by the leader of a region; the last epoch started.
+    leader: Mutex<u64>,
+}
+
+fn unpack(word: u64) -> (u64, usize) {
+    (word >> 16, (word & 0xffff) as usize)
+}
+
+impl Shared {
+    /// Take item `i` for `epoch` unless it is taken already.
+    fn take(&self, i: usize, epoch: u64) -> bool {
+        let t = &self.taken[i];
+        let mut seen = t.load(Ordering::Acquire);
+        while seen < epoch {
+            match t.compare_exchange_weak(seen, epoch, Ordering::AcqRel, Ordering::Acquire) {
+                Ok(_) => return true,
+                Err(now) => seen = now,
+            }
+        }
+        false
+    }
+
+    /// Thread `me` of the team runs what it can take of region `epoch`
+    /// (`count` items): its own item first, then the others in turn (a
+    /// panic in an item sets `panicked`).
+    fn work(&self, epoch: u64, count: usize, me: usize) {
+        for j in 0..count {
+            let i = (me + j) % count;
+            if !self.take(i, epoch) {
+                continue;
+            }
+            // SAFETY: item `i` of `epoch` is taken by this thread and not
+            // yet done, so the leader of `epoch` is still waiting in `lead`
+            // and its `Job` (published before the epoch, read after our
+            // acquiring CAS, which follows our acquiring read of the epoch)
+            // is alive.
+            let job = unsafe { &*(self.job.load(Ordering::Acquire) as *const Job<'_>) };
+            if catch_unwind(AssertUnwindSafe(|| (job.f)(i))).is_err() {
+                // Before `done`: the leader reads the flag once all are done.
+                self.panicked.store(true, Ordering::Release);
+            }
+            self.done.fetch_add(1, Ordering::AcqRel);
+        }
+    }
+}
+
+impl Team {
+    fn new(helpers: usize) -> Self {
+        let shared: &'static Shared = Box::leak(Box::new(Shared {
+            published: AtomicU64::new(0),
+            taken: (0..MAX_ITEMS).map(|_| AtomicU64::new(0)).collect(),
+            job: AtomicPtr::new(std::ptr::null_mut()),
+            done: AtomicUsize::new(0),
+            panicked: AtomicBool::new(false),
+            sleeping: (0..helpers).map(|_| AtomicBool::new(false)).collect(),
+        }));
+        let helpers = (0..helpers)
+            .map(|k| {
+                std::thread::Builder::new()
+                    .name(format!("towspread-team-{k}"))
+                    .spawn(move || helper(shared, k))
+                    .expect("spawn a team thread")
+                    .thread()
+                    .clone()
+            })
+            .collect();
+        Self {
+            shared,
+            helpers,
+            leader: Mutex::new(0),
+        }
+    }
+
+    /// Run region `epoch`; true if an item panicked.
+    fn lead(&self, epoch: u64, count: usize, f: &(dyn Fn(usize) + Sync)) -> bool {
+        let s = self.shared;
+        let job = Job { f };
+        s.job
+            .store(&job as *const Job<'_> as *mut (), Ordering::Release);
+        s.done.store(0, Ordering::Release);
+        s.published
+            .store(epoch << 16 | count as u64, Ordering::SeqCst);
+        for (k, t) in self.helpers.iter().enumerate() {
+            if s.sleeping[k].swap(false, Ordering::SeqCst) {
+                t.unpark();
+            }
+        }
+        s.work(epoch, count, 0);
+        while s.done.load(Ordering::Acquire) < count {
+            std::hint::spin_loop();
+        }
+        s.job.store(std::ptr::null_mut(), Ordering::Release);
+        s.panicked.swap(false, Ordering::AcqRel)
+    }
+}
+
+/// A helper: wait for a new epoch (spin, then park), work on it, repeat.
+fn helper(s: &'static Shared, k: usize) {
+    let mut seen = 0u64;
+    loop {
+        let mut spins = 0u32;
+        let (epoch, count) = loop {
+            let (e, count) = unpack(s.published.load(Ordering::Acquire));
+            if e != seen {
+                break (e, count);
+            }
+            if spins < SPIN_BEFORE_PARK {
+                spins += 1;
+                std::hint::spin_loop();
+                continue;
+            }
+            // Park: say so, look once more (the leader publishes, then
+            // reads the flag; both sequentially consistent), then sleep.
+            s.sleeping[k].store(true, Ordering::SeqCst);
+            let (e, count) = unpack(s.published.load(Ordering::SeqCst));
+            if e != seen {
+                s.sleeping[k].store(false, Ordering::SeqCst);
+                break (e, count);
+            }
+            std::thread::park();
+            s.sleeping[k].store(false, Ordering::SeqCst);
+            spins = 0;
+        };
+        seen = epoch;
+        s.work(epoch, count, k + 1);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::sync::atomic::AtomicUsize;
+
+    /// Every item runs exactly once per region, over many regions in a
+    /// row, whichever thread takes it.
+    #[test]
+    fn every_item_runs_once() {
+        enable(true, 1);
+        let hits: Vec<AtomicUsize> = (0..8).map(|_| AtomicUsize::new(0)).collect();
+        for _ in 0..2000 {
+            let f = |i: usize| {
+                hits[i].fetch_add(1, Ordering::Relaxed);
+            };
+            // Another test may hold the team for a while: wait for it.
+            while !run(8, &f) {
+                std::thread::yield_now();
+            }
+        }
+        assert!(hits.iter().all(|h| h.load(Ordering::Relaxed) == 2000));
+    }
+
+    /// A panic in an item, on whichever thread, reaches the leader once the
+    /// region is over, and the team works on afterwards.
+    #[test]
+    fn a_panicking_item_panics_the_leader_and_leaves_the_team_usable() {
+        enable(true, 1);
+        let mut panicked = 0;
+        for _ in 0..200 {
+            let f = |i: usize| {
+                if i == 1 {
+                    panic!("item 1");
+                }
+            };
+            let r = std::panic::catch_unwind(|| run(2, &f));
+            match r {
+                Err(_) => panicked += 1,
+                Ok(ran) => assert!(!ran, "a region that ran the panicking item returned"),
+            }
+        }
+        assert!(panicked > 0, "the team ran no region");
+        let count = AtomicUsize::new(0);
+        let f = |_: usize| {
+            count.fetch_add(1, Ordering::Relaxed);
+        };
+        while !run(4, &f) {}
+        assert_eq!(count.load(Ordering::Relaxed), 4);
+    }
+}
