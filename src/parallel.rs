@@ -4,7 +4,9 @@
 //! on N only — never on the number of threads — and every reduction adds
 //! per-chunk partial results in chunk order. So a run gives the same bits
 //! with 1, 2 or 16 threads (a test checks it). Small systems are one chunk
-//! and run inline without touching the thread pool.
+//! and run inline without touching the thread pool. Several chunks go to
+//! the spinning helper team ([`crate::team`]) when it is on and free, else
+//! to rayon's pool.
 
 use std::sync::Mutex;
 
