@@ -124,16 +124,119 @@ pub fn time_default_case(method: &str) -> CaseTiming {
     }
 }
 
+/// The thesis's final-model study (table 4.3 / fig. 4.46; the shipped
+/// `cases/table4_3_*.toml`): strain tension, bundle clamps twisted by 0.6
+/// turns/m, the normal size distribution, at z_c = 96.2 and 35 mm with
+/// high (L_e = 0) and low (L_e = 300 mm) stiffness, and the sized tow
+/// (s = 4, z_c = 96.2 mm), four heights each, FIRE: (name, `--set`s).
+pub fn final_model_study(particles: usize) -> Vec<(String, Vec<String>)> {
+    let common = [
+        "tow.distribution=normal",
+        "tow.diameter_sd_um=0.0956",
+        "model.tension=strain",
+        "model.clamp=twisted",
+        "model.twist_per_m=0.6",
+        "solver.method=fire",
+        "output.history=false",
+    ];
+    let variants: [(&str, &[&str]); 5] = [
+        (
+            "z_c = 96.2 mm, L_e = 0",
+            &["setup.clamp_distance_mm=96.2", "model.extra_length_mm=0"],
+        ),
+        (
+            "z_c = 96.2 mm, L_e = 300 mm",
+            &["setup.clamp_distance_mm=96.2", "model.extra_length_mm=300"],
+        ),
+        (
+            "z_c = 35 mm, L_e = 0",
+            &["setup.clamp_distance_mm=35", "model.extra_length_mm=0"],
+        ),
+        (
+            "z_c = 35 mm, L_e = 300 mm",
+            &["setup.clamp_distance_mm=35", "model.extra_length_mm=300"],
+        ),
+        (
+            "sized, s = 4",
+            &["setup.clamp_distance_mm=96.2", "model.cohesion=4"],
+        ),
+    ];
+    variants
+        .iter()
+        .map(|(name, sets)| {
+            let mut all: Vec<String> = vec![format!("model.particles={particles}")];
+            all.extend(common.iter().chain(sets.iter()).map(|s| s.to_string()));
+            (name.to_string(), all)
+        })
+        .collect()
+}
+
+/// Time a case given by `--set`s to equilibrium (settling + every height).
+fn time_case(name: &str, sets: &[String]) -> CaseTiming {
+    let case = Case::default_case(sets).expect("a valid built-in case");
+    let solver = format!("{:?}", case.solver.method).to_lowercase();
+    let t = Instant::now();
+    let mut sim = Simulation::new(case.spec()).expect("a valid simulation");
+    let results = sim.run().expect("the case runs");
+    CaseTiming {
+        case: name.into(),
+        solver,
+        seconds: t.elapsed().as_secs_f64(),
+        iterations: results.iter().map(|r| r.iterations).sum::<u64>()
+            + sim.settled.as_ref().map_or(0, |s| s.iterations),
+        spreads_mm: results.iter().map(|r| r.spread_mm).collect(),
+    }
+}
+
+/// The final-model study timed as a user runs it: the three shipped files
+/// one after the other, the two clamp distances' sweeps with their two
+/// stiffnesses at once (whole-case parallelism), the sized tow alone (with
+/// the helper team when it is on). Wall time of the whole.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct StudyTiming {
+    pub particles: usize,
+    pub seconds: Real,
+    pub cases: Vec<CaseTiming>,
+}
+
+/// Run [`final_model_study`] at `particles` as the shipped files run.
+pub fn time_final_model_study(particles: usize) -> StudyTiming {
+    let mut cases = final_model_study(particles).into_iter();
+    let files: Vec<Vec<(String, Vec<String>)>> = [2, 2, 1]
+        .iter()
+        .map(|&k| cases.by_ref().take(k).collect())
+        .collect();
+    let team = crate::team::enabled();
+    let helpers = rayon::current_num_threads().saturating_sub(1);
+    let t = Instant::now();
+    let mut timings = Vec::new();
+    for file in files {
+        // A sweep's cases fill the cores; the team would compete with them.
+        crate::team::enable(team && file.len() == 1, helpers);
+        timings.extend(crate::parallel::map_items(file, |(name, sets)| {
+            time_case(&name, &sets)
+        }));
+    }
+    crate::team::enable(team, helpers);
+    StudyTiming {
+        particles,
+        seconds: t.elapsed().as_secs_f64(),
+        cases: timings,
+    }
+}
+
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct BenchReport {
     pub threads: usize,
     pub throughput: Vec<Throughput>,
     pub cases: Vec<CaseTiming>,
+    /// The final-model study, when asked for.
+    pub final_model_study: Option<StudyTiming>,
 }
 
 /// Run the benchmark suite; `print` writes a table as it goes.
 pub fn run(sizes: &[usize], work: Real, cases: bool, print: bool) -> BenchReport {
-    run_with(sizes, work, None, cases, print)
+    run_with(sizes, work, None, cases, None, print)
 }
 
 /// As [`run`]; `steps` fixes the number of timed steps at every size
@@ -143,6 +246,7 @@ pub fn run_with(
     work: Real,
     steps: Option<u64>,
     cases: bool,
+    final_particles: Option<usize>,
     print: bool,
 ) -> BenchReport {
     let threads = rayon::current_num_threads();
@@ -154,6 +258,7 @@ pub fn run_with(
         threads,
         throughput: Vec::new(),
         cases: Vec::new(),
+        final_model_study: None,
     };
     for &n in sizes {
         let steps = steps.unwrap_or_else(|| ((work / n as Real) as u64).max(20));
@@ -191,6 +296,30 @@ pub fn run_with(
             }
             report.cases.push(c);
         }
+    }
+    if let Some(n) = final_particles {
+        if print {
+            println!(
+                "time to equilibrium, final-model study (table 4.3: 5 cases × 4 heights, N = {n}; the three case files in turn, a file's cases at once):"
+            );
+        }
+        let study = time_final_model_study(n);
+        if print {
+            for c in &study.cases {
+                println!(
+                    "  {:<28} {:>8.2} s  {:>9} iterations  spreads {:?} mm",
+                    c.case,
+                    c.seconds,
+                    c.iterations,
+                    c.spreads_mm
+                        .iter()
+                        .map(|w| (w * 1e4).round() / 1e4)
+                        .collect::<Vec<_>>()
+                );
+            }
+            println!("  the whole study       {:>8.2} s", study.seconds);
+        }
+        report.final_model_study = Some(study);
     }
     report
 }

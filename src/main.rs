@@ -115,6 +115,11 @@ enum Command {
         /// Skip the time-to-equilibrium runs.
         #[arg(long)]
         no_cases: bool,
+        /// Particles of the final-model study's time to equilibrium (the
+        /// thesis's table 4.3, five cases; 3000 is the real tow, ~2.5 min
+        /// on two cores); 0 skips it.
+        #[arg(long, default_value_t = 500)]
+        final_particles: usize,
         /// Print JSON instead of a table.
         #[arg(long)]
         json: bool,
@@ -279,6 +284,7 @@ fn run_command(cli: Cli) -> ExitCode {
             sizes,
             work,
             no_cases,
+            final_particles,
             json,
             steps,
             export_lammps,
@@ -286,8 +292,8 @@ fn run_command(cli: Cli) -> ExitCode {
         } => match export_lammps {
             Some(dir) => export_lammps_cmd(&dir, &sizes, check_steps),
             None => {
-                bench_cmd(&sizes, work, steps, !no_cases, json);
-                Ok(())
+                let study = (!no_cases && final_particles > 0).then_some(final_particles);
+                bench_cmd(&sizes, work, steps, !no_cases, study, json)
             }
         },
     };
@@ -1250,14 +1256,31 @@ fn forces(
     Ok(())
 }
 
-fn bench_cmd(sizes: &[usize], work: f64, steps: Option<u64>, cases: bool, json: bool) {
-    let report = bench::run_with(sizes, work, steps, cases, !json);
+fn bench_cmd(
+    sizes: &[usize],
+    work: f64,
+    steps: Option<u64>,
+    cases: bool,
+    study: Option<usize>,
+    json: bool,
+) -> Result<(), Failure> {
+    if let Some(n) = study {
+        for (_, sets) in bench::final_model_study(n) {
+            Case::default_case(&sets).map_err(|e| {
+                Failure::input(format!(
+                    "invalid `--final-particles` = {n} (0 skips the study): {e}"
+                ))
+            })?;
+        }
+    }
+    let report = bench::run_with(sizes, work, steps, cases, study, !json);
     if json {
         println!(
             "{}",
             serde_json::to_string_pretty(&report).expect("bench report serialises")
         );
     }
+    Ok(())
 }
 
 fn export_lammps_cmd(dir: &Path, sizes: &[usize], check_steps: u64) -> Result<(), Failure> {

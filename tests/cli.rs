@@ -671,3 +671,37 @@ fn a_closed_pipe_ends_a_run_without_a_panic() {
     assert!(!err.contains("panicked"), "{err}");
     assert_eq!(out.status.signal(), Some(libc::SIGPIPE), "{:?}", out.status);
 }
+
+/// `towspread bench`'s final-model study is the shipped table 4.3 case
+/// files, value for value (so its times are the study's).
+#[test]
+fn the_benchmarked_final_model_study_is_the_shipped_cases() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("cases");
+    let mut shipped = Vec::new();
+    for file in [
+        "table4_3_final_zc96.toml",
+        "table4_3_final_zc35.toml",
+        "table4_3_sized.toml",
+    ] {
+        let sets = vec!["model.particles=3000".to_string()];
+        let case = towspread::case::Case::from_file(&root.join(file), &sets).unwrap();
+        for v in case.variants().unwrap() {
+            shipped.push(v.case.spec());
+        }
+    }
+    let built_in: Vec<_> = towspread::bench::final_model_study(3000)
+        .into_iter()
+        .map(|(_, sets)| towspread::case::Case::default_case(&sets).unwrap().spec())
+        .collect();
+    assert_eq!(shipped.len(), 5);
+    for b in &built_in {
+        assert!(
+            shipped.iter().any(|s| {
+                let mut s = s.clone();
+                s.solver.history_every = b.solver.history_every;
+                &s == b
+            }),
+            "{b:?} is not a shipped case"
+        );
+    }
+}
