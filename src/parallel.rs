@@ -64,7 +64,7 @@ pub fn map_chunks<R: Send>(count: usize, f: impl Fn(usize) -> R + Sync + Send) -
 /// there are several: on the [`crate::team`] when it is on and free, else
 /// on rayon's pool. Results in item order, whichever thread ran an item.
 pub fn map_items<T: Send, R: Send>(items: Vec<T>, f: impl Fn(T) -> R + Sync + Send) -> Vec<R> {
-    if items.len() <= 1 {
+    if items.len() <= 1 || (rayon::current_num_threads() == 1 && !crate::team::enabled()) {
         return items.into_iter().map(f).collect();
     }
     let slots: Vec<Mutex<(Option<T>, Option<R>)>> = items
