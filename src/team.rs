@@ -38,8 +38,9 @@ pub const MAX_ITEMS: usize = 256;
 static ENABLED: AtomicBool = AtomicBool::new(false);
 static TEAM: OnceLock<Team> = OnceLock::new();
 
-/// Use the team (with `helpers` helper threads, created on first use) for
-/// the parallel regions from now on, or stop using it.
+/// Use the team for the parallel regions from now on, or stop using it.
+/// The team is created on the first call with `on`, with `helpers` helper
+/// threads; later calls only switch it on and off.
 pub fn enable(on: bool, helpers: usize) {
     if on && helpers > 0 {
         TEAM.get_or_init(|| Team::new(helpers));

@@ -242,15 +242,14 @@ fn thread_count_does_not_change_a_bit() {
     let one = run(1);
     assert_eq!(one, run(2));
     assert_eq!(one, run(3));
-    // The spinning helper team (one and three helpers for four chunks):
-    // the same bits, whichever thread takes which chunk.
-    for helpers in [1, 3] {
-        towspread::team::enable(true, helpers);
-        assert!(towspread::team::enabled());
-        let teamed = run(2);
-        towspread::team::enable(false, 0);
-        assert_eq!(one, teamed, "{helpers} helpers");
-    }
+    // The spinning helper team (three helpers for four chunks, the first
+    // team of this test binary; `team::tests` use one): the same bits,
+    // whichever thread takes which chunk.
+    towspread::team::enable(true, 3);
+    assert!(towspread::team::enabled());
+    let teamed = run(2);
+    towspread::team::enable(false, 0);
+    assert_eq!(one, teamed, "with the helper team");
 }
 
 /// Coulomb friction on the bar (§4.3.6): one particle pressed onto the bar
