@@ -292,7 +292,12 @@ impl Simulation {
                 s.fire_max_time_step,
                 s.force_tolerance,
                 s.max_steps,
-                numerics.soft_start(s.fire_soft_start),
+                // Cohesion relaxes in one stage (solver/fire.rs).
+                if spec.cohesion != 0.0 {
+                    1.0
+                } else {
+                    numerics.soft_start(s.fire_soft_start)
+                },
             )),
         };
         let list = VerletList::new(s.skin * mean_radius);
