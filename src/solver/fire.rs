@@ -11,13 +11,15 @@
 //! iterations when nothing damps it). A first stage with contacts
 //! `soft_start` times softer — and a time step √`soft_start` times longer,
 //! so that the stiff contacts stay exactly as stable — lets the pile flow
-//! to its shape in a quarter of the iterations; a second stage at the real
-//! stiffness then only re-expands the overlaps (a few hundred iterations).
-//! The end state is an equilibrium of the real model to the same
-//! tolerance; which metastable state it is depends on the path
-//! (docs/performance.md measures the spreads against one stage: the mean
-//! over seeds moves by +0.2 … 1.3 % at the default factor 8, +1.2 … 2 % at
-//! 16). Cohesion keeps one stage: its reference force F_a builds up from
+//! to its shape in about 1/√`soft_start` of the iterations; a second stage
+//! at the real stiffness then re-expands the overlaps (a few hundred
+//! iterations with constant tension at N = 500; a strain-tension pile at
+//! N = 3000 creeps on for tens of thousands). The end state is an
+//! equilibrium of the real model to the same tolerance; which metastable
+//! state it is depends on the path (docs/performance.md measures the
+//! spreads against one stage over 6 seeds: the mean moves by 0.0 … 1.3 %
+//! at the default factor 8 and up to 2 % at 16 for constant tension, within
+//! the scatter for the final models). Cohesion keeps one stage: its reference force F_a builds up from
 //! zero over a fixed number of iterations (§4.3.5), so a pile that flows in
 //! fewer iterations spreads before the attraction holds it, and cohesive
 //! piles barely flow anyway (no iterations saved, measured).
