@@ -104,24 +104,29 @@ pub struct CaseTiming {
     pub spreads_mm: Vec<Real>,
 }
 
+impl CaseTiming {
+    /// One line of the printed table, `label` left-aligned in `width`.
+    fn line(&self, label: &str, width: usize) -> String {
+        format!(
+            "  {label:<width$} {:>8.2} s  {:>9} iterations  spreads {:?} mm",
+            self.seconds,
+            self.iterations,
+            self.spreads_mm
+                .iter()
+                .map(|w| (w * 1e4).round() / 1e4)
+                .collect::<Vec<_>>()
+        )
+    }
+}
+
 /// Time the default case to equilibrium with the given solver.
 pub fn time_default_case(method: &str) -> CaseTiming {
-    let case = Case::default_case(&[
+    let sets = [
         format!("solver.method={method}"),
         "output.history=false".into(),
-    ])
-    .expect("default case");
-    let t = Instant::now();
-    let mut sim = Simulation::new(case.spec()).expect("default simulation");
-    let results = sim.run().expect("default case runs");
-    CaseTiming {
-        case: case.name.clone(),
-        solver: method.into(),
-        seconds: t.elapsed().as_secs_f64(),
-        iterations: results.iter().map(|r| r.iterations).sum::<u64>()
-            + sim.settled.as_ref().map_or(0, |s| s.iterations),
-        spreads_mm: results.iter().map(|r| r.spread_mm).collect(),
-    }
+    ];
+    let name = Case::default_case(&sets).expect("default case").name;
+    time_case(&name, &sets)
 }
 
 /// The thesis's final-model study (table 4.3 / fig. 4.46; the shipped
@@ -283,16 +288,7 @@ pub fn run_with(
         for method in ["fire", "damped"] {
             let c = time_default_case(method);
             if print {
-                println!(
-                    "  {:<7} {:>8.2} s  {:>9} iterations  spreads {:?} mm",
-                    c.solver,
-                    c.seconds,
-                    c.iterations,
-                    c.spreads_mm
-                        .iter()
-                        .map(|w| (w * 1e4).round() / 1e4)
-                        .collect::<Vec<_>>()
-                );
+                println!("{}", c.line(&c.solver, 7));
             }
             report.cases.push(c);
         }
@@ -306,16 +302,7 @@ pub fn run_with(
         let study = time_final_model_study(n);
         if print {
             for c in &study.cases {
-                println!(
-                    "  {:<28} {:>8.2} s  {:>9} iterations  spreads {:?} mm",
-                    c.case,
-                    c.seconds,
-                    c.iterations,
-                    c.spreads_mm
-                        .iter()
-                        .map(|w| (w * 1e4).round() / 1e4)
-                        .collect::<Vec<_>>()
-                );
+                println!("{}", c.line(&c.case, 28));
             }
             println!("  the whole study       {:>8.2} s", study.seconds);
         }
