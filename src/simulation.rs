@@ -292,12 +292,10 @@ impl Simulation {
                 s.fire_max_time_step,
                 s.force_tolerance,
                 s.max_steps,
-                // Cohesion relaxes in one stage (solver/fire.rs).
-                if spec.cohesion != 0.0 {
-                    1.0
-                } else {
-                    numerics.soft_start(s.fire_soft_start)
-                },
+                crate::solver::fire::soft_start_with(
+                    numerics.soft_start(s.fire_soft_start),
+                    spec.cohesion,
+                ),
             )),
         };
         let list = VerletList::new(s.skin * mean_radius);

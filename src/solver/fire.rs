@@ -33,6 +33,12 @@ use crate::math::Real;
 use crate::neighbor::VerletList;
 use crate::particles::Particles;
 
+/// The soft-start factor a run with cohesion factor `cohesion` uses:
+/// `requested`, or one stage with cohesion (module docs).
+pub fn soft_start_with(requested: Real, cohesion: Real) -> Real {
+    if cohesion != 0.0 { 1.0 } else { requested }
+}
+
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct Fire {
     /// Initial Δt (the MD time step), s.
@@ -107,7 +113,7 @@ impl Fire {
         list: &mut VerletList,
         ctx: &RelaxContext,
     ) -> Result<RelaxOutcome, Divergence> {
-        if self.soft_start <= 1.0 || field.cohesion.factor != 0.0 {
+        if soft_start_with(self.soft_start, field.cohesion.factor) <= 1.0 {
             return self.relax_stage(field, p, list, ctx, 0, self.max_steps);
         }
         let mut soft = field.with_softer_contacts(self.soft_start);
