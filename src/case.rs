@@ -164,6 +164,7 @@ pub struct Solver {
     pub force_tolerance: Real,
     pub fire_max_time_step: Real,
     pub fire_soft_start: Real,
+    pub fire_matched_stage: bool,
     pub max_steps: u64,
     pub skin: Real,
 }
@@ -184,6 +185,7 @@ impl Default for Solver {
             force_tolerance: 1e-3,
             fire_max_time_step: 10.0,
             fire_soft_start: 8.0,
+            fire_matched_stage: false,
             max_steps: 2_000_000,
             skin: 0.3,
         }
@@ -856,6 +858,7 @@ impl Case {
                 force_tolerance: v.force_tolerance,
                 fire_max_time_step: v.fire_max_time_step,
                 fire_soft_start: v.fire_soft_start,
+                fire_matched_stage: v.fire_matched_stage,
                 max_steps: v.max_steps,
                 skin: v.skin,
                 mass_scale: 1.0,

@@ -105,6 +105,22 @@ impl Particles {
         idx
     }
 
+    /// Every radius in id order.
+    pub fn radii_by_id(&self) -> Vec<Real> {
+        let mut by_id = vec![0.0; self.len()];
+        for (&id, &a) in self.id.iter().zip(&self.radius) {
+            by_id[id as usize] = a;
+        }
+        by_id
+    }
+
+    /// Set every radius from `by_id` (id order; see [`Particles::radii_by_id`]).
+    pub fn set_radii_by_id(&mut self, by_id: &[Real]) {
+        for (&id, a) in self.id.iter().zip(&mut self.radius) {
+            *a = by_id[id as usize];
+        }
+    }
+
     /// Set every velocity to zero.
     pub fn stop(&mut self) {
         self.vx.fill(0.0);
@@ -123,6 +139,33 @@ impl Particles {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn radii_by_id_survive_a_permutation_exactly() {
+        let mut p = Particles::new(
+            vec![0.0, 1.0, 2.0],
+            vec![0.0; 3],
+            vec![1.5e-6, 2.5e-6, 3.5e-6],
+            vec![1.0; 3],
+        );
+        let by_id = p.radii_by_id();
+        p.permute(&[2, 0, 1]);
+        assert_eq!(p.radii_by_id(), by_id);
+        for a in p.radius.iter_mut() {
+            *a += 1e-9;
+        }
+        p.permute(&[1, 2, 0]);
+        p.set_radii_by_id(&by_id);
+        assert_eq!(p.radii_by_id(), by_id);
+        assert_eq!(
+            p.radius,
+            vec![
+                by_id[p.id[0] as usize],
+                by_id[p.id[1] as usize],
+                by_id[p.id[2] as usize]
+            ]
+        );
+    }
+
     use super::*;
 
     #[test]

@@ -66,6 +66,9 @@ pub struct SolverSpec {
     /// FIRE's first stage runs with contacts this many times softer (1: one
     /// stage; capped by [`crate::numerics::SOFT_OVERLAP_LIMIT`]).
     pub fire_soft_start: Real,
+    /// FIRE's matched soft stage after the soft one (see
+    /// [`crate::solver::Fire::matched_stage`]).
+    pub fire_matched_stage: bool,
     pub max_steps: u64,
     /// Verlet skin as a fraction of the mean radius.
     pub skin: Real,
@@ -287,16 +290,19 @@ impl Simulation {
                 window: s.energy_window,
                 max_steps: s.max_steps,
             }),
-            Method::Fire => Relaxer::Fire(Fire::with_defaults(
-                numerics.time_step,
-                s.fire_max_time_step,
-                s.force_tolerance,
-                s.max_steps,
-                crate::solver::fire::soft_start_with(
-                    numerics.soft_start(s.fire_soft_start),
-                    spec.cohesion,
-                ),
-            )),
+            Method::Fire => Relaxer::Fire(Fire {
+                matched_stage: s.fire_matched_stage,
+                ..Fire::with_defaults(
+                    numerics.time_step,
+                    s.fire_max_time_step,
+                    s.force_tolerance,
+                    s.max_steps,
+                    crate::solver::fire::soft_start_with(
+                        numerics.soft_start(s.fire_soft_start),
+                        spec.cohesion,
+                    ),
+                )
+            }),
         };
         let list = VerletList::new(s.skin * mean_radius);
         Ok(Self {

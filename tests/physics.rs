@@ -379,6 +379,63 @@ fn the_mechanical_energy_never_grows_in_a_stable_relaxation() {
 /// real contacts to the tolerance, with the real contacts' overlaps (the
 /// soft ones are 8 times deeper) — it saves iterations, and it lands near
 /// the one-stage spread. Cohesion keeps one stage: the same bits.
+/// FIRE's matched soft stage (`solver.fire_matched_stage`) pads the contact
+/// radii for a while: the run must end with the tow's own radii (the same
+/// bits, by id), at an equilibrium of the real model with its overlaps,
+/// with every filament's tension from its real cross-section (Σ T_i = T),
+/// and a spread within the path noise of the run without it.
+#[test]
+fn the_matched_soft_stage_ends_with_the_real_radii_and_forces() {
+    let sets = [
+        "model.tension=\"strain\"",
+        "model.clamp=\"bundle\"",
+        "tow.distribution=\"normal\"",
+        "tow.diameter_sd_um=0.0956",
+    ];
+    let run = |matched: bool| {
+        let mut extra = sets.to_vec();
+        let flag = format!("solver.fire_matched_stage={matched}");
+        extra.push(&flag);
+        let mut sim = Simulation::new(small_case(&extra).spec()).unwrap();
+        let radii = sim.particles.radii_by_id();
+        let r = sim.run().unwrap().remove(0);
+        let after = sim.particles.radii_by_id();
+        let tension: f64 = sim.particles.tension.iter().sum();
+        (r, radii, after, tension)
+    };
+    let (plain, _, _, total) = run(false);
+    let (matched, before, after, matched_total) = run(true);
+    assert_eq!(
+        before.iter().map(|a| a.to_bits()).collect::<Vec<_>>(),
+        after.iter().map(|a| a.to_bits()).collect::<Vec<_>>()
+    );
+    assert!(
+        matched.converged && matched.max_residual < 1e-4,
+        "{}",
+        matched.max_residual
+    );
+    assert!(
+        matched.max_overlap < 1.3 * plain.max_overlap,
+        "max overlap {} vs {}",
+        matched.max_overlap,
+        plain.max_overlap
+    );
+    assert!(
+        (matched_total - total).abs() < 1e-9 * total,
+        "Σ T_i {matched_total} vs {total}"
+    );
+    assert!(
+        (matched.spread_mm - plain.spread_mm).abs() < 0.05 * plain.spread_mm,
+        "spread {} vs {}",
+        matched.spread_mm,
+        plain.spread_mm
+    );
+    assert_ne!(
+        matched.iterations, plain.iterations,
+        "the stage did not run"
+    );
+}
+
 #[test]
 fn the_soft_start_ends_at_the_real_stiffness_in_fewer_iterations() {
     let run = |sets: &[&str]| {

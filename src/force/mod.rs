@@ -165,6 +165,14 @@ impl ForceField {
         }
     }
 
+    /// Take the filaments' cross-sections (strain model) from these radii
+    /// (id order) instead of the particles' contact radii, or again from
+    /// the particles (`None`): FIRE pads the contact radii in its matched
+    /// soft stage without changing the tow.
+    pub fn set_filament_radii(&mut self, by_id: Option<Vec<Real>>) {
+        self.strain_scratch.filament_radii = by_id;
+    }
+
     /// Update the tensions for the current positions (strain model).
     pub fn update_tension(&mut self, p: &mut Particles) {
         self.tension.update(
@@ -443,7 +451,12 @@ impl ForceField {
                 e.elastic += stored;
             }
         }
-        e.tension = self.tension.potential(p, &self.clamp, self.extension);
+        e.tension = self.tension.potential(
+            p,
+            &self.clamp,
+            self.extension,
+            self.strain_scratch.filament_radii.as_deref(),
+        );
         e
     }
 

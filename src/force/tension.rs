@@ -77,7 +77,15 @@ impl TensionModel {
     /// wrap term's `2 β T_i ŷ` of that gradient (the clamp directions
     /// already carry the pull towards the bar): its work is
     /// [`TensionModel::wrap_angle`] × `Σ T_i Δy_i`, not part of this.
-    pub fn potential(&self, p: &Particles, clamp: &ClampPlacement, extension: Real) -> Real {
+    /// `filament_radii` (id order) stand in for the particles' radii in the
+    /// strain model's stiffness (see [`StrainScratch::filament_radii`]).
+    pub fn potential(
+        &self,
+        p: &Particles,
+        clamp: &ClampPlacement,
+        extension: Real,
+        filament_radii: Option<&[Real]>,
+    ) -> Real {
         match self {
             TensionModel::Constant { .. } => (0..p.len())
                 .map(|i| {
@@ -91,10 +99,14 @@ impl TensionModel {
                 } else {
                     0.0
                 };
+                let radii = filament_radii.map_or_else(
+                    || p.radius.clone(),
+                    |by_id| p.id.iter().map(|&id| by_id[id as usize]).collect(),
+                );
                 let stored: Real = s
                     .lengths(p, clamp)
                     .iter()
-                    .zip(&p.radius)
+                    .zip(&radii)
                     .map(|(l, &a)| {
                         let e = (l - s.reference_length + dl).max(0.0);
                         0.5 * s.stiffness(a) * e * e
@@ -155,6 +167,15 @@ impl StrainTension {
         let (x, y, a) = (&p.x[..n], &p.y[..n], &p.radius[..n]);
         let (clx, cly) = (&p.clamp_left_x[..n], &p.clamp_left_y[..n]);
         let (crx, cry) = (&p.clamp_right_x[..n], &p.clamp_right_y[..n]);
+        if let Some(by_id) = &scratch.filament_radii {
+            for i in 0..n {
+                stiffness[i] = self.stiffness(by_id[p.id[i] as usize]);
+            }
+        } else {
+            for i in 0..n {
+                stiffness[i] = self.stiffness(a[i]);
+            }
+        }
         for i in 0..n {
             let dl =
                 ((x[i] - clx[i]).powi(2) + (y[i] - clamp.centroid_y - cly[i]).powi(2) + z2).sqrt();
@@ -162,7 +183,6 @@ impl StrainTension {
                 ((x[i] - crx[i]).powi(2) + (y[i] - clamp.centroid_y - cry[i]).powi(2) + z2).sqrt();
             let length = dl + dr + 2.0 * self.beta * (self.bar_radius + y[i]);
             strain[i] = length - self.reference_length;
-            stiffness[i] = self.stiffness(a[i]);
         }
         *extension = solve_extension(strain, stiffness, self.total, *extension);
         let tension = &mut p.tension[..n];
@@ -178,6 +198,9 @@ impl StrainTension {
 pub struct StrainScratch {
     strain: Vec<Real>,
     stiffness: Vec<Real>,
+    /// The filaments' radii by id while the particles' contact radii are
+    /// padded (FIRE's matched soft stage); `None`: the particles' radii.
+    pub filament_radii: Option<Vec<Real>>,
 }
 
 /// The ΔL with `Σ c_i max(0, s_i + ΔL) = total` (c_i > 0, total > 0).
@@ -408,6 +431,56 @@ pub fn free_lengths_of(
 
 #[cfg(test)]
 mod tests {
+
+    /// Padded contact radii with the filament radii held (FIRE's matched
+    /// stage) give the strain model the same tensions, bit for bit, and
+    /// the same potential as the unpadded tow.
+    #[test]
+    fn held_filament_radii_keep_the_strain_tensions_exactly() {
+        let n = 40;
+        let mut rng = rand::rngs::StdRng::seed_from_u64(3);
+        let x: Vec<Real> = (0..n).map(|_| rng.random_range(-0.5e-3..0.5e-3)).collect();
+        let y: Vec<Real> = (0..n).map(|_| rng.random_range(0.0..0.1e-3)).collect();
+        let a: Vec<Real> = (0..n).map(|_| rng.random_range(3.0e-6..4.0e-6)).collect();
+        let mut p = Particles::new(x, y, a, vec![1.0; n]);
+        p.permute(&(0..n as u32).rev().collect::<Vec<_>>());
+        let model = TensionModel::Strain(StrainTension {
+            total: 1.0,
+            modulus: 230e9,
+            extra_length: 0.0,
+            beta: 0.1,
+            bar_radius: 3e-3,
+            reference_length: 2.0 * (0.0962 + 0.1 * 3e-3),
+        });
+        let clamp = ClampPlacement {
+            centroid_y: -10e-3,
+            z: 0.0962,
+        };
+        let (mut ext, mut scratch) = (Real::NAN, StrainScratch::default());
+        model.update(&mut p, &clamp, &mut ext, &mut scratch);
+        let (tension, energy) = (p.tension.clone(), model.potential(&p, &clamp, ext, None));
+        let radii = p.radii_by_id();
+        for (k, r) in p.radius.iter_mut().enumerate() {
+            *r += 1e-9 * (1 + k % 3) as Real;
+        }
+        let mut held = StrainScratch {
+            filament_radii: Some(radii.clone()),
+            ..Default::default()
+        };
+        let mut ext2 = Real::NAN;
+        model.update(&mut p, &clamp, &mut ext2, &mut held);
+        assert_eq!(ext.to_bits(), ext2.to_bits());
+        assert_eq!(tension, p.tension);
+        assert_eq!(
+            energy.to_bits(),
+            model.potential(&p, &clamp, ext2, Some(&radii)).to_bits()
+        );
+        // Without the held radii the padded tow would be stiffer.
+        let mut ext3 = Real::NAN;
+        model.update(&mut p, &clamp, &mut ext3, &mut StrainScratch::default());
+        assert_ne!(tension, p.tension);
+    }
+
     use super::*;
     use rand::{RngExt, SeedableRng};
 

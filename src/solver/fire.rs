@@ -23,6 +23,18 @@
 //! zero over a fixed number of iterations (§4.3.5), so a pile that flows in
 //! fewer iterations spreads before the attraction holds it, and cohesive
 //! piles barely flow anyway (no iterations saved, measured).
+//!
+//! Matched soft stage ([`Fire::matched_stage`], off by default): when the
+//! contacts stiffen, every soft overlap shrinks to 1/`soft_start` of
+//! itself and the pile grows; a strain-tension pile at N = 3000 then
+//! slides apart by about a radius on each side, the slowest motion there
+//! is, for tens of thousands of iterations. A second soft stage with each
+//! particle's contact radius padded ([`matched_pads`]) has the real
+//! centre distances at the soft forces, so that growth happens at the
+//! soft stage's pace and the real stage has a third of the slide left
+//! (docs/performance.md: 5–13 % fewer iterations at N = 3000, none at
+//! N = 500). The strain model keeps the real cross-sections
+//! ([`ForceField::set_filament_radii`]) and the radii are restored exactly.
 
 use super::{
     Divergence, EnergyWatch, REFRESH_EVERY, RelaxContext, RelaxOutcome, periodic, residual,
@@ -64,6 +76,9 @@ pub struct Fire {
     /// Contacts this many times softer in a first stage (1: one stage at
     /// the real stiffness). Not used with cohesion (module docs).
     pub soft_start: Real,
+    /// After the soft stage, a soft stage with matched contact radii
+    /// ([`matched_pads`]) before the real stiffness (module docs).
+    pub matched_stage: bool,
 }
 
 impl Fire {
@@ -89,6 +104,7 @@ impl Fire {
             force_tolerance,
             max_steps,
             soft_start,
+            matched_stage: false,
         }
     }
 
@@ -106,6 +122,12 @@ impl Fire {
     }
 
     /// `field` must be conservative (see [`ForceField::without_dissipation`]).
+    ///
+    /// With a soft start: the contacts `soft_start` times softer, then
+    /// (with [`Fire::matched_stage`]) the same soft contacts with every
+    /// particle's contact radius padded so that the soft equilibrium has
+    /// the real stiffness's centre distances ([`matched_pads`]), then the
+    /// real contacts.
     pub fn relax(
         &self,
         field: &mut ForceField,
@@ -116,23 +138,34 @@ impl Fire {
         if soft_start_with(self.soft_start, field.cohesion.factor) <= 1.0 {
             return self.relax_stage(field, p, list, ctx, 0, self.max_steps);
         }
+        let soft_fire = self.for_softer_contacts(self.soft_start);
         let mut soft = field.with_softer_contacts(self.soft_start);
-        let first = self.for_softer_contacts(self.soft_start).relax_stage(
-            &mut soft,
-            p,
-            list,
-            ctx,
-            0,
-            self.max_steps,
-        )?;
+        let mut done = soft_fire.relax_stage(&mut soft, p, list, ctx, 0, self.max_steps)?;
+        if !done.interrupted && self.matched_stage {
+            list.update(p);
+            let pads = matched_pads(p, list, self.soft_start);
+            let radii = p.radii_by_id();
+            for (a, pad) in p.radius.iter_mut().zip(&pads) {
+                *a += pad;
+            }
+            soft.set_filament_radii(Some(radii.clone()));
+            list.rebuild(p);
+            let budget = self.max_steps.saturating_sub(done.iterations);
+            let matched = soft_fire.relax_stage(&mut soft, p, list, ctx, done.iterations, budget);
+            // The real radii again (exactly), whatever the stage's outcome.
+            p.set_radii_by_id(&radii);
+            soft.set_filament_radii(None);
+            list.rebuild(p);
+            done = done.followed_by(matched?);
+        }
         field.cohesion = soft.cohesion;
         field.extension = soft.extension;
-        if first.interrupted {
-            return Ok(first);
+        if done.interrupted {
+            return Ok(done);
         }
-        let budget = self.max_steps.saturating_sub(first.iterations);
-        let second = self.relax_stage(field, p, list, ctx, first.iterations, budget)?;
-        Ok(first.followed_by(second))
+        let budget = self.max_steps.saturating_sub(done.iterations);
+        let real = self.relax_stage(field, p, list, ctx, done.iterations, budget)?;
+        Ok(done.followed_by(real))
     }
 
     /// One FIRE relaxation of at most `budget` iterations, counted from
@@ -255,5 +288,90 @@ impl Fire {
         out.stop_measure = measure;
         out.energy_peak = watch.peak;
         Ok(out)
+    }
+}
+
+/// Per particle (storage order), the pad of its contact radius that gives
+/// the contacts `factor` times softer the centre distances of the real
+/// ones at the current (soft) forces: a contact with soft overlap δ
+/// closes to δ/`factor` at the real stiffness, so the pair wants
+/// (1 − 1/`factor`) δ shared by its two particles, a bar contact the whole
+/// (1 − 1/`factor`) δ for its particle; each particle takes the mean of
+/// what its contacts want (0 without contacts). `list` must be up to date.
+pub fn matched_pads(p: &Particles, list: &VerletList, factor: Real) -> Vec<Real> {
+    let n = p.len();
+    let closing = 1.0 - 1.0 / factor;
+    let (mut want, mut count) = (vec![0.0; n], vec![0u32; n]);
+    for i in 0..n {
+        for &j in list.row(i) {
+            let j = j as usize;
+            let overlap = p.radius[i] + p.radius[j] - (p.x[i] - p.x[j]).hypot(p.y[i] - p.y[j]);
+            if overlap > 0.0 {
+                for k in [i, j] {
+                    want[k] += 0.5 * closing * overlap;
+                    count[k] += 1;
+                }
+            }
+        }
+        let bar = p.radius[i] - p.y[i];
+        if bar > 0.0 {
+            want[i] += closing * bar;
+            count[i] += 1;
+        }
+    }
+    want.iter()
+        .zip(&count)
+        .map(|(&w, &c)| if c > 0 { w / c as Real } else { 0.0 })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Two disks of radius a touching with overlap δ, both `bar` into the
+    /// bar (none when negative), a third far away.
+    fn three(a: Real, overlap: Real, bar: Real) -> (Particles, VerletList) {
+        let y0 = a - bar;
+        let mut p = Particles::new(
+            vec![0.0, 2.0 * a - overlap, 40.0 * a],
+            vec![y0, y0, 10.0 * a],
+            vec![a; 3],
+            vec![1.0; 3],
+        );
+        let mut list = VerletList::new(0.3 * a);
+        list.rebuild(&mut p);
+        (p, list)
+    }
+
+    #[test]
+    fn matched_pads_give_the_soft_contacts_the_real_centre_distances() {
+        let (a, overlap, factor) = (4e-6, 2e-8, 8.0);
+        let closing = 1.0 - 1.0 / factor;
+        // Pair only: each disk takes half of (1 − 1/f) δ, so the padded
+        // soft contact (the same force, so the same overlap δ) sits at the
+        // real contact's centre distance 2a − δ/f.
+        let (p, list) = three(a, overlap, -1e-7);
+        let pads = matched_pads(&p, &list, factor);
+        let by_id = |id: u32| pads[p.id.iter().position(|&k| k == id).unwrap()];
+        assert!((by_id(0) - 0.5 * closing * overlap).abs() < 1e-12 * overlap);
+        assert!((by_id(1) - 0.5 * closing * overlap).abs() < 1e-12 * overlap);
+        assert_eq!(by_id(2), 0.0);
+        let padded = 2.0 * a + by_id(0) + by_id(1) - overlap;
+        let real = 2.0 * a - overlap / factor;
+        assert!((padded - real).abs() < 1e-9 * overlap);
+        // On the bar as well: each disk's pad is the mean of the pair's
+        // half share and the bar's whole share.
+        let bar = 3e-8;
+        let (p, list) = three(a, overlap, bar);
+        let pads = matched_pads(&p, &list, factor);
+        let first = pads[p.id.iter().position(|&k| k == 0).unwrap()];
+        let expected = 0.5 * (0.5 * closing * overlap + closing * bar);
+        assert!(
+            (first - expected).abs() < 1e-9 * expected,
+            "{first} vs {expected}"
+        );
+        // One stage's factor: nothing to match.
+        assert!(matched_pads(&p, &list, 1.0).iter().all(|&x| x == 0.0));
     }
 }
