@@ -164,7 +164,9 @@ pub struct Solver {
     pub force_tolerance: Real,
     pub fire_max_time_step: Real,
     pub fire_soft_start: Real,
-    pub fire_matched_stage: bool,
+    /// None: on for strain tension with at least
+    /// [`crate::solver::fire::MATCHED_STAGE_AUTO_PARTICLES`] particles.
+    pub fire_matched_stage: Option<bool>,
     pub max_steps: u64,
     pub skin: Real,
 }
@@ -185,7 +187,7 @@ impl Default for Solver {
             force_tolerance: 1e-3,
             fire_max_time_step: 10.0,
             fire_soft_start: 8.0,
-            fire_matched_stage: false,
+            fire_matched_stage: None,
             max_steps: 2_000_000,
             skin: 0.3,
         }

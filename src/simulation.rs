@@ -67,8 +67,9 @@ pub struct SolverSpec {
     /// stage; capped by [`crate::numerics::SOFT_OVERLAP_LIMIT`]).
     pub fire_soft_start: Real,
     /// FIRE's matched soft stage after the soft one (see
-    /// [`crate::solver::Fire::matched_stage`]).
-    pub fire_matched_stage: bool,
+    /// [`crate::solver::Fire::matched_stage`]); None: chosen by
+    /// [`crate::solver::fire::matched_stage_by_default`].
+    pub fire_matched_stage: Option<bool>,
     pub max_steps: u64,
     /// Verlet skin as a fraction of the mean radius.
     pub skin: Real,
@@ -291,7 +292,12 @@ impl Simulation {
                 max_steps: s.max_steps,
             }),
             Method::Fire => Relaxer::Fire(Fire {
-                matched_stage: s.fire_matched_stage,
+                matched_stage: s.fire_matched_stage.unwrap_or_else(|| {
+                    crate::solver::fire::matched_stage_by_default(
+                        spec.tension == TensionKind::Strain,
+                        spec.particles,
+                    )
+                }),
                 ..Fire::with_defaults(
                     numerics.time_step,
                     s.fire_max_time_step,

@@ -436,6 +436,33 @@ fn the_matched_soft_stage_ends_with_the_real_radii_and_forces() {
     );
 }
 
+/// Without the key, the matched stage is on for strain tension from
+/// 1000 particles (where it was measured to pay) and off otherwise; the
+/// key overrides either way.
+#[test]
+fn the_matched_stage_is_chosen_by_tension_and_size_unless_set() {
+    let matched = |sets: &[&str]| {
+        let sim = Simulation::new(small_case(sets).spec()).unwrap();
+        match sim.relaxer() {
+            towspread::solver::Relaxer::Fire(f) => f.matched_stage,
+            other => panic!("not FIRE: {other:?}"),
+        }
+    };
+    let strain = "model.tension=\"strain\"";
+    assert!(matched(&[strain, "model.particles=1000"]));
+    assert!(!matched(&[strain, "model.particles=999"]));
+    assert!(!matched(&["model.particles=1000"]));
+    assert!(!matched(&[
+        strain,
+        "model.particles=1000",
+        "solver.fire_matched_stage=false"
+    ]));
+    assert!(matched(&[
+        "model.particles=100",
+        "solver.fire_matched_stage=true"
+    ]));
+}
+
 #[test]
 fn the_soft_start_ends_at_the_real_stiffness_in_fewer_iterations() {
     let run = |sets: &[&str]| {

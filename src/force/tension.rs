@@ -160,22 +160,18 @@ impl StrainTension {
         scratch: &mut StrainScratch,
     ) {
         let n = p.len();
-        let (strain, stiffness) = (&mut scratch.strain, &mut scratch.stiffness);
+        let StrainScratch {
+            strain,
+            stiffness,
+            filament_radii,
+        } = scratch;
         strain.resize(n, 0.0);
         stiffness.resize(n, 0.0);
         let z2 = clamp.z * clamp.z;
         let (x, y, a) = (&p.x[..n], &p.y[..n], &p.radius[..n]);
         let (clx, cly) = (&p.clamp_left_x[..n], &p.clamp_left_y[..n]);
         let (crx, cry) = (&p.clamp_right_x[..n], &p.clamp_right_y[..n]);
-        if let Some(by_id) = &scratch.filament_radii {
-            for i in 0..n {
-                stiffness[i] = self.stiffness(by_id[p.id[i] as usize]);
-            }
-        } else {
-            for i in 0..n {
-                stiffness[i] = self.stiffness(a[i]);
-            }
-        }
+        let (held, id) = (filament_radii.as_deref(), &p.id[..n]);
         for i in 0..n {
             let dl =
                 ((x[i] - clx[i]).powi(2) + (y[i] - clamp.centroid_y - cly[i]).powi(2) + z2).sqrt();
@@ -183,6 +179,8 @@ impl StrainTension {
                 ((x[i] - crx[i]).powi(2) + (y[i] - clamp.centroid_y - cry[i]).powi(2) + z2).sqrt();
             let length = dl + dr + 2.0 * self.beta * (self.bar_radius + y[i]);
             strain[i] = length - self.reference_length;
+            let radius = held.map_or(a[i], |by_id| by_id[id[i] as usize]);
+            stiffness[i] = self.stiffness(radius);
         }
         *extension = solve_extension(strain, stiffness, self.total, *extension);
         let tension = &mut p.tension[..n];

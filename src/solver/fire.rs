@@ -24,16 +24,18 @@
 //! fewer iterations spreads before the attraction holds it, and cohesive
 //! piles barely flow anyway (no iterations saved, measured).
 //!
-//! Matched soft stage ([`Fire::matched_stage`], off by default): when the
+//! Matched soft stage ([`Fire::matched_stage`]; by default on for strain
+//! tension from [`MATCHED_STAGE_AUTO_PARTICLES`] particles): when the
 //! contacts stiffen, every soft overlap shrinks to 1/`soft_start` of
 //! itself and the pile grows; a strain-tension pile at N = 3000 then
-//! slides apart by about a radius on each side, the slowest motion there
+//! slides apart by about two radii on each side, the slowest motion there
 //! is, for tens of thousands of iterations. A second soft stage with each
 //! particle's contact radius padded ([`matched_pads`]) has the real
 //! centre distances at the soft forces, so that growth happens at the
 //! soft stage's pace and the real stage has a third of the slide left
 //! (docs/performance.md: 5–13 % fewer iterations at N = 3000, none at
-//! N = 500). The strain model keeps the real cross-sections
+//! N = 500; each iteration ~5 % dearer, so 1–5 % less time). The strain
+//! model keeps the real cross-sections
 //! ([`ForceField::set_filament_radii`]) and the radii are restored exactly.
 
 use super::{
@@ -49,6 +51,22 @@ use crate::particles::Particles;
 /// `requested`, or one stage with cohesion (module docs).
 pub fn soft_start_with(requested: Real, cohesion: Real) -> Real {
     if cohesion != 0.0 { 1.0 } else { requested }
+}
+
+/// The smallest tow for which the matched soft stage is on by default
+/// (strain tension only). Measured (docs/performance.md, z_c = 96.2 mm,
+/// L_e = 0, settling + 5 + 10 mm, mean over seeds): 8 % fewer iterations
+/// at 1000 and 2000 particles, 10 % at 3000; none at 500 (the shipped
+/// cases' size, −3 … +7 % for the final models over 6 seeds).
+pub const MATCHED_STAGE_AUTO_PARTICLES: usize = 1000;
+
+/// Whether a run without an explicit `solver.fire_matched_stage` gets the
+/// matched soft stage: strain tension with at least
+/// [`MATCHED_STAGE_AUTO_PARTICLES`] particles, where the real-stiffness
+/// creep it shortens is long. Constant tension keeps two stages (its real
+/// stage re-expands the overlaps in a few hundred iterations at N = 500).
+pub fn matched_stage_by_default(strain_tension: bool, particles: usize) -> bool {
+    strain_tension && particles >= MATCHED_STAGE_AUTO_PARTICLES
 }
 
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
