@@ -252,6 +252,72 @@ fn thread_count_does_not_change_a_bit() {
     assert_eq!(one, teamed, "with the helper team");
 }
 
+/// The strain model's per-particle passes run on the engine's chunks in
+/// parallel: its tensions and ΔL are the same bits for any thread count,
+/// and those of the serial definition (lengths, stiffnesses, exact solve).
+#[test]
+fn strain_tensions_do_not_depend_on_the_thread_count() {
+    use rand::{RngExt, SeedableRng};
+    use towspread::force::tension::{StrainScratch, StrainTension, solve_extension};
+    let n = 6400;
+    let mut rng = rand::rngs::StdRng::seed_from_u64(11);
+    let mut p = Particles::new(
+        (0..n).map(|_| rng.random_range(-1e-3..1e-3)).collect(),
+        (0..n).map(|_| rng.random_range(0.0..0.2e-3)).collect(),
+        (0..n).map(|_| rng.random_range(3.0e-6..4.0e-6)).collect(),
+        vec![1.0; n],
+    );
+    for i in 0..n {
+        p.clamp_left_x[i] = rng.random_range(-0.2e-3..0.2e-3);
+        p.clamp_left_y[i] = rng.random_range(-0.2e-3..0.2e-3);
+        p.clamp_right_x[i] = -p.clamp_left_y[i];
+        p.clamp_right_y[i] = p.clamp_left_x[i];
+    }
+    let strain = StrainTension {
+        total: 1.962,
+        modulus: 230e9,
+        extra_length: 0.3,
+        beta: 0.1,
+        bar_radius: 3e-3,
+        reference_length: 2.0 * (0.0962 + 0.1 * 3e-3),
+    };
+    let model = TensionModel::Strain(strain);
+    let clamp = ClampPlacement {
+        centroid_y: -10e-3,
+        z: 0.0962,
+    };
+    let run = |threads: usize| {
+        let mut q = p.clone();
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        let ext = pool.install(|| {
+            let mut ext = f64::NAN;
+            model.update(&mut q, &clamp, &mut ext, &mut StrainScratch::default());
+            ext
+        });
+        (
+            ext.to_bits(),
+            q.tension.iter().map(|t| t.to_bits()).collect::<Vec<_>>(),
+        )
+    };
+    let lengths = strain.lengths(&p, &clamp);
+    let s: Vec<f64> = lengths
+        .iter()
+        .map(|l| l - strain.reference_length)
+        .collect();
+    let c: Vec<f64> = p.radius.iter().map(|&a| strain.stiffness(a)).collect();
+    let ext = solve_extension(&s, &c, strain.total, f64::NAN);
+    let serial: Vec<u64> = (0..n)
+        .map(|i| (c[i] * (s[i] + ext).max(0.0)).to_bits())
+        .collect();
+    let one = run(1);
+    assert_eq!(one, (ext.to_bits(), serial));
+    assert_eq!(one, run(2));
+    assert_eq!(one, run(3));
+}
+
 /// Coulomb friction on the bar (§4.3.6): one particle pressed onto the bar
 /// by the tension, pulled sideways by a clamp offset X (lateral / normal
 /// force ≈ X / h), holds still below μ and slides above it.

@@ -151,7 +151,8 @@ impl StrainTension {
     }
 
     /// The same numbers as [`StrainTension::lengths`] and
-    /// [`StrainTension::stiffness`], in one pass into reused buffers.
+    /// [`StrainTension::stiffness`], in one pass into reused buffers
+    /// (parallel over the engine's fixed chunks), then ΔL and the tensions.
     fn update(
         &self,
         p: &mut Particles,
@@ -168,25 +169,51 @@ impl StrainTension {
         strain.resize(n, 0.0);
         stiffness.resize(n, 0.0);
         let z2 = clamp.z * clamp.z;
-        let (x, y, a) = (&p.x[..n], &p.y[..n], &p.radius[..n]);
-        let (clx, cly) = (&p.clamp_left_x[..n], &p.clamp_left_y[..n]);
-        let (crx, cry) = (&p.clamp_right_x[..n], &p.clamp_right_y[..n]);
-        let (held, id) = (filament_radii.as_deref(), &p.id[..n]);
-        for i in 0..n {
-            let dl =
-                ((x[i] - clx[i]).powi(2) + (y[i] - clamp.centroid_y - cly[i]).powi(2) + z2).sqrt();
-            let dr =
-                ((x[i] - crx[i]).powi(2) + (y[i] - clamp.centroid_y - cry[i]).powi(2) + z2).sqrt();
-            let length = dl + dr + 2.0 * self.beta * (self.bar_radius + y[i]);
-            strain[i] = length - self.reference_length;
-            let radius = held.map_or(a[i], |by_id| by_id[id[i] as usize]);
-            stiffness[i] = self.stiffness(radius);
-        }
-        *extension = solve_extension(strain, stiffness, self.total, *extension);
-        let tension = &mut p.tension[..n];
-        for i in 0..n {
-            tension[i] = stiffness[i] * (strain[i] + *extension).max(0.0);
-        }
+        let held = filament_radii.as_deref();
+        // Per particle, so in parallel over the engine's fixed chunks
+        // (the same numbers for any thread count); the solve is serial.
+        let chunks = crate::parallel::chunks_for(n);
+        let (strain, stiffness) = (&mut strain[..n], &mut stiffness[..n]);
+        crate::parallel::for_chunks(
+            &chunks,
+            [&mut *strain, &mut *stiffness],
+            |c, [strain, stiffness]| {
+                let r = c.start..c.end;
+                let (x, y, a, id) = (
+                    &p.x[r.clone()],
+                    &p.y[r.clone()],
+                    &p.radius[r.clone()],
+                    &p.id[r.clone()],
+                );
+                let (clx, cly) = (&p.clamp_left_x[r.clone()], &p.clamp_left_y[r.clone()]);
+                let (crx, cry) = (&p.clamp_right_x[r.clone()], &p.clamp_right_y[r]);
+                let (strain, stiffness) = (&mut strain[..c.len()], &mut stiffness[..c.len()]);
+                for i in 0..c.len() {
+                    let dl =
+                        ((x[i] - clx[i]).powi(2) + (y[i] - clamp.centroid_y - cly[i]).powi(2) + z2)
+                            .sqrt();
+                    let dr =
+                        ((x[i] - crx[i]).powi(2) + (y[i] - clamp.centroid_y - cry[i]).powi(2) + z2)
+                            .sqrt();
+                    let length = dl + dr + 2.0 * self.beta * (self.bar_radius + y[i]);
+                    strain[i] = length - self.reference_length;
+                    let radius = held.map_or(a[i], |by_id| by_id[id[i] as usize]);
+                    stiffness[i] = self.stiffness(radius);
+                }
+            },
+        );
+        let extension = {
+            *extension = solve_extension(strain, stiffness, self.total, *extension);
+            *extension
+        };
+        let (strain, stiffness) = (&*strain, &*stiffness);
+        crate::parallel::for_chunks(&chunks, [&mut p.tension[..n]], |c, [tension]| {
+            let (strain, stiffness) = (&strain[c.start..c.end], &stiffness[c.start..c.end]);
+            let tension = &mut tension[..c.len()];
+            for i in 0..c.len() {
+                tension[i] = stiffness[i] * (strain[i] + extension).max(0.0);
+            }
+        });
     }
 }
 
