@@ -445,6 +445,15 @@ fn the_mechanical_energy_never_grows_in_a_stable_relaxation() {
 /// real contacts to the tolerance, with the real contacts' overlaps (the
 /// soft ones are 8 times deeper) — it saves iterations, and it lands near
 /// the one-stage spread. Cohesion keeps one stage: the same bits.
+/// A relaxer variant's spread against the reference run's: within the
+/// path noise of a pile (a column or two is ~1 %).
+fn assert_spread_within_5_percent(spread_mm: f64, reference_mm: f64) {
+    assert!(
+        (spread_mm - reference_mm).abs() < 0.05 * reference_mm,
+        "spread {spread_mm} mm vs {reference_mm} mm"
+    );
+}
+
 /// FIRE's matched soft stage (`solver.fire_matched_stage`) pads the contact
 /// radii for a while: the run must end with the tow's own radii (the same
 /// bits, by id), at an equilibrium of the real model with its overlaps,
@@ -490,12 +499,7 @@ fn the_matched_soft_stage_ends_with_the_real_radii_and_forces() {
         (matched_total - total).abs() < 1e-9 * total,
         "Σ T_i {matched_total} vs {total}"
     );
-    assert!(
-        (matched.spread_mm - plain.spread_mm).abs() < 0.05 * plain.spread_mm,
-        "spread {} vs {}",
-        matched.spread_mm,
-        plain.spread_mm
-    );
+    assert_spread_within_5_percent(matched.spread_mm, plain.spread_mm);
     assert_ne!(
         matched.iterations, plain.iterations,
         "the stage did not run"
@@ -558,12 +562,7 @@ fn the_soft_start_ends_at_the_real_stiffness_in_fewer_iterations() {
         (b as f64) < 0.6 * a as f64,
         "{b} iterations with the soft start, {a} without"
     );
-    assert!(
-        (soft.spread_mm - one.spread_mm).abs() < 0.05 * one.spread_mm,
-        "spread {} vs one stage {}",
-        soft.spread_mm,
-        one.spread_mm
-    );
+    assert_spread_within_5_percent(soft.spread_mm, one.spread_mm);
     println!(
         "one stage: {a} iterations, spread {:.4} mm, overlap {:.5}; soft start: {b}, {:.4} mm, {:.5}",
         one.spread_mm, one.max_overlap, soft.spread_mm, soft.max_overlap
