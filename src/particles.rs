@@ -139,6 +139,8 @@ impl Particles {
 
 #[cfg(test)]
 mod tests {
+    use super::*;
+
     #[test]
     fn radii_by_id_survive_a_permutation_exactly() {
         let mut p = Particles::new(
@@ -165,8 +167,6 @@ mod tests {
             ]
         );
     }
-
-    use super::*;
 
     #[test]
     fn permute_keeps_particles_together() {

@@ -99,17 +99,15 @@ impl TensionModel {
                 } else {
                     0.0
                 };
-                let radii = filament_radii.map_or_else(
-                    || p.radius.clone(),
-                    |by_id| p.id.iter().map(|&id| by_id[id as usize]).collect(),
-                );
+                let radius =
+                    |i: usize| filament_radii.map_or(p.radius[i], |by_id| by_id[p.id[i] as usize]);
                 let stored: Real = s
                     .lengths(p, clamp)
                     .iter()
-                    .zip(&radii)
-                    .map(|(l, &a)| {
+                    .enumerate()
+                    .map(|(i, l)| {
                         let e = (l - s.reference_length + dl).max(0.0);
-                        0.5 * s.stiffness(a) * e * e
+                        0.5 * s.stiffness(radius(i)) * e * e
                     })
                     .sum();
                 stored - s.total * dl
@@ -202,10 +200,8 @@ impl StrainTension {
                 }
             },
         );
-        let extension = {
-            *extension = solve_extension(strain, stiffness, self.total, *extension);
-            *extension
-        };
+        *extension = solve_extension(strain, stiffness, self.total, *extension);
+        let extension = *extension;
         let (strain, stiffness) = (&*strain, &*stiffness);
         crate::parallel::for_chunks(&chunks, [&mut p.tension[..n]], |c, [tension]| {
             let (strain, stiffness) = (&strain[c.start..c.end], &stiffness[c.start..c.end]);
@@ -225,7 +221,7 @@ pub struct StrainScratch {
     stiffness: Vec<Real>,
     /// The filaments' radii by id while the particles' contact radii are
     /// padded (FIRE's matched soft stage); `None`: the particles' radii.
-    pub filament_radii: Option<Vec<Real>>,
+    pub(crate) filament_radii: Option<Vec<Real>>,
 }
 
 /// The ΔL with `Σ c_i max(0, s_i + ΔL) = total` (c_i > 0, total > 0).
@@ -456,6 +452,8 @@ pub fn free_lengths_of(
 
 #[cfg(test)]
 mod tests {
+    use super::*;
+    use rand::{RngExt, SeedableRng};
 
     /// Padded contact radii with the filament radii held (FIRE's matched
     /// stage) give the strain model the same tensions, bit for bit, and
@@ -505,9 +503,6 @@ mod tests {
         model.update(&mut p, &clamp, &mut ext3, &mut StrainScratch::default());
         assert_ne!(tension, p.tension);
     }
-
-    use super::*;
-    use rand::{RngExt, SeedableRng};
 
     #[test]
     fn force_is_minus_tension_times_gradient_of_free_lengths() {
