@@ -63,23 +63,41 @@ pub fn layers(p: &Particles) -> Real {
     1.0 + (thickness(p) - 2.0 * a) / (3f64.sqrt() * a)
 }
 
+/// Every overlap of the current state, particle by particle in storage
+/// order: `visit(i, Some(j), δ)` for each listed pair with
+/// δ = a_i + a_j − r > 0, then `visit(i, None, δ)` for the bar when
+/// δ = a_i − y_i > 0.
+pub fn for_each_overlap(
+    p: &Particles,
+    list: &VerletList,
+    mut visit: impl FnMut(usize, Option<usize>, Real),
+) {
+    for i in 0..p.len() {
+        for &j in list.row(i) {
+            let j = j as usize;
+            let overlap = p.radius[i] + p.radius[j] - (p.x[i] - p.x[j]).hypot(p.y[i] - p.y[j]);
+            if overlap > 0.0 {
+                visit(i, Some(j), overlap);
+            }
+        }
+        let overlap = p.radius[i] - p.y[i];
+        if overlap > 0.0 {
+            visit(i, None, overlap);
+        }
+    }
+}
+
 /// Largest overlap as a fraction of the radius: δ/ā_ij for pairs (ā_ij the
 /// mean of the two radii) and δ/a_i at the bar.
 pub fn max_overlap(p: &Particles, list: &VerletList) -> Real {
     let mut worst: Real = 0.0;
-    for i in 0..p.len() {
-        for &j in list.row(i) {
-            let j = j as usize;
-            let r = (p.x[i] - p.x[j]).hypot(p.y[i] - p.y[j]);
-            let reach = p.radius[i] + p.radius[j];
-            if r < reach {
-                worst = worst.max((reach - r) / (0.5 * reach));
-            }
-        }
-        if p.y[i] < p.radius[i] {
-            worst = worst.max((p.radius[i] - p.y[i]) / p.radius[i]);
-        }
-    }
+    for_each_overlap(p, list, |i, j, d| {
+        let scale = match j {
+            Some(j) => 0.5 * (p.radius[i] + p.radius[j]),
+            None => p.radius[i],
+        };
+        worst = worst.max(d / scale);
+    });
     worst
 }
 

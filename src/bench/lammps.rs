@@ -363,17 +363,11 @@ fn positions_csv(p: &Particles) -> String {
 
 /// Contacts (particle–particle, particle–bar) of the current state.
 fn contacts(p: &Particles, list: &crate::neighbor::VerletList) -> (usize, usize) {
-    let mut pairs = 0;
-    for i in 0..p.len() {
-        for &j in list.row(i) {
-            let j = j as usize;
-            let r = (p.x[i] - p.x[j]).hypot(p.y[i] - p.y[j]);
-            if r < p.radius[i] + p.radius[j] {
-                pairs += 1;
-            }
-        }
-    }
-    let bar = (0..p.len()).filter(|&i| p.y[i] < p.radius[i]).count();
+    let (mut pairs, mut bar) = (0, 0);
+    crate::observables::for_each_overlap(p, list, |_, j, _| match j {
+        Some(_) => pairs += 1,
+        None => bar += 1,
+    });
     (pairs, bar)
 }
 

@@ -320,23 +320,17 @@ pub fn matched_pads(p: &Particles, list: &VerletList, factor: Real) -> Vec<Real>
     let n = p.len();
     let closing = 1.0 - 1.0 / factor;
     let (mut want, mut count) = (vec![0.0; n], vec![0u32; n]);
-    for i in 0..n {
-        for &j in list.row(i) {
-            let j = j as usize;
-            let overlap = p.radius[i] + p.radius[j] - (p.x[i] - p.x[j]).hypot(p.y[i] - p.y[j]);
-            if overlap > 0.0 {
-                for k in [i, j] {
-                    want[k] += 0.5 * closing * overlap;
-                    count[k] += 1;
-                }
-            }
+    let mut add = |k: usize, pad: Real| {
+        want[k] += pad;
+        count[k] += 1;
+    };
+    crate::observables::for_each_overlap(p, list, |i, j, overlap| match j {
+        Some(j) => {
+            add(i, 0.5 * closing * overlap);
+            add(j, 0.5 * closing * overlap);
         }
-        let bar = p.radius[i] - p.y[i];
-        if bar > 0.0 {
-            want[i] += closing * bar;
-            count[i] += 1;
-        }
-    }
+        None => add(i, closing * overlap),
+    });
     want.iter()
         .zip(&count)
         .map(|(&w, &c)| if c > 0 { w / c as Real } else { 0.0 })
