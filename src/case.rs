@@ -167,6 +167,9 @@ pub struct Solver {
     /// None: on for strain tension with at least
     /// [`crate::solver::fire::MATCHED_STAGE_AUTO_PARTICLES`] particles.
     pub fire_matched_stage: Option<bool>,
+    /// None: [`crate::solver::coarse::gain_by_default`] (0.1 from 1000
+    /// particles, else off); 0: off.
+    pub fire_coarse_gain: Option<Real>,
     pub max_steps: u64,
     pub skin: Real,
 }
@@ -188,6 +191,7 @@ impl Default for Solver {
             fire_max_time_step: 10.0,
             fire_soft_start: 8.0,
             fire_matched_stage: None,
+            fire_coarse_gain: None,
             max_steps: 2_000_000,
             skin: 0.3,
         }
@@ -695,6 +699,15 @@ impl Case {
                 "a softening factor of the contacts in [1, 64] (1: no soft stage)",
             ));
         }
+        if let Some(g) = v.fire_coarse_gain
+            && !(g.is_finite() && (0.0..=1.0).contains(&g))
+        {
+            return Err(invalid(
+                "solver.fire_coarse_gain",
+                g,
+                "a gain of FIRE's coarse lateral preconditioner in [0, 1] (0: off)",
+            ));
+        }
         if v.max_steps == 0 {
             return Err(invalid("solver.max_steps", 0, "a positive number of steps"));
         }
@@ -861,6 +874,7 @@ impl Case {
                 fire_max_time_step: v.fire_max_time_step,
                 fire_soft_start: v.fire_soft_start,
                 fire_matched_stage: v.fire_matched_stage,
+                fire_coarse_gain: v.fire_coarse_gain,
                 max_steps: v.max_steps,
                 skin: v.skin,
                 mass_scale: 1.0,

@@ -70,6 +70,10 @@ pub struct SolverSpec {
     /// [`crate::solver::Fire::matched_stage`]); None: chosen by
     /// [`crate::solver::fire::matched_stage_by_default`].
     pub fire_matched_stage: Option<bool>,
+    /// Gain of FIRE's coarse lateral preconditioner
+    /// ([`crate::solver::coarse`]; 0: off); None: chosen by
+    /// [`crate::solver::coarse::gain_by_default`].
+    pub fire_coarse_gain: Option<Real>,
     pub max_steps: u64,
     /// Verlet skin as a fraction of the mean radius.
     pub skin: Real,
@@ -298,6 +302,9 @@ impl Simulation {
                         spec.particles,
                     )
                 }),
+                coarse_gain: s
+                    .fire_coarse_gain
+                    .unwrap_or_else(|| crate::solver::coarse::gain_by_default(spec.particles)),
                 ..Fire::with_defaults(
                     numerics.time_step,
                     s.fire_max_time_step,

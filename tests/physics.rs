@@ -572,3 +572,102 @@ fn the_soft_start_ends_at_the_real_stiffness_in_fewer_iterations() {
     assert_eq!(c1.spread_mm.to_bits(), c8.spread_mm.to_bits());
     assert_eq!(c1.iterations, c8.iterations);
 }
+
+/// FIRE's coarse lateral preconditioner (`solver.fire_coarse_gain`,
+/// `solver::coarse`) changes FIRE's path, not its stop: the end state
+/// passes the real model's residual test with Σ T_i = T, its spread is
+/// within the path noise of plain FIRE's, and it takes far fewer
+/// iterations (measured for this case: 37.9 k → 13.8 k at h = 10 mm).
+#[test]
+fn the_coarse_preconditioner_reaches_an_equilibrium_in_fewer_iterations() {
+    let run = |gain: f64| {
+        let gain = format!("solver.fire_coarse_gain={gain}");
+        let sets = [
+            "model.particles=600",
+            "model.tension=\"strain\"",
+            "model.clamp=\"bundle\"",
+            "tow.distribution=\"normal\"",
+            "tow.diameter_sd_um=0.0956",
+            &gain,
+        ];
+        let mut sim = Simulation::new(small_case(&sets).spec()).unwrap();
+        let r = sim.run().unwrap().remove(0);
+        let tension: f64 = sim.particles.tension.iter().sum();
+        (r, tension)
+    };
+    let (plain, total) = run(0.0);
+    let (coarse, coarse_total) = run(0.1);
+    for r in [&plain, &coarse] {
+        assert!(r.converged && r.max_residual < 1e-4, "{}", r.max_residual);
+    }
+    assert!(
+        (coarse_total - total).abs() < 1e-9 * total,
+        "Σ T_i {coarse_total} vs {total}"
+    );
+    assert_spread_within_5_percent(coarse.spread_mm, plain.spread_mm);
+    assert!(
+        (coarse.iterations as f64) < 0.5 * plain.iterations as f64,
+        "iterations {} vs {}",
+        coarse.iterations,
+        plain.iterations
+    );
+    assert!(
+        coarse.max_overlap < 1.3 * plain.max_overlap,
+        "max overlap {} vs {}",
+        coarse.max_overlap,
+        plain.max_overlap
+    );
+}
+
+/// Without the key the coarse preconditioner is on (gain 0.1) from 1000
+/// particles and off below; the key overrides either way.
+#[test]
+fn the_coarse_preconditioner_is_chosen_by_size_unless_set() {
+    let gain = |sets: &[&str]| {
+        let sim = Simulation::new(small_case(sets).spec()).unwrap();
+        match sim.relaxer() {
+            towspread::solver::Relaxer::Fire(f) => f.coarse_gain,
+            other => panic!("not FIRE: {other:?}"),
+        }
+    };
+    assert_eq!(gain(&["model.particles=1000"]), 0.1);
+    assert_eq!(gain(&["model.particles=999"]), 0.0);
+    assert_eq!(
+        gain(&["model.particles=1000", "solver.fire_coarse_gain=0"]),
+        0.0
+    );
+    assert_eq!(
+        gain(&["model.particles=100", "solver.fire_coarse_gain=0.25"]),
+        0.25
+    );
+}
+
+/// The coarse kick's sums run on the engine's chunks and are combined in
+/// chunk order, its chain solves are serial: a run is the same bits for
+/// any thread count (3000 particles: two chunks).
+#[test]
+fn the_coarse_preconditioner_does_not_depend_on_the_thread_count() {
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let sets = [
+                "model.particles=3000",
+                "model.tension=\"strain\"",
+                "solver.max_steps=600",
+                "solver.fire_coarse_gain=0.1",
+            ];
+            let mut sim = Simulation::new(small_case(&sets).spec()).unwrap();
+            let _ = sim.run();
+            assert_eq!(sim.list.chunks().len(), 2);
+            let o = sim.particles.order_by_id();
+            let x: Vec<u64> = o.iter().map(|&i| sim.particles.x[i].to_bits()).collect();
+            let y: Vec<u64> = o.iter().map(|&i| sim.particles.y[i].to_bits()).collect();
+            (x, y)
+        })
+    };
+    let one = run(1);
+    assert_eq!(one, run(2));
+}

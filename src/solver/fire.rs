@@ -38,6 +38,7 @@
 //! model keeps the real cross-sections
 //! ([`ForceField::set_filament_radii`]) and the radii are restored exactly.
 
+use super::coarse::LateralCoarse;
 use super::{
     Divergence, EnergyWatch, REFRESH_EVERY, RelaxContext, RelaxOutcome, periodic, residual,
     update_drift,
@@ -97,6 +98,9 @@ pub struct Fire {
     /// After the soft stage, a soft stage with matched contact radii
     /// ([`matched_pads`]) before the real stiffness (module docs).
     pub matched_stage: bool,
+    /// Gain g of the coarse lateral preconditioner ([`super::coarse`]);
+    /// 0: off.
+    pub coarse_gain: Real,
 }
 
 impl Fire {
@@ -123,6 +127,7 @@ impl Fire {
             max_steps,
             soft_start,
             matched_stage: false,
+            coarse_gain: 0.0,
         }
     }
 
@@ -219,6 +224,7 @@ impl Fire {
         let mut out = RelaxOutcome::default();
         let tol2 = (self.force_tolerance * ctx.reference_load).powi(2);
         let mut measure = residual(p, ctx.reference_load);
+        let mut coarse = (self.coarse_gain > 0.0).then(|| LateralCoarse::new(self.coarse_gain));
         for it in offset + 1..=offset + budget {
             let (power, worst) = (acc[0], acc[3]);
             measure = worst.sqrt() / ctx.reference_load;
@@ -261,31 +267,27 @@ impl Fire {
                 p.stop();
             }
             // Semi-implicit Euler with FIRE mixing: kick, norms, mix, drift.
-            let norms = {
-                let (fx, fy, inv_m) = (&p.fx, &p.fy, &p.inv_mass);
-                crate::parallel::for_chunks(list.chunks(), [&mut p.vx, &mut p.vy], |c, [vx, vy]| {
-                    let mut v2 = 0.0;
-                    let r = c.start..c.end;
-                    let (fx, fy, inv_m) = (&fx[r.clone()], &fy[r.clone()], &inv_m[r]);
-                    let (vx, vy) = (&mut vx[..c.len()], &mut vy[..c.len()]);
-                    for l in 0..c.len() {
-                        vx[l] += dt * fx[l] * inv_m[l];
-                        vy[l] += dt * fy[l] * inv_m[l];
-                        v2 += vx[l] * vx[l] + vy[l] * vy[l];
-                    }
-                    [v2, 0.0, 0.0, 0.0]
-                })
+            // The norms are those of the metric: |v|²_M and |M⁻¹F|²_M.
+            let (v2, f2) = match coarse.as_mut() {
+                Some(coarse) => {
+                    coarse.refresh(field, p, list, it);
+                    coarse.kick(p, list, dt)
+                }
+                None => (plain_kick(p, list, dt), acc[1]),
             };
-            let v2 = crate::parallel::combine_all(&norms)[0];
-            let f2 = acc[1];
             let mix = if f2 > 0.0 {
                 alpha * (v2 / f2).sqrt()
             } else {
                 0.0
             };
             let keep = 1.0 - alpha;
-            // Mix and drift in one pass (the same operations as two).
-            update_drift(p, list, dt, |v, f, _| keep * v + mix * f);
+            // Mix and drift in one pass (the same operations as two). The
+            // coarse kick left m M⁻¹F in p.fx.
+            if coarse.is_some() {
+                update_drift(p, list, dt, |v, f, inv_m| keep * v + mix * f * inv_m);
+            } else {
+                update_drift(p, list, dt, |v, f, _| keep * v + mix * f);
+            }
             if (it - offset).is_multiple_of(REFRESH_EVERY) {
                 field.refresh(p, list);
             }
@@ -293,12 +295,20 @@ impl Fire {
                 f.time_step = dt;
             }
             acc = field.compute_forces_then(p, list, power_and_worst);
+            if let Some(coarse) = coarse.as_mut()
+                && it.is_multiple_of(ctx.guard.every)
+            {
+                watch.kinetic = Some(coarse.metric_kinetic_energy(p));
+            }
             if periodic(ctx, field, p, list, it, &mut watch, Real::NAN, &mut out)? {
                 break;
             }
             if let Some(hook) = &ctx.progress {
                 hook.tick(it, measure);
             }
+        }
+        if let Some(coarse) = coarse.as_mut() {
+            watch.kinetic = Some(coarse.metric_kinetic_energy(p));
         }
         ctx.guard
             .check(field, p, list, offset + out.iterations, &mut watch)?;
@@ -307,6 +317,25 @@ impl Fire {
         out.energy_peak = watch.peak;
         Ok(out)
     }
+}
+
+/// FIRE's kick `v += Δt F/m`; returns `Σ |v|²` after it.
+fn plain_kick(p: &mut Particles, list: &VerletList, dt: Real) -> Real {
+    let (fx, fy, inv_m) = (&p.fx, &p.fy, &p.inv_mass);
+    let norms =
+        crate::parallel::for_chunks(list.chunks(), [&mut p.vx, &mut p.vy], |c, [vx, vy]| {
+            let mut v2 = 0.0;
+            let r = c.start..c.end;
+            let (fx, fy, inv_m) = (&fx[r.clone()], &fy[r.clone()], &inv_m[r]);
+            let (vx, vy) = (&mut vx[..c.len()], &mut vy[..c.len()]);
+            for l in 0..c.len() {
+                vx[l] += dt * fx[l] * inv_m[l];
+                vy[l] += dt * fy[l] * inv_m[l];
+                v2 += vx[l] * vx[l] + vy[l] * vy[l];
+            }
+            [v2, 0.0, 0.0, 0.0]
+        });
+    crate::parallel::combine_all(&norms)[0]
 }
 
 /// Per particle (storage order), the pad of its contact radius that gives

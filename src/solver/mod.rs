@@ -2,6 +2,7 @@
 //! dynamics (the thesis's protocol) and FIRE 2.0. Both share the
 //! divergence guard and the history they record.
 
+pub mod coarse;
 pub mod damped;
 pub mod fire;
 
@@ -182,13 +183,16 @@ pub struct EnergyWatch {
     above: u32,
     /// Largest share seen.
     pub peak: Real,
+    /// The kinetic energy in the relaxer's own metric, when it is not
+    /// `½ Σ m v²` (FIRE's coarse preconditioner), J; taken once.
+    pub kinetic: Option<Real>,
 }
 
 impl EnergyWatch {
     /// Take the energy of the current state; returns the share of the
     /// vibrational energy that `H` has gained over its lowest value.
     pub fn observe(&mut self, field: &ForceField, p: &Particles, list: &VerletList) -> Real {
-        let kinetic = p.kinetic_energy();
+        let kinetic = self.kinetic.take().unwrap_or_else(|| p.kinetic_energy());
         let energy = field.energy(p, list);
         let wrap = field.tension.wrap_angle();
         if wrap != 0.0 {
