@@ -302,9 +302,9 @@ impl Simulation {
                         spec.particles,
                     )
                 }),
-                coarse_gain: s
-                    .fire_coarse_gain
-                    .unwrap_or_else(|| crate::solver::coarse::gain_by_default(spec.particles)),
+                coarse_gain: s.fire_coarse_gain.unwrap_or_else(|| {
+                    crate::solver::coarse::gain_by_default(spec.particles, spec.cohesion)
+                }),
                 ..Fire::with_defaults(
                     numerics.time_step,
                     s.fire_max_time_step,

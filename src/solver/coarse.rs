@@ -55,9 +55,14 @@ pub const DEFAULT_GAIN: Real = 0.1;
 pub const COARSE_AUTO_PARTICLES: usize = 1000;
 
 /// The gain a run without an explicit `solver.fire_coarse_gain` uses:
-/// [`DEFAULT_GAIN`] from [`COARSE_AUTO_PARTICLES`] particles, else 0 (off).
-pub fn gain_by_default(particles: usize) -> Real {
-    if particles >= COARSE_AUTO_PARTICLES {
+/// [`DEFAULT_GAIN`] from [`COARSE_AUTO_PARTICLES`] particles without
+/// cohesion, else 0 (off). With cohesion the glue's reference force F_a
+/// builds up over a fixed number of iterations (§4.3.5), so a pile that
+/// flows in fewer iterations spreads before the glue holds it: the sized
+/// tow at N = 3000 settled to 1.23 mm with the preconditioner and 0.69 mm
+/// without (the soft start stays off with cohesion for the same reason).
+pub fn gain_by_default(particles: usize, cohesion: Real) -> Real {
+    if particles >= COARSE_AUTO_PARTICLES && cohesion == 0.0 {
         DEFAULT_GAIN
     } else {
         0.0
