@@ -48,6 +48,10 @@ pub const SLICE_DIAMETERS: Real = 1.0;
 /// same iterations, 100 about 5 % less time per iteration.
 pub const REBUILD_EVERY: u64 = 100;
 
+/// Each slice's lateral stiffness is at least this share of the tow's
+/// mean per particle times its particles (see [`LateralCoarse::build`]).
+pub const ONSITE_FLOOR: Real = 0.1;
+
 /// The default gain g, used from [`COARSE_AUTO_PARTICLES`] particles.
 pub const DEFAULT_GAIN: Real = 0.1;
 
@@ -175,6 +179,7 @@ impl LateralCoarse {
         );
         let mut diag = vec![0.0; slices];
         let mut off = vec![0.0; slices];
+        let mut count = vec![0u32; slices];
         // On each slice: −∂Fₓ/∂x of the tension at fixed ΔL,
         // T Σ_s (1/d_s − Δx_s²/d_s³) + c (Σ_s Δx_s/d_s)² for a taut
         // strain-model filament.
@@ -195,10 +200,19 @@ impl LateralCoarse {
                 k += s.stiffness(p.radius[i]) * g * g;
             }
             diag[self.slice_of[i] as usize] += k.max(0.0);
+            count[self.slice_of[i] as usize] += 1;
+        }
+        // Slack filaments hold nothing: a stretch of slices without a taut
+        // one would be a free body of the chain (a zero pivot, measured: a
+        // NaN at z_c = 35 mm, N = 500). Every slice keeps at least
+        // [`ONSITE_FLOOR`] of the tow's mean lateral stiffness per particle.
+        let k_c = field.contact.stiffness();
+        let least = (ONSITE_FLOOR * diag.iter().sum::<Real>() / n as Real).max(1e-9 * k_c);
+        for (d, &c) in diag.iter_mut().zip(&count) {
+            *d = d.max(least * c as Real);
         }
         // Between neighbouring slices: k nₓ² per contact or pair within the
         // skin of touching.
-        let k_c = field.contact.stiffness();
         let gap = list.skin;
         for i in 0..n {
             let si = self.slice_of[i] as usize;
@@ -220,7 +234,7 @@ impl LateralCoarse {
                 diag[sj] += k;
             }
         }
-        // A slice with neither contacts nor a taut filament would be free.
+        // An empty slice (a gap in the pile) gets a pivot of its own.
         let floor = 1e-9 * k_c;
         for d in diag.iter_mut() {
             *d = d.max(floor);
@@ -305,7 +319,10 @@ impl LateralCoarse {
             },
         );
         let sums = crate::parallel::combine_all(&per_chunk);
-        (sums[0] + self.metric_kinetic_x(&p.vx, &p.mass), sums[1])
+        // vᵀ M v is a difference of two sums, which round-off can take
+        // below zero when v is almost all coarse.
+        let vmv = (sums[0] + self.metric_kinetic_x(&p.vx, &p.mass)).max(0.0);
+        (vmv, sums[1].max(0.0))
     }
 
     /// Slice of each particle (storage order).
@@ -439,5 +456,31 @@ mod tests {
             let got = accel[slice_of[i] as usize];
             assert!((got - coarse).abs() < 1e-12, "{got} vs {coarse}");
         }
+    }
+
+    /// Slack filaments carry no lateral stiffness: with every filament
+    /// slack the chain would be singular (free slices), and the floor keeps
+    /// every pivot positive and the accelerations finite.
+    #[test]
+    fn slack_filaments_leave_no_free_slice() {
+        let case = crate::case::Case::default_case(&["model.particles=200".to_string()]).unwrap();
+        let mut sim = crate::simulation::Simulation::new(case.spec()).unwrap();
+        let field = sim.field(10e-3, 0.0).unwrap();
+        sim.list.rebuild(&mut sim.particles);
+        let p = &mut sim.particles;
+        p.tension.fill(0.0);
+        for (i, f) in p.fx.iter_mut().enumerate() {
+            *f = if i % 2 == 0 { 1e-6 } else { -3e-7 };
+        }
+        let mut c = LateralCoarse::new(0.1);
+        c.build(&field, p, &sim.list, 0);
+        assert!(
+            c.stiffness
+                .inv_pivot
+                .iter()
+                .all(|&x| x.is_finite() && x > 0.0)
+        );
+        let fx = p.fx.clone();
+        assert!(c.accelerations(&fx).iter().all(|a| a.is_finite()));
     }
 }
