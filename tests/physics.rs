@@ -2,7 +2,7 @@
 
 mod common;
 
-use common::small_case;
+use common::{on_threads, small_case};
 use towspread::case::Case;
 use towspread::force::ForceField;
 use towspread::force::contact::{LinearSpringDashpot, NormalLaw};
@@ -216,11 +216,7 @@ fn default_case_grows_with_height_and_brackets_wilson() {
 #[test]
 fn thread_count_does_not_change_a_bit() {
     let run = |threads: usize| {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap();
-        pool.install(|| {
+        on_threads(threads, || {
             let (mut sim, mut field, stepper) = towspread::bench::synthetic_pile(6400);
             assert_eq!(
                 {
@@ -288,11 +284,7 @@ fn strain_tensions_do_not_depend_on_the_thread_count() {
     };
     let run = |threads: usize| {
         let mut q = p.clone();
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap();
-        let ext = pool.install(|| {
+        let ext = on_threads(threads, || {
             let mut ext = f64::NAN;
             model.update(&mut q, &clamp, &mut ext, &mut StrainScratch::default());
             ext
@@ -650,11 +642,7 @@ fn the_coarse_preconditioner_is_chosen_by_size_unless_set() {
 #[test]
 fn the_coarse_preconditioner_does_not_depend_on_the_thread_count() {
     let run = |threads: usize| {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap();
-        pool.install(|| {
+        on_threads(threads, || {
             let sets = [
                 "model.particles=3000",
                 "model.tension=\"strain\"",

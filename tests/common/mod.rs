@@ -14,3 +14,13 @@ pub fn small_case(extra: &[&str]) -> Case {
     sets.extend(extra.iter().map(|s| s.to_string()));
     Case::default_case(&sets).unwrap()
 }
+
+/// Run `f` on a thread pool of its own with `threads` threads.
+#[allow(dead_code)]
+pub fn on_threads<R: Send>(threads: usize, f: impl FnOnce() -> R + Send) -> R {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap()
+        .install(f)
+}
