@@ -30,6 +30,7 @@ use crate::force::ForceField;
 use crate::force::tension::{TensionModel, free_lengths};
 use crate::math::Real;
 use crate::neighbor::VerletList;
+use crate::parallel::Chunk;
 use crate::particles::Particles;
 
 /// Slice width in largest particle diameters: 1, the narrowest for which
@@ -114,6 +115,38 @@ impl Chain {
         }
         for s in (0..m.saturating_sub(1)).rev() {
             b[s] += self.ratio[s] * b[s + 1];
+        }
+    }
+}
+
+/// Per slice, the sum of `value(i)` over the particles `range` (storage
+/// order): the first slice and the sums from it on (a chunk's particles
+/// lie in a few neighbouring slices, the cells being in column order).
+fn slice_part(
+    slice_of: &[u32],
+    range: std::ops::Range<usize>,
+    value: impl Fn(usize) -> Real,
+) -> (usize, Vec<Real>) {
+    let slices = &slice_of[range.clone()];
+    let (lo, hi) = slices
+        .iter()
+        .fold((u32::MAX, 0), |(lo, hi), &s| (lo.min(s), hi.max(s)));
+    if slices.is_empty() {
+        return (0, Vec::new());
+    }
+    let mut sums = vec![0.0; (hi - lo) as usize + 1];
+    for (i, &s) in range.zip(slices) {
+        sums[(s - lo) as usize] += value(i);
+    }
+    (lo as usize, sums)
+}
+
+/// `out` ← the parts of [`slice_part`] added up in order.
+fn add_parts(out: &mut [Real], parts: &[(usize, Vec<Real>)]) {
+    out.fill(0.0);
+    for (lo, sums) in parts {
+        for (o, x) in out[*lo..].iter_mut().zip(sums) {
+            *o += x;
         }
     }
 }
@@ -264,6 +297,22 @@ impl LateralCoarse {
         for (f, &s) in fx.iter().zip(&self.slice_of) {
             w[s as usize] += f;
         }
+        self.solve_accelerations()
+    }
+
+    /// [`LateralCoarse::accelerations`] with the slice sums on the list's
+    /// chunks, combined in chunk order (the same bits for any thread
+    /// count).
+    pub fn accelerations_on(&mut self, fx: &[Real], chunks: &[Chunk]) -> &[Real] {
+        let parts = crate::parallel::map_chunks(chunks.len(), |c| {
+            slice_part(&self.slice_of, chunks[c].start..chunks[c].end, |i| fx[i])
+        });
+        add_parts(&mut self.work, &parts);
+        self.solve_accelerations()
+    }
+
+    fn solve_accelerations(&mut self) -> &[Real] {
+        let w = &mut self.work;
         self.stiffness.solve(w);
         for v in w.iter_mut() {
             *v *= self.rate;
@@ -276,17 +325,22 @@ impl LateralCoarse {
     /// `Σ m vₓ² − pᵀ (A/(g ω_c²) + diag M_s)⁻¹ p`, p the slices' momenta
     /// and M_s their masses, J × 2.
     pub fn metric_kinetic_x(&mut self, vx: &[Real], mass: &[Real]) -> Real {
-        let (w, momenta) = (&mut self.work, &mut self.momenta);
-        momenta.fill(0.0);
+        self.momenta.fill(0.0);
         let mut plain = 0.0;
         for ((v, m), &s) in vx.iter().zip(mass).zip(&self.slice_of) {
-            momenta[s as usize] += m * v;
+            self.momenta[s as usize] += m * v;
             plain += m * v * v;
         }
+        plain - self.coupled_kinetic()
+    }
+
+    /// `pᵀ (A/(g ω_c²) + diag M_s)⁻¹ p` of the slices' momenta in
+    /// `self.momenta`.
+    fn coupled_kinetic(&mut self) -> Real {
+        let (w, momenta) = (&mut self.work, &self.momenta);
         w.copy_from_slice(momenta);
         self.inertia.solve(w);
-        let coupled: Real = momenta.iter().zip(w.iter()).map(|(p, q)| p * q).sum();
-        plain - coupled
+        momenta.iter().zip(w.iter()).map(|(p, q)| p * q).sum()
     }
 
     /// FIRE's kick with the preconditioned inverse mass, `v += Δt M⁻¹F`
@@ -294,14 +348,14 @@ impl LateralCoarse {
     /// Leaves `m M⁻¹F` in `p.fx` (the direction FIRE mixes in) and returns
     /// `(vᵀ M v, Fᵀ M⁻¹ F)` after the kick.
     pub fn kick(&mut self, p: &mut Particles, list: &VerletList, dt: Real) -> (Real, Real) {
-        self.accelerations(&p.fx);
+        self.accelerations_on(&p.fx, list.chunks());
         let (accel, slice_of) = (&self.work, &self.slice_of);
         let (fy, inv_m, mass) = (&p.fy, &p.inv_mass, &p.mass);
         let per_chunk = crate::parallel::for_chunks(
             list.chunks(),
             [&mut p.vx, &mut p.vy, &mut p.fx],
             |c, [vx, vy, fx]| {
-                let (mut vy2, mut fg) = (0.0, 0.0);
+                let (mut v2, mut fg) = (0.0, 0.0);
                 let r = c.start..c.end;
                 let (fy, inv_m, mass) = (&fy[r.clone()], &inv_m[r.clone()], &mass[r.clone()]);
                 let slice = &slice_of[r];
@@ -313,15 +367,22 @@ impl LateralCoarse {
                     fx[l] += mass[l] * a;
                     vx[l] += dt * fx[l] * inv_m[l];
                     vy[l] += dt * fy[l] * inv_m[l];
-                    vy2 += mass[l] * vy[l] * vy[l];
+                    v2 += mass[l] * (vx[l] * vx[l] + vy[l] * vy[l]);
                 }
-                [vy2, fg, 0.0, 0.0]
+                // The slices' momenta of this chunk, for vᵀ M v.
+                let momenta = slice_part(slice_of, c.start..c.end, |i| {
+                    mass[i - c.start] * vx[i - c.start]
+                });
+                ([v2, fg, 0.0, 0.0], momenta)
             },
         );
-        let sums = crate::parallel::combine_all(&per_chunk);
+        let sums: Vec<_> = per_chunk.iter().map(|(acc, _)| *acc).collect();
+        let sums = crate::parallel::combine_all(&sums);
+        let parts: Vec<_> = per_chunk.into_iter().map(|(_, m)| m).collect();
+        add_parts(&mut self.momenta, &parts);
         // vᵀ M v is a difference of two sums, which round-off can take
         // below zero when v is almost all coarse.
-        let vmv = (sums[0] + self.metric_kinetic_x(&p.vx, &p.mass)).max(0.0);
+        let vmv = (sums[0] - self.coupled_kinetic()).max(0.0);
         (vmv, sums[1].max(0.0))
     }
 
@@ -482,5 +543,27 @@ mod tests {
         );
         let fx = p.fx.clone();
         assert!(c.accelerations(&fx).iter().all(|a| a.is_finite()));
+    }
+
+    /// The slice sums by chunk, added up in chunk order, are the sums over
+    /// the whole tow (exact here: small integers).
+    #[test]
+    fn slice_sums_by_chunk_add_up_to_the_whole() {
+        let slice_of = [0u32, 0, 1, 1, 2, 1, 2, 3, 3, 4];
+        let value = |i: usize| (i * i) as Real;
+        let mut whole = vec![0.0; 5];
+        for (i, &s) in slice_of.iter().enumerate() {
+            whole[s as usize] += value(i);
+        }
+        let parts = vec![
+            slice_part(&slice_of, 0..4, value),
+            slice_part(&slice_of, 4..10, value),
+            slice_part(&slice_of, 10..10, value),
+        ];
+        assert_eq!(parts[0].0, 0);
+        assert_eq!(parts[1].0, 1);
+        let mut out = vec![7.0; 5];
+        add_parts(&mut out, &parts);
+        assert_eq!(out, whole);
     }
 }
