@@ -661,3 +661,26 @@ fn the_coarse_preconditioner_does_not_depend_on_the_thread_count() {
     let one = run(1);
     assert_eq!(one, run(2));
 }
+
+/// A stretch of the pile cut off by a gap wider than the skin has only its
+/// trap in the coarse chain: without the step cap
+/// (`solver::coarse::MAX_STEP`) it crossed the gap in a few iterations:
+/// this case diverged at h = 10 mm (overlap 0.90 of a radius; the default
+/// case with all four heights at h = 20 mm). With it every height
+/// converges with the real overlaps.
+#[test]
+fn the_coarse_preconditioner_keeps_a_crystal_pile_stable() {
+    let case = towspread::case::Case::default_case(&[
+        "model.particles=3000".to_string(),
+        "setup.heights_mm=[5, 10, 20]".to_string(),
+        "output.history=false".to_string(),
+    ])
+    .unwrap();
+    let mut sim = Simulation::new(case.spec()).unwrap();
+    let results = sim.run().expect("no divergence");
+    for r in &results {
+        assert!(r.converged, "h = {} mm", r.h_mm);
+        assert!(r.max_overlap < 0.02, "h = {} mm: {}", r.h_mm, r.max_overlap);
+        assert!(r.iterations < 20_000, "h = {} mm: {}", r.h_mm, r.iterations);
+    }
+}

@@ -49,6 +49,15 @@ pub const SLICE_DIAMETERS: Real = 1.0;
 /// same iterations, 100 about 5 % less time per iteration.
 pub const REBUILD_EVERY: u64 = 100;
 
+/// The most a particle may move in one iteration, in neighbour-list skins.
+/// A stretch of the pile cut off by a gap wider than the skin has only its
+/// trap in the chain: its static response can be many radii, and without
+/// a cap it crossed the gap in a few iterations and hit its neighbour
+/// (measured at N = 3000: overlaps of 0.6–1.3 radii and divergences in
+/// the default case at h = 20 mm, the bundle, randomized and twisted
+/// clamps). Plain FIRE moves far less per iteration.
+pub const MAX_STEP: Real = 0.1;
+
 /// Each slice's lateral stiffness is at least this share of the tow's
 /// mean per particle times its particles (see [`LateralCoarse::build`]).
 pub const ONSITE_FLOOR: Real = 0.1;
@@ -171,6 +180,8 @@ pub struct LateralCoarse {
     built_at_rebuild: u64,
     /// Iteration of the build.
     built_at: u64,
+    /// Kicks whose step was capped ([`MAX_STEP`]).
+    pub capped: u64,
 }
 
 impl LateralCoarse {
@@ -355,7 +366,7 @@ impl LateralCoarse {
             list.chunks(),
             [&mut p.vx, &mut p.vy, &mut p.fx],
             |c, [vx, vy, fx]| {
-                let (mut v2, mut fg) = (0.0, 0.0);
+                let (mut v2, mut fg, mut fastest) = (0.0, 0.0, 0.0);
                 let r = c.start..c.end;
                 let (fy, inv_m, mass) = (&fy[r.clone()], &inv_m[r.clone()], &mass[r.clone()]);
                 let slice = &slice_of[r];
@@ -367,13 +378,15 @@ impl LateralCoarse {
                     fx[l] += mass[l] * a;
                     vx[l] += dt * fx[l] * inv_m[l];
                     vy[l] += dt * fy[l] * inv_m[l];
-                    v2 += mass[l] * (vx[l] * vx[l] + vy[l] * vy[l]);
+                    let speed2 = vx[l] * vx[l] + vy[l] * vy[l];
+                    v2 += mass[l] * speed2;
+                    fastest = Real::max(fastest, speed2);
                 }
                 // The slices' momenta of this chunk, for vᵀ M v.
                 let momenta = slice_part(slice_of, c.start..c.end, |i| {
                     mass[i - c.start] * vx[i - c.start]
                 });
-                ([v2, fg, 0.0, 0.0], momenta)
+                ([v2, fg, 0.0, fastest], momenta)
             },
         );
         let sums: Vec<_> = per_chunk.iter().map(|(acc, _)| *acc).collect();
@@ -382,7 +395,23 @@ impl LateralCoarse {
         add_parts(&mut self.momenta, &parts);
         // vᵀ M v is a difference of two sums, which round-off can take
         // below zero when v is almost all coarse.
-        let vmv = (sums[0] - self.coupled_kinetic()).max(0.0);
+        let mut vmv = (sums[0] - self.coupled_kinetic()).max(0.0);
+        // The largest step: no particle moves more than MAX_STEP skins in
+        // one iteration (the velocities scaled down together, which only
+        // removes kinetic energy).
+        let limit = MAX_STEP * list.skin;
+        let step = dt * sums[3].sqrt();
+        if step > limit {
+            let scale = limit / step;
+            crate::parallel::for_chunks(list.chunks(), [&mut p.vx, &mut p.vy], |c, [vx, vy]| {
+                for (x, y) in vx[..c.len()].iter_mut().zip(&mut vy[..c.len()]) {
+                    *x *= scale;
+                    *y *= scale;
+                }
+            });
+            vmv *= scale * scale;
+            self.capped += 1;
+        }
         (vmv, sums[1].max(0.0))
     }
 
