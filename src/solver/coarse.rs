@@ -301,28 +301,14 @@ impl LateralCoarse {
         self.momenta.resize(slices, 0.0);
     }
 
-    /// The per-slice lateral accelerations `g ω_c² A⁻¹ R fx`, m/s².
-    pub fn accelerations(&mut self, fx: &[Real]) -> &[Real] {
-        let w = &mut self.work;
-        w.fill(0.0);
-        for (f, &s) in fx.iter().zip(&self.slice_of) {
-            w[s as usize] += f;
-        }
-        self.solve_accelerations()
-    }
-
-    /// [`LateralCoarse::accelerations`] with the slice sums on the list's
-    /// chunks, combined in chunk order (the same bits for any thread
-    /// count).
-    pub fn accelerations_on(&mut self, fx: &[Real], chunks: &[Chunk]) -> &[Real] {
+    /// The per-slice lateral accelerations `g ω_c² A⁻¹ R fx`, m/s², the
+    /// slice sums on the list's chunks, combined in chunk order (the same
+    /// bits for any thread count).
+    pub fn accelerations(&mut self, fx: &[Real], chunks: &[Chunk]) -> &[Real] {
         let parts = crate::parallel::map_chunks(chunks.len(), |c| {
             slice_part(&self.slice_of, chunks[c].start..chunks[c].end, |i| fx[i])
         });
         add_parts(&mut self.work, &parts);
-        self.solve_accelerations()
-    }
-
-    fn solve_accelerations(&mut self) -> &[Real] {
         let w = &mut self.work;
         self.stiffness.solve(w);
         for v in w.iter_mut() {
@@ -359,7 +345,7 @@ impl LateralCoarse {
     /// Leaves `m M⁻¹F` in `p.fx` (the direction FIRE mixes in) and returns
     /// `(vᵀ M v, Fᵀ M⁻¹ F)` after the kick.
     pub fn kick(&mut self, p: &mut Particles, list: &VerletList, dt: Real) -> (Real, Real) {
-        self.accelerations_on(&p.fx, list.chunks());
+        self.accelerations(&p.fx, list.chunks());
         let (accel, slice_of) = (&self.work, &self.slice_of);
         let (fy, inv_m, mass) = (&p.fy, &p.inv_mass, &p.mass);
         let per_chunk = crate::parallel::for_chunks(
@@ -413,11 +399,6 @@ impl LateralCoarse {
             self.capped += 1;
         }
         (vmv, sums[1].max(0.0))
-    }
-
-    /// Slice of each particle (storage order).
-    pub fn slice_of(&self) -> &[u32] {
-        &self.slice_of
     }
 
     /// The metric's kinetic energy `½ vᵀ M v` of `p`, J.
@@ -538,7 +519,12 @@ mod tests {
         );
         // And the accelerations are the coarse part of M⁻¹ F.
         let f = [0.5, -0.25, 1.0, 0.75, -2.0];
-        let accel = c.accelerations(&f).to_vec();
+        let whole = [Chunk {
+            start: 0,
+            end: 5,
+            reach: 5,
+        }];
+        let accel = c.accelerations(&f, &whole).to_vec();
         for i in 0..5 {
             let coarse: Real = (0..5)
                 .map(|j| rate * a_inv[slice_of[i] as usize][slice_of[j] as usize] * f[j])
@@ -571,7 +557,11 @@ mod tests {
                 .all(|&x| x.is_finite() && x > 0.0)
         );
         let fx = p.fx.clone();
-        assert!(c.accelerations(&fx).iter().all(|a| a.is_finite()));
+        assert!(
+            c.accelerations(&fx, sim.list.chunks())
+                .iter()
+                .all(|a| a.is_finite())
+        );
     }
 
     /// The slice sums by chunk, added up in chunk order, are the sums over
