@@ -10,8 +10,9 @@
 //! `A = R Hₓₓ Rᵀ` (R sums a slice): the contacts between two slices,
 //! `k nₓ²` each (pairs within the neighbour list's skin of touching count
 //! too, so that a contact forming before the next rebuild finds the chain
-//! no softer than itself, see [`REBUILD_EVERY`]), and on each slice the tension's lateral stiffness
-//! at fixed ΔL. FIRE's kick then uses the inverse mass
+//! no softer than itself, see [`REBUILD_EVERY`]), and on each slice the
+//! tension's lateral stiffness at fixed ΔL (at least [`ONSITE_FLOOR`] of
+//! the mean, for slack filaments). FIRE's kick then uses the inverse mass
 //!
 //! `M⁻¹ = diag(1/mᵢ) + g ω_c² Rᵀ A⁻¹ R`,  `ω_c² = k / m̄`,
 //!
@@ -23,8 +24,11 @@
 //! guard use the metric's kinetic energy `½ vᵀ M v` (Woodbury's identity,
 //! [`LateralCoarse::metric_kinetic_x`]); with the Euclidean one the mixing
 //! pumped energy into the slices and FIRE restarted ten times as often.
-//! Each iteration costs one O(N) pass more, a rebuild every
-//! [`REBUILD_EVERY`] iterations one pass over the neighbour list.
+//! No particle moves more than [`MAX_STEP`] skins in one iteration (a
+//! stretch cut off by a gap would otherwise cross it at once). Each
+//! iteration costs two O(N) passes on the chunks and two tridiagonal
+//! solves more, a rebuild every [`REBUILD_EVERY`] iterations one pass over
+//! the neighbour list.
 
 use crate::force::ForceField;
 use crate::force::tension::{TensionModel, free_lengths};
@@ -34,8 +38,9 @@ use crate::parallel::Chunk;
 use crate::particles::Particles;
 
 /// Slice width in largest particle diameters: 1, the narrowest for which
-/// every contact joins a slice to itself or to a neighbour (measured: 1.5
-/// and 2 diameters take 2–10 times more iterations).
+/// every contact joins a slice to itself or to a neighbour (measured with
+/// a first version: 1.5 and 2 diameters took 2 and 13 times more
+/// iterations).
 pub const SLICE_DIAMETERS: Real = 1.0;
 
 /// Iterations between rebuilds of the chain, which is also rebuilt at
