@@ -78,7 +78,7 @@ impl TensionModel {
     /// already carry the pull towards the bar): its work is
     /// [`TensionModel::wrap_angle`] × `Σ T_i Δy_i`, not part of this.
     /// `filament_radii` (id order) stand in for the particles' radii in the
-    /// strain model's stiffness (see [`StrainScratch::filament_radii`]).
+    /// strain model's stiffness (see `StrainScratch::filament_radii`).
     pub fn potential(
         &self,
         p: &Particles,
