@@ -168,7 +168,7 @@ pub struct Solver {
     /// [`crate::solver::fire::MATCHED_STAGE_AUTO_PARTICLES`] particles.
     pub fire_matched_stage: Option<bool>,
     /// None: [`crate::solver::coarse::gain_by_default`] (0.1 from 1000
-    /// particles without cohesion, else off); 0: off.
+    /// particles without cohesion or bar friction, else off); 0: off.
     pub fire_coarse_gain: Option<Real>,
     pub max_steps: u64,
     pub skin: Real,

@@ -303,7 +303,11 @@ impl Simulation {
                     )
                 }),
                 coarse_gain: s.fire_coarse_gain.unwrap_or_else(|| {
-                    crate::solver::coarse::gain_by_default(spec.particles, spec.cohesion)
+                    crate::solver::coarse::gain_by_default(
+                        spec.particles,
+                        spec.cohesion,
+                        spec.wall_friction,
+                    )
                 }),
                 ..Fire::with_defaults(
                     numerics.time_step,

@@ -612,8 +612,8 @@ fn the_coarse_preconditioner_reaches_an_equilibrium_in_fewer_iterations() {
 }
 
 /// Without the key the coarse preconditioner is on (gain 0.1) from 1000
-/// particles without cohesion and off otherwise; the key overrides either
-/// way.
+/// particles without cohesion or bar friction and off otherwise; the key
+/// overrides either way.
 #[test]
 fn the_coarse_preconditioner_is_chosen_by_size_unless_set() {
     let gain = |sets: &[&str]| {
@@ -626,6 +626,10 @@ fn the_coarse_preconditioner_is_chosen_by_size_unless_set() {
     assert_eq!(gain(&["model.particles=1000"]), 0.1);
     assert_eq!(gain(&["model.particles=999"]), 0.0);
     assert_eq!(gain(&["model.particles=1000", "model.cohesion=4"]), 0.0);
+    assert_eq!(
+        gain(&["model.particles=1000", "model.wall_friction=0.1"]),
+        0.0
+    );
     assert_eq!(
         gain(&["model.particles=1000", "solver.fire_coarse_gain=0"]),
         0.0

@@ -75,13 +75,17 @@ pub const COARSE_AUTO_PARTICLES: usize = 1000;
 
 /// The gain a run without an explicit `solver.fire_coarse_gain` uses:
 /// [`DEFAULT_GAIN`] from [`COARSE_AUTO_PARTICLES`] particles without
-/// cohesion, else 0 (off). With cohesion the glue's reference force F_a
-/// builds up over a fixed number of iterations (§4.3.5), so a pile that
-/// flows in fewer iterations spreads before the glue holds it: the sized
-/// tow at N = 3000 settled to 1.23 mm with the preconditioner and 0.69 mm
-/// without (the soft start stays off with cohesion for the same reason).
-pub fn gain_by_default(particles: usize, cohesion: Real) -> Real {
-    if particles >= COARSE_AUTO_PARTICLES && cohesion == 0.0 {
+/// cohesion and without bar friction, else 0 (off). With cohesion the
+/// glue's reference force F_a builds up over a fixed number of iterations
+/// (§4.3.5), so a pile that flows in fewer iterations spreads before the
+/// glue holds it: the sized tow at N = 3000 settled to 1.23 mm with the
+/// preconditioner and 0.69 mm without (the soft start stays off with
+/// cohesion for the same reason). Bar friction is not conservative and
+/// not in the chain: FIRE with μ = 0.1 at N = 3000 stopped unconverged
+/// either way, with the preconditioner at residuals 17–180 times larger
+/// and a pile that hardly spread (0.41 against 1.03 mm at h = 5 mm).
+pub fn gain_by_default(particles: usize, cohesion: Real, wall_friction: Real) -> Real {
+    if particles >= COARSE_AUTO_PARTICLES && cohesion == 0.0 && wall_friction == 0.0 {
         DEFAULT_GAIN
     } else {
         0.0
