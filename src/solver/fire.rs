@@ -191,6 +191,18 @@ impl Fire {
         Ok(done.followed_by(real))
     }
 
+    /// A divergence with the coarse preconditioner on names it as a
+    /// suspect and the key that turns it off.
+    fn with_coarse_hint(&self, mut e: Divergence) -> Divergence {
+        if self.coarse_gain > 0.0 {
+            e.hint.push_str(&format!(
+                "; FIRE's coarse lateral preconditioner was on (gain {}): --set solver.fire_coarse_gain=0 turns it off",
+                self.coarse_gain
+            ));
+        }
+        e
+    }
+
     /// One FIRE relaxation of at most `budget` iterations, counted from
     /// `offset` in the history, the progress display and the diagnoses.
     fn relax_stage(
@@ -300,7 +312,8 @@ impl Fire {
             {
                 watch.kinetic = Some(coarse.metric_kinetic_energy(p));
             }
-            if periodic(ctx, field, p, list, it, &mut watch, Real::NAN, &mut out)? {
+            let stop = periodic(ctx, field, p, list, it, &mut watch, Real::NAN, &mut out);
+            if stop.map_err(|e| self.with_coarse_hint(e))? {
                 break;
             }
             if let Some(hook) = &ctx.progress {
@@ -311,7 +324,8 @@ impl Fire {
             watch.kinetic = Some(coarse.metric_kinetic_energy(p));
         }
         ctx.guard
-            .check(field, p, list, offset + out.iterations, &mut watch)?;
+            .check(field, p, list, offset + out.iterations, &mut watch)
+            .map_err(|e| self.with_coarse_hint(e))?;
         p.stop();
         out.stop_measure = measure;
         out.energy_peak = watch.peak;
@@ -369,6 +383,25 @@ pub fn matched_pads(p: &Particles, list: &VerletList, factor: Real) -> Vec<Real>
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_divergence_names_the_coarse_preconditioner_when_it_was_on() {
+        let e = Divergence {
+            iteration: 7,
+            quantity: "overlap".into(),
+            hint: "lower the time step".into(),
+        };
+        let mut fire = Fire::with_defaults(1e-8, 10.0, 1e-3, 100, 8.0);
+        assert_eq!(fire.with_coarse_hint(e.clone()), e);
+        fire.coarse_gain = 0.1;
+        let hinted = fire.with_coarse_hint(e.clone());
+        assert!(hinted.hint.starts_with("lower the time step; "));
+        assert!(
+            hinted.hint.contains("--set solver.fire_coarse_gain=0"),
+            "{}",
+            hinted.hint
+        );
+    }
 
     /// Two disks of radius a touching with overlap δ, both `bar` into the
     /// bar (none when negative), a third far away.
