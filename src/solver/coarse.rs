@@ -137,33 +137,21 @@ impl Chain {
     }
 }
 
-/// Per slice, the sum of `value(i)` over the particles `range` (storage
-/// order): the first slice and the sums from it on (a chunk's particles
-/// lie in a few neighbouring slices, the cells being in column order).
-fn slice_part(
-    slice_of: &[u32],
-    range: std::ops::Range<usize>,
-    value: impl Fn(usize) -> Real,
-) -> (usize, Vec<Real>) {
-    let slices = &slice_of[range.clone()];
-    let (lo, hi) = slices
-        .iter()
-        .fold((u32::MAX, 0), |(lo, hi), &s| (lo.min(s), hi.max(s)));
-    if slices.is_empty() {
-        return (0, Vec::new());
+/// Per slice (`slices` of them), the sum of `values` over the particles
+/// whose slices `slice_of` gives, in order.
+fn slice_sums(slice_of: &[u32], slices: usize, values: impl Iterator<Item = Real>) -> Vec<Real> {
+    let mut sums = vec![0.0; slices];
+    for (&s, v) in slice_of.iter().zip(values) {
+        sums[s as usize] += v;
     }
-    let mut sums = vec![0.0; (hi - lo) as usize + 1];
-    for (i, &s) in range.zip(slices) {
-        sums[(s - lo) as usize] += value(i);
-    }
-    (lo as usize, sums)
+    sums
 }
 
-/// `out` ← the parts of [`slice_part`] added up in order.
-fn add_parts(out: &mut [Real], parts: &[(usize, Vec<Real>)]) {
+/// `out` ← the per-chunk sums added up in chunk order.
+fn add_parts(out: &mut [Real], parts: &[Vec<Real>]) {
     out.fill(0.0);
-    for (lo, sums) in parts {
-        for (o, x) in out[*lo..].iter_mut().zip(sums) {
+    for sums in parts {
+        for (o, x) in out.iter_mut().zip(sums) {
             *o += x;
         }
     }
@@ -314,8 +302,10 @@ impl LateralCoarse {
     /// slice sums on the list's chunks, combined in chunk order (the same
     /// bits for any thread count).
     pub fn accelerations(&mut self, fx: &[Real], chunks: &[Chunk]) -> &[Real] {
+        let slices = self.work.len();
         let parts = crate::parallel::map_chunks(chunks.len(), |c| {
-            slice_part(&self.slice_of, chunks[c].start..chunks[c].end, |i| fx[i])
+            let r = chunks[c].start..chunks[c].end;
+            slice_sums(&self.slice_of[r.clone()], slices, fx[r].iter().copied())
         });
         add_parts(&mut self.work, &parts);
         let w = &mut self.work;
@@ -356,12 +346,15 @@ impl LateralCoarse {
     pub fn kick(&mut self, p: &mut Particles, list: &VerletList, dt: Real) -> (Real, Real) {
         self.accelerations(&p.fx, list.chunks());
         let (accel, slice_of) = (&self.work, &self.slice_of);
+        let slices = accel.len();
         let (fy, inv_m, mass) = (&p.fy, &p.inv_mass, &p.mass);
         let per_chunk = crate::parallel::for_chunks(
             list.chunks(),
             [&mut p.vx, &mut p.vy, &mut p.fx],
             |c, [vx, vy, fx]| {
                 let (mut v2, mut fg, mut fastest) = (0.0, 0.0, 0.0);
+                // The slices' momenta of this chunk, for vᵀ M v.
+                let mut momenta = vec![0.0; slices];
                 let r = c.start..c.end;
                 let (fy, inv_m, mass) = (&fy[r.clone()], &inv_m[r.clone()], &mass[r.clone()]);
                 let slice = &slice_of[r];
@@ -376,11 +369,8 @@ impl LateralCoarse {
                     let speed2 = vx[l] * vx[l] + vy[l] * vy[l];
                     v2 += mass[l] * speed2;
                     fastest = Real::max(fastest, speed2);
+                    momenta[slice[l] as usize] += mass[l] * vx[l];
                 }
-                // The slices' momenta of this chunk, for vᵀ M v.
-                let momenta = slice_part(slice_of, c.start..c.end, |i| {
-                    mass[i - c.start] * vx[i - c.start]
-                });
                 ([v2, fg, 0.0, fastest], momenta)
             },
         );
@@ -579,17 +569,15 @@ mod tests {
     fn slice_sums_by_chunk_add_up_to_the_whole() {
         let slice_of = [0u32, 0, 1, 1, 2, 1, 2, 3, 3, 4];
         let value = |i: usize| (i * i) as Real;
-        let mut whole = vec![0.0; 5];
-        for (i, &s) in slice_of.iter().enumerate() {
-            whole[s as usize] += value(i);
-        }
+        let whole = slice_sums(&slice_of, 5, (0..10).map(value));
+        assert_eq!(
+            whole,
+            vec![1.0, 4.0 + 9.0 + 25.0, 16.0 + 36.0, 49.0 + 64.0, 81.0]
+        );
         let parts = vec![
-            slice_part(&slice_of, 0..4, value),
-            slice_part(&slice_of, 4..10, value),
-            slice_part(&slice_of, 10..10, value),
+            slice_sums(&slice_of[..4], 5, (0..4).map(value)),
+            slice_sums(&slice_of[4..], 5, (4..10).map(value)),
         ];
-        assert_eq!(parts[0].0, 0);
-        assert_eq!(parts[1].0, 1);
         let mut out = vec![7.0; 5];
         add_parts(&mut out, &parts);
         assert_eq!(out, whole);
