@@ -246,11 +246,14 @@ impl LateralCoarse {
         // Slack filaments hold nothing: a stretch of slices without a taut
         // one would be a free body of the chain (a zero pivot, measured: a
         // NaN at z_c = 35 mm, N = 500). Every slice keeps at least
-        // [`ONSITE_FLOOR`] of the tow's mean lateral stiffness per particle.
+        // [`ONSITE_FLOOR`] of the tow's mean lateral stiffness per particle;
+        // an empty one (a gap in the pile, no pairs either) a pivot of its
+        // own.
         let k_c = field.contact.stiffness();
-        let least = (ONSITE_FLOOR * diag.iter().sum::<Real>() / n as Real).max(1e-9 * k_c);
+        let floor = 1e-9 * k_c;
+        let least = (ONSITE_FLOOR * diag.iter().sum::<Real>() / n as Real).max(floor);
         for (d, &c) in diag.iter_mut().zip(&count) {
-            *d = d.max(least * c as Real);
+            *d = d.max(if c > 0 { least * c as Real } else { floor });
         }
         // Between neighbouring slices: k nₓ² per contact or pair within the
         // skin of touching.
@@ -274,11 +277,6 @@ impl LateralCoarse {
                 diag[si] += k;
                 diag[sj] += k;
             }
-        }
-        // An empty slice (a gap in the pile) gets a pivot of its own.
-        let floor = 1e-9 * k_c;
-        for d in diag.iter_mut() {
-            *d = d.max(floor);
         }
         let mean_inv_m = p.inv_mass.iter().sum::<Real>() / n as Real;
         self.rate = self.gain * k_c * mean_inv_m;
