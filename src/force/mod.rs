@@ -47,6 +47,14 @@ pub struct ForceField {
     local: Vec<(Vec<Real>, Vec<Real>)>,
 }
 
+/// How the per-particle pass finds the tension's direction: the two
+/// clamp points ([`tension::force_towards`]), one point for both clamps
+/// ([`tension::force_towards_one`]), or the directions the strain model's
+/// update stored at the same positions (the same bits as the first two).
+const PULL_TWO_POINTS: u8 = 0;
+const PULL_ONE_POINT: u8 = 1;
+const PULL_STORED: u8 = 2;
+
 /// Cohesion (eq. 4.21): touching particles attract with `s · F_a` along −n,
 /// F_a the mean contact force near the packing's bottom centre, refreshed
 /// periodically and zero at the start.
@@ -256,23 +264,34 @@ impl ForceField {
         let (mut fx, mut fy) = (std::mem::take(&mut p.fx), std::mem::take(&mut p.fy));
         let (mut vx, mut vy) = (std::mem::take(&mut p.vx), std::mem::take(&mut p.vy));
         let arrays = [&mut fx[..], &mut fy[..], &mut vx[..], &mut vy[..]];
-        // The loop-invariant choices become constants of the loop.
-        let parts = match (
-            self.wall,
-            self.symmetric_clamps,
-            self.wall_friction.is_some(),
-        ) {
-            (NormalLaw::LinearSpringDashpot(w), true, false) => {
-                self.particle_pass::<_, _, true, false>(&w, p, list, arrays, &finish)
+        // The loop-invariant choices become constants of the loop. The
+        // strain model's update has just stored the clamp directions.
+        let pull = if self.tension.is_dynamic() {
+            PULL_STORED
+        } else if self.symmetric_clamps {
+            PULL_ONE_POINT
+        } else {
+            PULL_TWO_POINTS
+        };
+        let NormalLaw::LinearSpringDashpot(w) = self.wall;
+        let parts = match (pull, self.wall_friction.is_some()) {
+            (PULL_STORED, false) => {
+                self.particle_pass::<_, _, PULL_STORED, false>(&w, p, list, arrays, &finish)
             }
-            (NormalLaw::LinearSpringDashpot(w), false, false) => {
-                self.particle_pass::<_, _, false, false>(&w, p, list, arrays, &finish)
+            (PULL_ONE_POINT, false) => {
+                self.particle_pass::<_, _, PULL_ONE_POINT, false>(&w, p, list, arrays, &finish)
             }
-            (NormalLaw::LinearSpringDashpot(w), true, true) => {
-                self.particle_pass::<_, _, true, true>(&w, p, list, arrays, &finish)
+            (_, false) => {
+                self.particle_pass::<_, _, PULL_TWO_POINTS, false>(&w, p, list, arrays, &finish)
             }
-            (NormalLaw::LinearSpringDashpot(w), false, true) => {
-                self.particle_pass::<_, _, false, true>(&w, p, list, arrays, &finish)
+            (PULL_STORED, true) => {
+                self.particle_pass::<_, _, PULL_STORED, true>(&w, p, list, arrays, &finish)
+            }
+            (PULL_ONE_POINT, true) => {
+                self.particle_pass::<_, _, PULL_ONE_POINT, true>(&w, p, list, arrays, &finish)
+            }
+            (_, true) => {
+                self.particle_pass::<_, _, PULL_TWO_POINTS, true>(&w, p, list, arrays, &finish)
             }
         };
         (p.fx, p.fy, p.vx, p.vy) = (fx, fy, vx, vy);
@@ -289,9 +308,9 @@ impl ForceField {
     /// Per particle: reduce the pair buffers, add bar, tension, damping and
     /// friction, store the force and call `finish`. Returns per chunk the
     /// bar's elastic energy and `finish`'s accumulators.
-    /// `SYMMETRIC`: [`ForceField::symmetric_clamps`]; `FRICTION`: bar
-    /// friction is on.
-    fn particle_pass<W: NormalForce, F, const SYMMETRIC: bool, const FRICTION: bool>(
+    /// `PULL`: how the tension's direction is found (`PULL_*`);
+    /// `FRICTION`: bar friction is on.
+    fn particle_pass<W: NormalForce, F, const PULL: u8, const FRICTION: bool>(
         &self,
         wall: &W,
         p: &Particles,
@@ -304,6 +323,7 @@ impl ForceField {
     {
         let chunks = list.chunks();
         let local = &self.local;
+        let pulls = self.strain_scratch.pulls();
         let b = self.virtual_damping;
         let friction = self.wall_friction.unwrap_or(WallFriction {
             coefficient: 0.0,
@@ -336,7 +356,12 @@ impl ForceField {
                 &p.tension[r.clone()],
             );
             let (clx, cly) = (&p.clamp_left_x[r.clone()], &p.clamp_left_y[r.clone()]);
-            let (crx, cry) = (&p.clamp_right_x[r.clone()], &p.clamp_right_y[r]);
+            let (crx, cry) = (&p.clamp_right_x[r.clone()], &p.clamp_right_y[r.clone()]);
+            let (pull_x, pull_y) = if PULL == PULL_STORED {
+                (&pulls.0[r.clone()], &pulls.1[r])
+            } else {
+                (&[][..], &[][..])
+            };
             let (fx, fy, vx, vy) = (
                 &mut fx[..len],
                 &mut fy[..len],
@@ -351,7 +376,10 @@ impl ForceField {
                     fyk += f;
                     energy += e;
                 }
-                let (tx, ty) = if SYMMETRIC {
+                let (tx, ty) = if PULL == PULL_STORED {
+                    let t = tension[l];
+                    (-t * pull_x[l], -t * pull_y[l])
+                } else if PULL == PULL_ONE_POINT {
                     tension::force_towards_one(
                         &self.clamp,
                         x[l],

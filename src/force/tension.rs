@@ -150,7 +150,10 @@ impl StrainTension {
 
     /// The same numbers as [`StrainTension::lengths`] and
     /// [`StrainTension::stiffness`], in one pass into reused buffers
-    /// (parallel over the engine's fixed chunks), then ΔL and the tensions.
+    /// (parallel over the engine's fixed chunks) that also stores each
+    /// particle's clamp directions for the force pass and takes the first
+    /// Newton step of the ΔL solve from the previous ΔL; then ΔL (see
+    /// [`extension_from_parts`]) and the tensions.
     fn update(
         &self,
         p: &mut Particles,
@@ -162,20 +165,30 @@ impl StrainTension {
         let StrainScratch {
             strain,
             stiffness,
+            pull_x,
+            pull_y,
             filament_radii,
         } = scratch;
-        strain.resize(n, 0.0);
-        stiffness.resize(n, 0.0);
+        for v in [&mut *strain, &mut *stiffness, &mut *pull_x, &mut *pull_y] {
+            v.resize(n, 0.0);
+        }
         let z2 = clamp.z * clamp.z;
         let held = filament_radii.as_deref();
+        let guess = *extension;
+        let symmetric = clamps_symmetric(p);
         // Per particle, so in parallel over the engine's fixed chunks
-        // (the same numbers for any thread count); the solve is serial.
+        // (the same numbers for any thread count); the partial sums are
+        // combined in chunk order.
         let chunks = crate::parallel::chunks_for(n);
-        let (strain, stiffness) = (&mut strain[..n], &mut stiffness[..n]);
-        crate::parallel::for_chunks(
+        let parts = crate::parallel::for_chunks(
             &chunks,
-            [&mut *strain, &mut *stiffness],
-            |c, [strain, stiffness]| {
+            [
+                &mut strain[..n],
+                &mut stiffness[..n],
+                &mut pull_x[..n],
+                &mut pull_y[..n],
+            ],
+            |c, [strain, stiffness, pull_x, pull_y]| {
                 let r = c.start..c.end;
                 let (x, y, a, id) = (
                     &p.x[r.clone()],
@@ -185,22 +198,62 @@ impl StrainTension {
                 );
                 let (clx, cly) = (&p.clamp_left_x[r.clone()], &p.clamp_left_y[r.clone()]);
                 let (crx, cry) = (&p.clamp_right_x[r.clone()], &p.clamp_right_y[r]);
-                let (strain, stiffness) = (&mut strain[..c.len()], &mut stiffness[..c.len()]);
-                for i in 0..c.len() {
-                    let dl =
-                        ((x[i] - clx[i]).powi(2) + (y[i] - clamp.centroid_y - cly[i]).powi(2) + z2)
-                            .sqrt();
-                    let dr =
-                        ((x[i] - crx[i]).powi(2) + (y[i] - clamp.centroid_y - cry[i]).powi(2) + z2)
-                            .sqrt();
-                    let length = dl + dr + 2.0 * self.beta * (self.bar_radius + y[i]);
-                    strain[i] = length - self.reference_length;
-                    let radius = held.map_or(a[i], |by_id| by_id[id[i] as usize]);
-                    stiffness[i] = self.stiffness(radius);
+                let len = c.len();
+                let (strain, stiffness) = (&mut strain[..len], &mut stiffness[..len]);
+                let (pull_x, pull_y) = (&mut pull_x[..len], &mut pull_y[..len]);
+                // Three loops, the first free of branches so that its
+                // square roots and divisions run two to an instruction.
+                if symmetric {
+                    for i in 0..len {
+                        // The expressions of `force_towards_one`: the force
+                        // pass's −T_i (pull_x, pull_y) has its bits.
+                        let dx = x[i] - clx[i];
+                        let dy = y[i] - (clamp.centroid_y + cly[i]);
+                        let d = (dx * dx + dy * dy + z2).sqrt();
+                        let inv = 1.0 / d;
+                        let (qx, qy) = (dx * inv, dy * inv);
+                        pull_x[i] = qx + qx;
+                        pull_y[i] = qy + qy;
+                        strain[i] = (d + d) + 2.0 * self.beta * (self.bar_radius + y[i])
+                            - self.reference_length;
+                    }
+                } else {
+                    for i in 0..len {
+                        // The expressions of `force_towards`.
+                        let dxl = x[i] - clx[i];
+                        let dyl = y[i] - (clamp.centroid_y + cly[i]);
+                        let dxr = x[i] - crx[i];
+                        let dyr = y[i] - (clamp.centroid_y + cry[i]);
+                        let dl = (dxl * dxl + dyl * dyl + z2).sqrt();
+                        let dr = (dxr * dxr + dyr * dyr + z2).sqrt();
+                        let (inv_l, inv_r) = (1.0 / dl, 1.0 / dr);
+                        pull_x[i] = dxl * inv_l + dxr * inv_r;
+                        pull_y[i] = dyl * inv_l + dyr * inv_r;
+                        strain[i] = (dl + dr) + 2.0 * self.beta * (self.bar_radius + y[i])
+                            - self.reference_length;
+                    }
                 }
+                match held {
+                    None => {
+                        for i in 0..len {
+                            stiffness[i] = self.stiffness(a[i]);
+                        }
+                    }
+                    Some(by_id) => {
+                        for i in 0..len {
+                            stiffness[i] = self.stiffness(by_id[id[i] as usize]);
+                        }
+                    }
+                }
+                let mut part = NewtonPart::default();
+                for i in 0..len {
+                    part.add(strain[i], stiffness[i], guess);
+                }
+                part
             },
         );
-        *extension = solve_extension(strain, stiffness, self.total, *extension);
+        *extension = extension_from_parts(&parts, guess, self.total)
+            .unwrap_or_else(|start| solve_extension(strain, stiffness, self.total, start));
         let extension = *extension;
         let (strain, stiffness) = (&*strain, &*stiffness);
         crate::parallel::for_chunks(&chunks, [&mut p.tension[..n]], |c, [tension]| {
@@ -213,15 +266,100 @@ impl StrainTension {
     }
 }
 
+/// One chunk's share of a Newton step of the ΔL solve at the guess x₀:
+/// `Σ c (s + x₀)` and `Σ c` over the taut filaments (s + x₀ > 0), the
+/// smallest taut and the largest slack `s + x₀` (how far ΔL may move
+/// before the set of taut filaments changes).
+#[derive(Clone, Copy, Debug)]
+struct NewtonPart {
+    load: Real,
+    slope: Real,
+    least_taut: Real,
+    most_slack: Real,
+}
+
+impl Default for NewtonPart {
+    fn default() -> Self {
+        NewtonPart {
+            load: 0.0,
+            slope: 0.0,
+            least_taut: Real::INFINITY,
+            most_slack: Real::NEG_INFINITY,
+        }
+    }
+}
+
+impl NewtonPart {
+    #[inline(always)]
+    fn add(&mut self, s: Real, c: Real, guess: Real) {
+        let e = s + guess;
+        if e > 0.0 {
+            self.load += c * e;
+            self.slope += c;
+            self.least_taut = self.least_taut.min(e);
+        } else {
+            self.most_slack = self.most_slack.max(e);
+        }
+    }
+}
+
+/// ΔL from the chunks' Newton parts at `guess` (combined in chunk order):
+/// `x₁ = x₀ − (Σ c (s + x₀) − T) / Σ c`, the exact root of the piece of
+/// the piecewise-linear `Σ c (s + ΔL)₊` that holds at x₀, whenever the
+/// same filaments are taut at x₁ (no `s + x₀` crosses zero on the way:
+/// the common case, ΔL moving little from one evaluation to the next).
+/// Otherwise `Err(start)`: the serial [`solve_extension`] from the best
+/// start known.
+fn extension_from_parts(parts: &[NewtonPart], guess: Real, total: Real) -> Result<Real, Real> {
+    if !guess.is_finite() {
+        return Err(guess);
+    }
+    let (mut load, mut slope) = (-total, 0.0);
+    let (mut least_taut, mut most_slack) = (Real::INFINITY, Real::NEG_INFINITY);
+    for part in parts {
+        load += part.load;
+        slope += part.slope;
+        least_taut = least_taut.min(part.least_taut);
+        most_slack = most_slack.max(part.most_slack);
+    }
+    if slope == 0.0 {
+        return Err(guess);
+    }
+    let next = guess - load / slope;
+    let step = next - guess;
+    let same_taut = if step < 0.0 {
+        least_taut + step > 0.0
+    } else {
+        most_slack + step <= 0.0
+    };
+    if same_taut && next.is_finite() {
+        Ok(next)
+    } else {
+        Err(next)
+    }
+}
+
 /// Buffers of the strain model's update (strains and stiffnesses per
 /// particle), kept between force evaluations.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct StrainScratch {
     strain: Vec<Real>,
     stiffness: Vec<Real>,
+    /// `Σ_s Δ_s / d_s` per particle at the positions of the last update:
+    /// the tension force is `−T_i` times it (read by the force pass).
+    pull_x: Vec<Real>,
+    pull_y: Vec<Real>,
     /// The filaments' radii by id while the particles' contact radii are
     /// padded (FIRE's matched soft stage); `None`: the particles' radii.
     pub(crate) filament_radii: Option<Vec<Real>>,
+}
+
+impl StrainScratch {
+    /// `Σ_s Δ_s / d_s` of every particle (x and y) at the last update's
+    /// positions; empty before the first.
+    pub(crate) fn pulls(&self) -> (&[Real], &[Real]) {
+        (&self.pull_x, &self.pull_y)
+    }
 }
 
 /// The ΔL with `Σ c_i max(0, s_i + ΔL) = total` (c_i > 0, total > 0).
@@ -444,9 +582,12 @@ pub fn free_lengths_of(
     left: (Real, Real),
     right: (Real, Real),
 ) -> (Real, Real) {
+    // The expressions of `force_towards` (and of the strain update).
     let z2 = clamp.z * clamp.z;
-    let dl = ((x - left.0).powi(2) + (y - clamp.centroid_y - left.1).powi(2) + z2).sqrt();
-    let dr = ((x - right.0).powi(2) + (y - clamp.centroid_y - right.1).powi(2) + z2).sqrt();
+    let (dxl, dyl) = (x - left.0, y - (clamp.centroid_y + left.1));
+    let (dxr, dyr) = (x - right.0, y - (clamp.centroid_y + right.1));
+    let dl = (dxl * dxl + dyl * dyl + z2).sqrt();
+    let dr = (dxr * dxr + dyr * dyr + z2).sqrt();
     (dl, dr)
 }
 
@@ -597,6 +738,127 @@ mod tests {
         }
         p.clamp_right_y[1] += 1e-6;
         assert!(!clamps_symmetric(&p));
+    }
+
+    /// The strain update's stored clamp directions give the tension force
+    /// of `tension_force` bit for bit (two clamp points and one), and its
+    /// strains are those of `lengths`.
+    #[test]
+    fn the_stored_clamp_directions_give_the_tension_force_bit_for_bit() {
+        let n = 64;
+        let mut rng = rand::rngs::StdRng::seed_from_u64(9);
+        let mut p = Particles::new(
+            (0..n).map(|_| rng.random_range(-1e-3..1e-3)).collect(),
+            (0..n).map(|_| rng.random_range(0.0..0.2e-3)).collect(),
+            (0..n).map(|_| rng.random_range(3.0e-6..4.0e-6)).collect(),
+            vec![1.0; n],
+        );
+        for i in 0..n {
+            p.clamp_left_x[i] = rng.random_range(-0.2e-3..0.2e-3);
+            p.clamp_left_y[i] = rng.random_range(-0.2e-3..0.2e-3);
+        }
+        let strain = StrainTension {
+            total: 1.962,
+            modulus: 230e9,
+            extra_length: 0.0,
+            beta: 0.1,
+            bar_radius: 3e-3,
+            reference_length: 2.0 * (0.035 + 0.1 * 3e-3),
+        };
+        let clamp = ClampPlacement {
+            centroid_y: -10e-3,
+            z: 0.035,
+        };
+        for symmetric in [true, false] {
+            if symmetric {
+                p.clamp_right_x = p.clamp_left_x.clone();
+                p.clamp_right_y = p.clamp_left_y.clone();
+            } else {
+                p.clamp_right_x = p.clamp_left_y.iter().map(|v| -v).collect();
+                p.clamp_right_y = p.clamp_left_x.clone();
+            }
+            assert_eq!(clamps_symmetric(&p), symmetric);
+            let mut scratch = StrainScratch::default();
+            let mut extension = Real::NAN;
+            TensionModel::Strain(strain).update(&mut p, &clamp, &mut extension, &mut scratch);
+            let (gx, gy) = scratch.pulls();
+            for i in 0..n {
+                let t = p.tension[i];
+                assert_eq!(
+                    (-t * gx[i], -t * gy[i]),
+                    tension_force(&p, &clamp, i),
+                    "{i}"
+                );
+            }
+            let lengths = strain.lengths(&p, &clamp);
+            for (s, l) in scratch.strain.iter().zip(&lengths) {
+                assert_eq!(*s, l - strain.reference_length);
+            }
+        }
+    }
+
+    /// The Newton step of the parallel pass: exact (Σ T = T, the sorted
+    /// solve's ΔL) when the taut set holds at the new ΔL, refused when a
+    /// filament would change sides, and the parts' order of combination
+    /// is fixed.
+    #[test]
+    fn the_chunked_newton_step_is_exact_or_refused() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(21);
+        let (mut exact_steps, mut refused) = (0, 0);
+        for trial in 0..300 {
+            let n = 20 + trial % 80;
+            let s: Vec<Real> = (0..n).map(|_| rng.random_range(-1e-4..1e-4)).collect();
+            let c: Vec<Real> = (0..n).map(|_| rng.random_range(1e3..2e3)).collect();
+            let total = rng.random_range(0.05..3.0);
+            let root = solve_extension_sorted(&s, &c, total);
+            // A guess near the root (as from the previous evaluation) or far.
+            let guess =
+                root + rng.random_range(-1.0..1.0) * if trial % 2 == 0 { 1e-8 } else { 1e-4 };
+            let parts: Vec<NewtonPart> = s
+                .chunks(n / 3 + 1)
+                .zip(c.chunks(n / 3 + 1))
+                .map(|(s, c)| {
+                    let mut part = NewtonPart::default();
+                    for (s, c) in s.iter().zip(c) {
+                        part.add(*s, *c, guess);
+                    }
+                    part
+                })
+                .collect();
+            let taut = |x: Real| s.iter().map(|s| s + x > 0.0).collect::<Vec<_>>();
+            match extension_from_parts(&parts, guess, total) {
+                Ok(x) => {
+                    exact_steps += 1;
+                    assert_eq!(taut(x), taut(guess), "the taut set held");
+                    let sum: Real = s.iter().zip(&c).map(|(s, c)| c * (s + x).max(0.0)).sum();
+                    assert!(
+                        (sum - total).abs() <= 1e-12 * total,
+                        "Σ T = {sum} vs {total}"
+                    );
+                    assert!(
+                        (x - root).abs() <= 1e-12 * (root.abs() + 1e-4),
+                        "{x} vs {root}"
+                    );
+                }
+                Err(start) => {
+                    refused += 1;
+                    assert!(start.is_finite());
+                    // The serial solve from there still finds the root.
+                    let x = solve_extension(&s, &c, total, start);
+                    assert!((x - root).abs() <= 1e-12 * (root.abs() + 1e-4));
+                }
+            }
+        }
+        assert!(
+            exact_steps > 100 && refused > 20,
+            "{exact_steps} exact, {refused} refused"
+        );
+        // No previous ΔL (the first evaluation): the serial solve.
+        assert!(
+            extension_from_parts(&[], Real::NAN, 1.0)
+                .unwrap_err()
+                .is_nan()
+        );
     }
 
     #[test]

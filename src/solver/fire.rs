@@ -40,8 +40,8 @@
 
 use super::coarse::LateralCoarse;
 use super::{
-    Divergence, EnergyWatch, REFRESH_EVERY, RelaxContext, RelaxOutcome, periodic, residual,
-    update_drift,
+    Divergence, EnergyWatch, REFRESH_EVERY, REFRESH_SETTLED, RelaxContext, RelaxOutcome, periodic,
+    residual, update_drift,
 };
 use crate::force::ForceField;
 use crate::math::Real;
@@ -53,6 +53,14 @@ use crate::particles::Particles;
 pub fn soft_start_with(requested: Real, cohesion: Real) -> Real {
     if cohesion != 0.0 { 1.0 } else { requested }
 }
+
+/// Iterations of a stage after which a settled cohesion reference F_a is
+/// held (see `relax_stage`): 100 refreshes. Measured: the sized tow at
+/// N = 3000 cycled with a period of ~900 k iterations at h = 20 mm
+/// (residual 0.06–0.10 of the load, never below the tolerance) with F_a
+/// refreshed every 1000 iterations; stages that converge earlier are
+/// unaffected.
+pub const HOLD_REFERENCE_AFTER: u64 = 100 * REFRESH_EVERY;
 
 /// The smallest tow for which the matched soft stage is on by default
 /// (strain tension only). Measured (docs/performance.md, z_c = 96.2 mm,
@@ -101,6 +109,9 @@ pub struct Fire {
     /// Gain g of the coarse lateral preconditioner ([`super::coarse`]);
     /// 0: off.
     pub coarse_gain: Real,
+    /// Iterations of a stage after which a settled cohesion reference F_a
+    /// is held ([`HOLD_REFERENCE_AFTER`]).
+    pub hold_reference_after: u64,
 }
 
 impl Fire {
@@ -128,6 +139,7 @@ impl Fire {
             soft_start,
             matched_stage: false,
             coarse_gain: 0.0,
+            hold_reference_after: HOLD_REFERENCE_AFTER,
         }
     }
 
@@ -237,16 +249,19 @@ impl Fire {
         let tol2 = (self.force_tolerance * ctx.reference_load).powi(2);
         let mut measure = residual(p, ctx.reference_load);
         let mut coarse = (self.coarse_gain > 0.0).then(|| LateralCoarse::new(self.coarse_gain));
+        let mut settled_reference = false;
         for it in offset + 1..=offset + budget {
             let (power, worst) = (acc[0], acc[3]);
             measure = worst.sqrt() / ctx.reference_load;
             if worst < tol2 {
                 // Converged, unless refreshing F_a moves the target: then
-                // the forces of the refreshed field must pass the test too.
+                // the forces of the refreshed field must pass the test too
+                // (and a held F_a follows the pile again).
                 if field.refresh(p, list) == 0.0 {
                     out.converged = true;
                     break;
                 }
+                settled_reference = false;
                 acc = field.compute_forces_then(p, list, power_and_worst);
                 if residual(p, ctx.reference_load) < self.force_tolerance {
                     out.converged = true;
@@ -300,8 +315,14 @@ impl Fire {
             } else {
                 update_drift(p, list, dt, |v, f, _| keep * v + mix * f);
             }
-            if (it - offset).is_multiple_of(REFRESH_EVERY) {
-                field.refresh(p, list);
+            // F_a follows the pile; in a long stage it is held once a
+            // refresh moves it by less than REFRESH_SETTLED (a cohesive
+            // pile chasing a target that moves every REFRESH_EVERY
+            // iterations can cycle for ever), and checked again at the stop.
+            if !settled_reference && (it - offset).is_multiple_of(REFRESH_EVERY) {
+                let change = field.refresh(p, list);
+                settled_reference =
+                    it - offset >= self.hold_reference_after && change < REFRESH_SETTLED;
             }
             if let Some(f) = field.wall_friction.as_mut() {
                 f.time_step = dt;
