@@ -596,6 +596,24 @@ mod tests {
     use super::*;
     use rand::{RngExt, SeedableRng};
 
+    /// High stiffness (L_e = 0), β = 0.1, R = 3 mm, the load `total` and
+    /// the clamp a free length `d` away at h = 10 mm.
+    fn strain_at(total: Real, d: Real) -> (StrainTension, ClampPlacement) {
+        let strain = StrainTension {
+            total,
+            modulus: 230e9,
+            extra_length: 0.0,
+            beta: 0.1,
+            bar_radius: 3e-3,
+            reference_length: 2.0 * (d + 0.1 * 3e-3),
+        };
+        let clamp = ClampPlacement {
+            centroid_y: -10e-3,
+            z: d,
+        };
+        (strain, clamp)
+    }
+
     /// Padded contact radii with the filament radii held (FIRE's matched
     /// stage) give the strain model the same tensions, bit for bit, and
     /// the same potential as the unpadded tow.
@@ -608,18 +626,8 @@ mod tests {
         let a: Vec<Real> = (0..n).map(|_| rng.random_range(3.0e-6..4.0e-6)).collect();
         let mut p = Particles::new(x, y, a, vec![1.0; n]);
         p.permute(&(0..n as u32).rev().collect::<Vec<_>>());
-        let model = TensionModel::Strain(StrainTension {
-            total: 1.0,
-            modulus: 230e9,
-            extra_length: 0.0,
-            beta: 0.1,
-            bar_radius: 3e-3,
-            reference_length: 2.0 * (0.0962 + 0.1 * 3e-3),
-        });
-        let clamp = ClampPlacement {
-            centroid_y: -10e-3,
-            z: 0.0962,
-        };
+        let (strain, clamp) = strain_at(1.0, 0.0962);
+        let model = TensionModel::Strain(strain);
         let (mut ext, mut scratch) = (Real::NAN, StrainScratch::default());
         model.update(&mut p, &clamp, &mut ext, &mut scratch);
         let (tension, energy) = (p.tension.clone(), model.potential(&p, &clamp, ext, None));
@@ -757,18 +765,7 @@ mod tests {
             p.clamp_left_x[i] = rng.random_range(-0.2e-3..0.2e-3);
             p.clamp_left_y[i] = rng.random_range(-0.2e-3..0.2e-3);
         }
-        let strain = StrainTension {
-            total: 1.962,
-            modulus: 230e9,
-            extra_length: 0.0,
-            beta: 0.1,
-            bar_radius: 3e-3,
-            reference_length: 2.0 * (0.035 + 0.1 * 3e-3),
-        };
-        let clamp = ClampPlacement {
-            centroid_y: -10e-3,
-            z: 0.035,
-        };
+        let (strain, clamp) = strain_at(1.962, 0.035);
         for symmetric in [true, false] {
             if symmetric {
                 p.clamp_right_x = p.clamp_left_x.clone();
