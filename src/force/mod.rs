@@ -243,7 +243,13 @@ impl ForceField {
             "neighbour list is out of date"
         );
         if self.tension.is_dynamic() {
-            self.update_tension(p);
+            // The tensions themselves come in the per-particle pass.
+            self.tension.prepare(
+                p,
+                &self.clamp,
+                &mut self.extension,
+                &mut self.strain_scratch,
+            );
         }
         let chunks = list.chunks();
         self.local.resize_with(chunks.len(), Default::default);
@@ -263,7 +269,14 @@ impl ForceField {
         };
         let (mut fx, mut fy) = (std::mem::take(&mut p.fx), std::mem::take(&mut p.fy));
         let (mut vx, mut vy) = (std::mem::take(&mut p.vx), std::mem::take(&mut p.vy));
-        let arrays = [&mut fx[..], &mut fy[..], &mut vx[..], &mut vy[..]];
+        let mut tension = std::mem::take(&mut p.tension);
+        let arrays = [
+            &mut fx[..],
+            &mut fy[..],
+            &mut vx[..],
+            &mut vy[..],
+            &mut tension[..],
+        ];
         // The loop-invariant choices become constants of the loop. The
         // strain model's update has just stored the clamp directions.
         let pull = if self.tension.is_dynamic() {
@@ -294,7 +307,7 @@ impl ForceField {
                 self.particle_pass::<_, _, PULL_TWO_POINTS, true>(&w, p, list, arrays, &finish)
             }
         };
-        (p.fx, p.fy, p.vx, p.vy) = (fx, fy, vx, vy);
+        (p.fx, p.fy, p.vx, p.vy, p.tension) = (fx, fy, vx, vy, tension);
         let wall_energy: Real = parts.iter().map(|(e, _)| e).sum();
         let acc = parallel::combine_all(&parts.iter().map(|(_, a)| *a).collect::<Vec<_>>());
         (
@@ -315,7 +328,7 @@ impl ForceField {
         wall: &W,
         p: &Particles,
         list: &VerletList,
-        arrays: [&mut [Real]; 4],
+        arrays: [&mut [Real]; 5],
         finish: &F,
     ) -> Vec<(Real, Acc)>
     where
@@ -324,12 +337,14 @@ impl ForceField {
         let chunks = list.chunks();
         let local = &self.local;
         let pulls = self.strain_scratch.pulls();
+        let parts = self.strain_scratch.taut_parts();
+        let extension = self.extension;
         let b = self.virtual_damping;
         let friction = self.wall_friction.unwrap_or(WallFriction {
             coefficient: 0.0,
             time_step: 1.0,
         });
-        parallel::for_chunks(chunks, arrays, |chunk, [fx, fy, vx, vy]| {
+        parallel::for_chunks(chunks, arrays, |chunk, [fx, fy, vx, vy, tension]| {
             // The pair forces: this chunk's buffer, then the overflow of the
             // earlier chunks whose pairs reach into it, in chunk order.
             let me = chunks
@@ -350,23 +365,25 @@ impl ForceField {
             // This chunk's slices of every array (no bounds checks below).
             let r = chunk.start..chunk.end;
             let (x, y, radius) = (&p.x[r.clone()], &p.y[r.clone()], &p.radius[r.clone()]);
-            let (mass, inv_mass, tension) = (
-                &p.mass[r.clone()],
-                &p.inv_mass[r.clone()],
-                &p.tension[r.clone()],
-            );
+            let (mass, inv_mass) = (&p.mass[r.clone()], &p.inv_mass[r.clone()]);
             let (clx, cly) = (&p.clamp_left_x[r.clone()], &p.clamp_left_y[r.clone()]);
             let (crx, cry) = (&p.clamp_right_x[r.clone()], &p.clamp_right_y[r.clone()]);
-            let (pull_x, pull_y) = if PULL == PULL_STORED {
-                (&pulls.0[r.clone()], &pulls.1[r])
+            let (pull_x, pull_y, strain, stiffness) = if PULL == PULL_STORED {
+                (
+                    &pulls.0[r.clone()],
+                    &pulls.1[r.clone()],
+                    &parts.0[r.clone()],
+                    &parts.1[r],
+                )
             } else {
-                (&[][..], &[][..])
+                (&[][..], &[][..], &[][..], &[][..])
             };
-            let (fx, fy, vx, vy) = (
+            let (fx, fy, vx, vy, tension) = (
                 &mut fx[..len],
                 &mut fy[..len],
                 &mut vx[..len],
                 &mut vy[..len],
+                &mut tension[..len],
             );
             for l in 0..len {
                 let (mut fxk, mut fyk) = (fx[l], fy[l]);
@@ -377,7 +394,8 @@ impl ForceField {
                     energy += e;
                 }
                 let (tx, ty) = if PULL == PULL_STORED {
-                    let t = tension[l];
+                    let t = tension::taut_tension(stiffness[l], strain[l], extension);
+                    tension[l] = t;
                     (-t * pull_x[l], -t * pull_y[l])
                 } else if PULL == PULL_ONE_POINT {
                     tension::force_towards_one(

@@ -69,6 +69,23 @@ impl TensionModel {
         }
     }
 
+    /// [`TensionModel::update`] for the force pass: the strain model stops
+    /// short of `p.tension`, which the force pass fills from the strains,
+    /// stiffnesses and ΔL left in `scratch` and `extension`
+    /// ([`StrainScratch::taut_parts`]; the same expression, the same bits).
+    pub(crate) fn prepare(
+        &self,
+        p: &mut Particles,
+        clamp: &ClampPlacement,
+        extension: &mut Real,
+        scratch: &mut StrainScratch,
+    ) {
+        match self {
+            TensionModel::Constant { .. } => self.update(p, clamp, extension, scratch),
+            TensionModel::Strain(s) => s.prepare(p, clamp, extension, scratch),
+        }
+    }
+
     /// The potential whose negative gradient is the tension force, J:
     /// `Σ T_i (d_i^left + d_i^right)` for constant tension; for the strain
     /// model `Σ ½ c_i (L_i − L_0 + ΔL)₊² − T ΔL` at the current ΔL
@@ -148,13 +165,36 @@ impl StrainTension {
             .collect()
     }
 
+    /// [`StrainTension::prepare`], then `T_i = c_i (s_i + ΔL)₊` into
+    /// `p.tension`.
+    fn update(
+        &self,
+        p: &mut Particles,
+        clamp: &ClampPlacement,
+        extension: &mut Real,
+        scratch: &mut StrainScratch,
+    ) {
+        self.prepare(p, clamp, extension, scratch);
+        let n = p.len();
+        let extension = *extension;
+        let (strain, stiffness) = scratch.taut_parts();
+        let chunks = crate::parallel::chunks_for(n);
+        crate::parallel::for_chunks(&chunks, [&mut p.tension[..n]], |c, [tension]| {
+            let (strain, stiffness) = (&strain[c.start..c.end], &stiffness[c.start..c.end]);
+            let tension = &mut tension[..c.len()];
+            for i in 0..c.len() {
+                tension[i] = taut_tension(stiffness[i], strain[i], extension);
+            }
+        });
+    }
+
     /// The same numbers as [`StrainTension::lengths`] and
     /// [`StrainTension::stiffness`], in one pass into reused buffers
     /// (parallel over the engine's fixed chunks) that also stores each
     /// particle's clamp directions for the force pass and takes the first
     /// Newton step of the ΔL solve from the previous ΔL; then ΔL (see
-    /// [`extension_from_parts`]) and the tensions.
-    fn update(
+    /// [`extension_from_parts`]), all but the tensions themselves.
+    fn prepare(
         &self,
         p: &mut Particles,
         clamp: &ClampPlacement,
@@ -254,16 +294,13 @@ impl StrainTension {
         );
         *extension = extension_from_parts(&parts, guess, self.total)
             .unwrap_or_else(|start| solve_extension(strain, stiffness, self.total, start));
-        let extension = *extension;
-        let (strain, stiffness) = (&*strain, &*stiffness);
-        crate::parallel::for_chunks(&chunks, [&mut p.tension[..n]], |c, [tension]| {
-            let (strain, stiffness) = (&strain[c.start..c.end], &stiffness[c.start..c.end]);
-            let tension = &mut tension[..c.len()];
-            for i in 0..c.len() {
-                tension[i] = stiffness[i] * (strain[i] + extension).max(0.0);
-            }
-        });
     }
+}
+
+/// `T_i = c_i max(0, s_i + ΔL)` (eq. 4.16).
+#[inline(always)]
+pub(crate) fn taut_tension(stiffness: Real, strain: Real, extension: Real) -> Real {
+    stiffness * (strain + extension).max(0.0)
 }
 
 /// One chunk's share of a Newton step of the ΔL solve at the guess x₀:
@@ -359,6 +396,11 @@ impl StrainScratch {
     /// positions; empty before the first.
     pub(crate) fn pulls(&self) -> (&[Real], &[Real]) {
         (&self.pull_x, &self.pull_y)
+    }
+
+    /// Strains `s_i = L_i − L_0` and stiffnesses `c_i` of the last update.
+    pub(crate) fn taut_parts(&self) -> (&[Real], &[Real]) {
+        (&self.strain, &self.stiffness)
     }
 }
 
