@@ -215,7 +215,6 @@ impl StrainTension {
         let z2 = clamp.z * clamp.z;
         let held = filament_radii.as_deref();
         let guess = *extension;
-        let symmetric = clamps_symmetric(p);
         // Per particle, so in parallel over the engine's fixed chunks
         // (the same numbers for any thread count); the partial sums are
         // combined in chunk order.
@@ -243,35 +242,21 @@ impl StrainTension {
                 let (pull_x, pull_y) = (&mut pull_x[..len], &mut pull_y[..len]);
                 // Three loops, the first free of branches so that its
                 // square roots and divisions run two to an instruction.
-                if symmetric {
-                    for i in 0..len {
-                        // The expressions of `force_towards_one`: the force
-                        // pass's −T_i (pull_x, pull_y) has its bits.
-                        let dx = x[i] - clx[i];
-                        let dy = y[i] - (clamp.centroid_y + cly[i]);
-                        let d = (dx * dx + dy * dy + z2).sqrt();
-                        let inv = 1.0 / d;
-                        let (qx, qy) = (dx * inv, dy * inv);
-                        pull_x[i] = qx + qx;
-                        pull_y[i] = qy + qy;
-                        strain[i] = (d + d) + 2.0 * self.beta * (self.bar_radius + y[i])
-                            - self.reference_length;
-                    }
-                } else {
-                    for i in 0..len {
-                        // The expressions of `force_towards`.
-                        let dxl = x[i] - clx[i];
-                        let dyl = y[i] - (clamp.centroid_y + cly[i]);
-                        let dxr = x[i] - crx[i];
-                        let dyr = y[i] - (clamp.centroid_y + cry[i]);
-                        let dl = (dxl * dxl + dyl * dyl + z2).sqrt();
-                        let dr = (dxr * dxr + dyr * dyr + z2).sqrt();
-                        let (inv_l, inv_r) = (1.0 / dl, 1.0 / dr);
-                        pull_x[i] = dxl * inv_l + dxr * inv_r;
-                        pull_y[i] = dyl * inv_l + dyr * inv_r;
-                        strain[i] = (dl + dr) + 2.0 * self.beta * (self.bar_radius + y[i])
-                            - self.reference_length;
-                    }
+                // The expressions of `force_towards`: the force pass's
+                // −T_i (pull_x, pull_y) has its bits (and, for coinciding
+                // clamp points, those of `force_towards_one`: q + q).
+                for i in 0..len {
+                    let dxl = x[i] - clx[i];
+                    let dyl = y[i] - (clamp.centroid_y + cly[i]);
+                    let dxr = x[i] - crx[i];
+                    let dyr = y[i] - (clamp.centroid_y + cry[i]);
+                    let dl = (dxl * dxl + dyl * dyl + z2).sqrt();
+                    let dr = (dxr * dxr + dyr * dyr + z2).sqrt();
+                    let (inv_l, inv_r) = (1.0 / dl, 1.0 / dr);
+                    pull_x[i] = dxl * inv_l + dxr * inv_r;
+                    pull_y[i] = dyl * inv_l + dyr * inv_r;
+                    strain[i] = (dl + dr) + 2.0 * self.beta * (self.bar_radius + y[i])
+                        - self.reference_length;
                 }
                 match held {
                     None => {
