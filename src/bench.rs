@@ -49,7 +49,7 @@ pub fn synthetic_pile(n: usize) -> (Simulation, crate::force::ForceField, Damped
         .field(10.0 * MM, sim.spec.solver.virtual_damping)
         .expect("bench field");
     let stepper = match sim.relaxer() {
-        Relaxer::Damped(d) => d.clone(),
+        Relaxer::Damped(d) | Relaxer::DampedThenFire { damped: d, .. } => d.clone(),
         Relaxer::Fire(f) => DampedDynamics {
             time_step: f.time_step,
             energy_tolerance: 0.0,
@@ -133,7 +133,9 @@ pub fn time_default_case(method: &str) -> CaseTiming {
 /// `cases/table4_3_*.toml`): strain tension, bundle clamps twisted by 0.6
 /// turns/m, the normal size distribution, at z_c = 96.2 and 35 mm with
 /// high (L_e = 0) and low (L_e = 300 mm) stiffness, and the sized tow
-/// (s = 4, z_c = 96.2 mm), four heights each, FIRE: (name, `--set`s).
+/// (s = 4, z_c = 96.2 mm), four heights each: (name, `--set`s). FIRE, but
+/// the sized tow with damped dynamics, as `cases/table4_3_sized.toml` runs
+/// it (a cohesive pile's state is the protocol's, docs/validation.md).
 pub fn final_model_study(particles: usize) -> Vec<(String, Vec<String>)> {
     let common = [
         "tow.distribution=normal",
@@ -141,29 +143,49 @@ pub fn final_model_study(particles: usize) -> Vec<(String, Vec<String>)> {
         "model.tension=strain",
         "model.clamp=twisted",
         "model.twist_per_m=0.6",
-        "solver.method=fire",
         "output.history=false",
     ];
+    let fire = "solver.method=fire";
     let variants: [(&str, &[&str]); 5] = [
         (
             "z_c = 96.2 mm, L_e = 0",
-            &["setup.clamp_distance_mm=96.2", "model.extra_length_mm=0"],
+            &[
+                "setup.clamp_distance_mm=96.2",
+                "model.extra_length_mm=0",
+                fire,
+            ],
         ),
         (
             "z_c = 96.2 mm, L_e = 300 mm",
-            &["setup.clamp_distance_mm=96.2", "model.extra_length_mm=300"],
+            &[
+                "setup.clamp_distance_mm=96.2",
+                "model.extra_length_mm=300",
+                fire,
+            ],
         ),
         (
             "z_c = 35 mm, L_e = 0",
-            &["setup.clamp_distance_mm=35", "model.extra_length_mm=0"],
+            &[
+                "setup.clamp_distance_mm=35",
+                "model.extra_length_mm=0",
+                fire,
+            ],
         ),
         (
             "z_c = 35 mm, L_e = 300 mm",
-            &["setup.clamp_distance_mm=35", "model.extra_length_mm=300"],
+            &[
+                "setup.clamp_distance_mm=35",
+                "model.extra_length_mm=300",
+                fire,
+            ],
         ),
         (
             "sized, s = 4",
-            &["setup.clamp_distance_mm=96.2", "model.cohesion=4"],
+            &[
+                "setup.clamp_distance_mm=96.2",
+                "model.cohesion=4",
+                "solver.method=damped",
+            ],
         ),
     ];
     variants

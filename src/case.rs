@@ -170,8 +170,47 @@ pub struct Solver {
     /// None: [`crate::solver::coarse::gain_by_default`] (0.1 from 1000
     /// particles without cohesion or bar friction, else off); 0: off.
     pub fire_coarse_gain: Option<Real>,
+    /// With damped dynamics: hand over to FIRE once the energy ratio is
+    /// below this ([`crate::solver::Relaxer::DampedThenFire`]); 0: off;
+    /// None: [`crate::solver::damped::fire_finish_by_default`].
+    pub fire_finish: Option<Real>,
     pub max_steps: u64,
     pub skin: Real,
+}
+
+impl Case {
+    /// The energy ratio at which damped dynamics hands over to FIRE (0:
+    /// never): `solver.fire_finish`, or its default for this case.
+    pub fn fire_finish(&self) -> Real {
+        self.solver.fire_finish.unwrap_or_else(|| {
+            crate::solver::damped::fire_finish_by_default(
+                self.model.particles,
+                self.model.wall_friction,
+            )
+        })
+    }
+
+    /// The relaxer's name as the outputs give it.
+    pub fn relaxer_name(&self) -> &'static str {
+        match self.solver.method {
+            Method::Fire => "fire",
+            Method::Damped if self.fire_finish() > 0.0 => "damped_then_fire",
+            Method::Damped => "damped",
+        }
+    }
+
+    /// The stopping rule shown to the user: (tolerance, measure). With a
+    /// FIRE finish, the damped stage's hand-over.
+    pub fn stop_rule(&self) -> (Real, &'static str) {
+        let v = &self.solver;
+        match v.method {
+            Method::Fire => (v.force_tolerance, "residual"),
+            Method::Damped if self.fire_finish() > 0.0 => {
+                (self.fire_finish(), "energy ratio (then FIRE)")
+            }
+            Method::Damped => (v.energy_tolerance, "energy ratio"),
+        }
+    }
 }
 
 impl Default for Solver {
@@ -192,6 +231,7 @@ impl Default for Solver {
             fire_soft_start: 8.0,
             fire_matched_stage: None,
             fire_coarse_gain: None,
+            fire_finish: None,
             max_steps: 2_000_000,
             skin: 0.3,
         }
@@ -708,6 +748,29 @@ impl Case {
                 "a gain of FIRE's coarse lateral preconditioner in [0, 1] (0: off)",
             ));
         }
+        if let Some(f) = v.fire_finish
+            && !(f.is_finite() && (0.0..1.0).contains(&f))
+        {
+            return Err(invalid(
+                "solver.fire_finish",
+                f,
+                "an energy ratio in [0, 1) at which damped dynamics hands over to FIRE (0: off)",
+            ));
+        }
+        if let Some(f) = v.fire_finish
+            && f > 0.0
+            && v.method == Method::Damped
+            && self.model.wall_friction > 0.0
+        {
+            return Err(invalid(
+                "solver.fire_finish",
+                f,
+                &format!(
+                    "0 with bar friction (model.wall_friction = {}): FIRE stops on its uphill limit with friction",
+                    self.model.wall_friction
+                ),
+            ));
+        }
         if v.max_steps == 0 {
             return Err(invalid("solver.max_steps", 0, "a positive number of steps"));
         }
@@ -875,6 +938,7 @@ impl Case {
                 fire_soft_start: v.fire_soft_start,
                 fire_matched_stage: v.fire_matched_stage,
                 fire_coarse_gain: v.fire_coarse_gain,
+                fire_finish: self.fire_finish(),
                 max_steps: v.max_steps,
                 skin: v.skin,
                 mass_scale: 1.0,

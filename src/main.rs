@@ -1021,11 +1021,7 @@ const BAR_STEPS: u64 = 1000;
 
 impl StageProgress {
     fn new(stage: String, case: &Case) -> Self {
-        use towspread::simulation::Method;
-        let (tolerance, measure) = match case.solver.method {
-            Method::Fire => (case.solver.force_tolerance, "residual"),
-            Method::Damped => (case.solver.energy_tolerance, "energy ratio"),
-        };
+        let (tolerance, measure) = case.stop_rule();
         let bar = indicatif::ProgressBar::new(BAR_STEPS);
         bar.set_style(
             indicatif::ProgressStyle::with_template(

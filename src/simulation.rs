@@ -74,6 +74,9 @@ pub struct SolverSpec {
     /// ([`crate::solver::coarse`]; 0: off); None: chosen by
     /// [`crate::solver::coarse::gain_by_default`].
     pub fire_coarse_gain: Option<Real>,
+    /// Damped dynamics hands over to FIRE below this energy ratio
+    /// ([`Relaxer::DampedThenFire`]); 0: off.
+    pub fire_finish: Real,
     pub max_steps: u64,
     /// Verlet skin as a fraction of the mean radius.
     pub skin: Real,
@@ -289,6 +292,22 @@ impl Simulation {
         let numerics = Numerics::new(&spec.solver.numerics, mean_radius, &particles.mass, load);
         let s = &spec.solver;
         let relaxer = match s.method {
+            Method::Damped if s.fire_finish > 0.0 => Relaxer::DampedThenFire {
+                damped: DampedDynamics {
+                    time_step: numerics.time_step,
+                    energy_tolerance: s.fire_finish,
+                    window: s.energy_window,
+                    max_steps: s.max_steps,
+                },
+                // From a near-equilibrium: one stage at the real stiffness.
+                fire: Fire::with_defaults(
+                    numerics.time_step,
+                    s.fire_max_time_step,
+                    s.force_tolerance,
+                    s.max_steps,
+                    1.0,
+                ),
+            },
             Method::Damped => Relaxer::Damped(DampedDynamics {
                 time_step: numerics.time_step,
                 energy_tolerance: s.energy_tolerance,

@@ -431,6 +431,30 @@ fn bad_input_is_refused_with_a_named_key_and_no_output() {
             vec!["solver.fire_soft_start", "0.5", "[1, 64]"],
         ),
         (
+            "FIRE finish at an energy ratio of one",
+            Some(GOOD.into()),
+            vec![
+                "--set",
+                "solver.method=\"damped\"",
+                "--set",
+                "solver.fire_finish=1",
+            ],
+            vec!["solver.fire_finish", "1", "[0, 1)"],
+        ),
+        (
+            "FIRE finish with bar friction",
+            Some(GOOD.into()),
+            vec![
+                "--set",
+                "solver.method=\"damped\"",
+                "--set",
+                "solver.fire_finish=1e-3",
+                "--set",
+                "model.wall_friction=0.1",
+            ],
+            vec!["solver.fire_finish", "0.001", "model.wall_friction = 0.1"],
+        ),
+        (
             "height beyond 89 degrees",
             replace("heights_mm = [5, 10]", "heights_mm = [5, 10000]"),
             vec![],

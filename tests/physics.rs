@@ -781,7 +781,6 @@ fn fire_holds_a_settled_cohesion_reference_and_checks_it_at_the_stop() {
         let held = field.cohesion.reference_force;
         assert!(held > 0.0);
         let change = field.refresh(&sim.particles, &sim.list);
-        eprintln!("DBGT {hold_after} {} {change}", out.iterations);
         (residual, change, observables::spread(&sim.particles))
     };
     for hold_after in [0, u64::MAX] {
@@ -796,4 +795,93 @@ fn fire_holds_a_settled_cohesion_reference_and_checks_it_at_the_stop() {
         );
         assert!(spread > 0.0);
     }
+}
+
+/// Damped dynamics finished by FIRE (`solver.fire_finish`,
+/// `Relaxer::DampedThenFire`): the damped stage picks the state, FIRE
+/// removes what is left of the ring-down. Handed over at the damped rule's
+/// own tolerance, FIRE keeps the damped state (the spread within 0.5 %) and
+/// brings its residual below FIRE's tolerance, which the energy rule does
+/// not guarantee; handed over earlier, it takes fewer iterations.
+#[test]
+fn damped_dynamics_finished_by_fire_keeps_the_damped_state_and_passes_the_force_test() {
+    let run = |finish: &str| {
+        let sets = [
+            "tow.distribution=\"bidisperse\"",
+            "tow.size_ratio=0.7",
+            "tow.small_fraction=0.5",
+            "solver.method=\"damped\"",
+            finish,
+        ];
+        let mut sim = Simulation::new(small_case(&sets).spec()).unwrap();
+        let name = sim.relaxer().name();
+        let r = sim.run().unwrap().remove(0);
+        let total = r.iterations + sim.settled.as_ref().unwrap().iterations;
+        eprintln!(
+            "{name} {finish}: spread {:.5} mm, {total} iterations, residual {:.2e}",
+            r.spread_mm, r.max_residual
+        );
+        (name, r, total)
+    };
+    let (damped_name, damped, damped_its) = run("solver.fire_finish=0");
+    let (name, polished, polished_its) = run("solver.fire_finish=1e-5");
+    let (_, early, early_its) = run("solver.fire_finish=1e-3");
+    assert_eq!((damped_name, name), ("damped", "damped_then_fire"));
+    for r in [&polished, &early] {
+        assert!(
+            r.converged && r.max_residual < 1.2e-4,
+            "residual {}",
+            r.max_residual
+        );
+    }
+    let deviation = (polished.spread_mm / damped.spread_mm - 1.0).abs();
+    assert!(
+        deviation < 0.005,
+        "spread {} vs damped {}",
+        polished.spread_mm,
+        damped.spread_mm
+    );
+    assert!(
+        damped.max_residual > 1.2e-4,
+        "the damped rule alone stopped at residual {}",
+        damped.max_residual
+    );
+    eprintln!("{polished_its} iterations polished");
+    assert!(
+        (early_its as f64) < 0.95 * damped_its as f64,
+        "{early_its} iterations handed over at 1e-3, {damped_its} without"
+    );
+}
+
+/// Without the key damped dynamics hands over to FIRE at an energy ratio
+/// of 1e-3 from 1000 particles without bar friction and runs the damped
+/// rule alone otherwise; the key overrides either way.
+#[test]
+fn the_fire_finish_is_chosen_by_size_and_friction_unless_set() {
+    use towspread::solver::Relaxer;
+    let finish = |sets: &[&str]| {
+        let mut all = vec!["solver.method=\"damped\""];
+        all.extend_from_slice(sets);
+        let sim = Simulation::new(small_case(&all).spec()).unwrap();
+        match sim.relaxer() {
+            Relaxer::DampedThenFire { damped, fire } => {
+                assert_eq!(fire.force_tolerance, 1e-4);
+                assert_eq!(fire.soft_start, 1.0);
+                damped.energy_tolerance
+            }
+            Relaxer::Damped(_) => 0.0,
+            Relaxer::Fire(_) => panic!("FIRE alone"),
+        }
+    };
+    assert_eq!(finish(&["model.particles=999"]), 0.0);
+    assert_eq!(finish(&["model.particles=1000"]), 1e-3);
+    assert_eq!(
+        finish(&["model.particles=1000", "model.wall_friction=0.1"]),
+        0.0
+    );
+    assert_eq!(
+        finish(&["model.particles=1000", "solver.fire_finish=0"]),
+        0.0
+    );
+    assert_eq!(finish(&["solver.fire_finish=1e-2"]), 1e-2);
 }

@@ -365,20 +365,11 @@ pub fn source_name(path: &Path) -> String {
 impl RunInfo {
     /// From the case being run.
     pub fn from_case(case: &crate::case::Case) -> Self {
-        use crate::simulation::Method;
-        let v = &case.solver;
         Self {
             case_name: case.name.clone(),
-            solver: match v.method {
-                Method::Fire => "fire",
-                Method::Damped => "damped",
-            }
-            .into(),
+            solver: case.relaxer_name().into(),
             particles: case.model.particles,
-            tolerance: Some(match v.method {
-                Method::Fire => (v.force_tolerance, "residual"),
-                Method::Damped => (v.energy_tolerance, "energy ratio"),
-            }),
+            tolerance: Some(case.stop_rule()),
             area_mm2: case.tow.cross_section_mm2,
             formats: case.output.formats(),
             plots: case.output.plots,

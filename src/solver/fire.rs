@@ -203,6 +203,21 @@ impl Fire {
         Ok(done.followed_by(real))
     }
 
+    /// One stage at the real stiffness from the state `p` is in, its
+    /// iterations counted from `offset` (the stages before it) within
+    /// [`Fire::max_steps`] in all: the finish of [`super::Relaxer::DampedThenFire`].
+    pub fn relax_from(
+        &self,
+        field: &mut ForceField,
+        p: &mut Particles,
+        list: &mut VerletList,
+        ctx: &RelaxContext,
+        offset: u64,
+    ) -> Result<RelaxOutcome, Divergence> {
+        let budget = self.max_steps.saturating_sub(offset);
+        self.relax_stage(field, p, list, ctx, offset, budget)
+    }
+
     /// A divergence with the coarse preconditioner on names it as a
     /// suspect and the key that turns it off.
     fn with_coarse_hint(&self, mut e: Divergence) -> Divergence {

@@ -21,6 +21,15 @@ pub use fire::Fire;
 pub enum Relaxer {
     Damped(DampedDynamics),
     Fire(Fire),
+    /// Damped dynamics (the thesis's path, stopped at a looser energy
+    /// ratio) handed over to FIRE, which relaxes the state it reached to
+    /// the force tolerance (`solver.fire_finish`). The damped stage picks
+    /// the metastable state (MODEL.md §6: path dependence); FIRE only
+    /// removes the ring-down and the creep left in it.
+    DampedThenFire {
+        damped: DampedDynamics,
+        fire: Fire,
+    },
 }
 
 impl Relaxer {
@@ -28,6 +37,7 @@ impl Relaxer {
         match self {
             Relaxer::Damped(_) => "damped",
             Relaxer::Fire(_) => "fire",
+            Relaxer::DampedThenFire { .. } => "damped_then_fire",
         }
     }
 
@@ -41,15 +51,32 @@ impl Relaxer {
     ) -> Result<RelaxOutcome, Divergence> {
         match self {
             Relaxer::Damped(d) => d.relax(field, p, list, ctx),
-            Relaxer::Fire(f) => {
-                let mut conservative = field.without_dissipation();
-                let out = f.relax(&mut conservative, p, list, ctx);
-                field.cohesion = conservative.cohesion;
-                field.extension = conservative.extension;
-                out
+            Relaxer::Fire(f) => fire_without_dissipation(field, |c| f.relax(c, p, list, ctx)),
+            Relaxer::DampedThenFire { damped, fire } => {
+                let path = damped.relax(field, p, list, ctx)?;
+                if path.interrupted || !path.converged {
+                    return Ok(path);
+                }
+                let offset = path.iterations;
+                let finish =
+                    fire_without_dissipation(field, |c| fire.relax_from(c, p, list, ctx, offset))?;
+                Ok(path.followed_by(finish))
             }
         }
     }
+}
+
+/// Run FIRE on the conservative part of `field` (no virtual damping) and
+/// carry the slowly updated terms it moved (F_a, ΔL) back.
+fn fire_without_dissipation(
+    field: &mut ForceField,
+    relax: impl FnOnce(&mut ForceField) -> Result<RelaxOutcome, Divergence>,
+) -> Result<RelaxOutcome, Divergence> {
+    let mut conservative = field.without_dissipation();
+    let out = relax(&mut conservative);
+    field.cohesion = conservative.cohesion;
+    field.extension = conservative.extension;
+    out
 }
 
 /// What a relaxer needs to know besides the forces.
