@@ -106,6 +106,9 @@ impl RunInfo {
             "damped" => params["energy_tolerance"]
                 .as_f64()
                 .map(|t| (t, "energy ratio")),
+            "damped_then_fire" => params["damped"]["energy_tolerance"]
+                .as_f64()
+                .map(|t| (t, "energy ratio (then FIRE)")),
             _ => None,
         };
         let formats = match out["plot_formats"].as_array() {
@@ -425,4 +428,38 @@ pub fn measurements_from_summary(s: &Value) -> Option<(Vec<Measurement>, String)
         .collect();
     let source = m["source"].as_str().unwrap_or("measurements");
     Some((points, source_name(Path::new(source))))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::RunInfo;
+    use crate::case::Case;
+    use crate::simulation::Simulation;
+
+    /// `towspread report` reads the solver and its stopping rule back from
+    /// `summary.json` as the run showed them, for every relaxer.
+    #[test]
+    fn the_stopping_rule_reads_back_from_the_summary_for_every_relaxer() {
+        for (sets, name) in [
+            (vec![], "fire"),
+            (vec!["solver.method=\"damped\""], "damped"),
+            (
+                vec!["solver.method=\"damped\"", "model.particles=1000"],
+                "damped_then_fire",
+            ),
+        ] {
+            let sets: Vec<String> = sets.into_iter().map(String::from).collect();
+            let case = Case::default_case(&sets).unwrap();
+            let sim = Simulation::new(case.spec()).unwrap();
+            let summary = serde_json::json!({
+                "case": serde_json::to_value(&case).unwrap(),
+                "protocol": crate::io::summary::Protocol::of(&sim),
+            });
+            let shown = RunInfo::from_case(&case);
+            let read = RunInfo::from_summary(&summary).unwrap();
+            assert_eq!(shown.solver, name);
+            assert_eq!(read.solver, name);
+            assert_eq!(read.tolerance, shown.tolerance, "{name}");
+        }
+    }
 }
