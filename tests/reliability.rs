@@ -392,11 +392,10 @@ fn a_damaged_checkpoint_is_refused() {
 /// Damped dynamics carries velocities from height to height, and the strain
 /// tension, cohesion (F_a), bar friction and bundle clamp carry state too:
 /// stopped after the first height and resumed, the run still ends in the
-/// same bits.
+/// same bits; so does a damped run finished by FIRE (`solver.fire_finish`).
 #[test]
 fn a_damped_run_with_every_model_term_resumes_bit_for_bit() {
-    let tmp = tempfile::tempdir().unwrap();
-    let terms = [
+    let every_term: &[&str] = &[
         "--set",
         "solver.method=damped",
         "--set",
@@ -408,32 +407,48 @@ fn a_damped_run_with_every_model_term_resumes_bit_for_bit() {
         "--set",
         "model.clamp=bundle",
     ];
-    let mut whole = vec!["run", "--quiet", "--out", "whole"];
-    whole.extend(SMALL);
-    whole.extend(terms);
-    let o = towspread(&whole, tmp.path(), &[]);
-    assert!(o.status.success(), "{}", text(&o));
-    let mut part = vec!["run", "--quiet", "--out", "part"];
-    part.extend(SMALL);
-    part.extend(terms);
-    let o = towspread(&part, tmp.path(), &[("TOWSPREAD_STOP_AFTER_HEIGHTS", "1")]);
-    assert_eq!(o.status.code(), Some(130), "{}", text(&o));
-    assert_eq!(
-        summary(&tmp.path().join("part"))["results"]
-            .as_array()
-            .unwrap()
-            .len(),
-        1
-    );
-    let o = towspread(&["run", "--resume", "part", "--quiet"], tmp.path(), &[]);
-    assert!(o.status.success(), "{}", text(&o));
-    let a = results_without_timings(&tmp.path().join("whole"));
-    assert_eq!(a.as_array().unwrap().len(), 3);
-    assert_eq!(a, results_without_timings(&tmp.path().join("part")));
-    assert_eq!(
-        std::fs::read_to_string(tmp.path().join("whole/h_20mm/particles.csv")).unwrap(),
-        std::fs::read_to_string(tmp.path().join("part/h_20mm/particles.csv")).unwrap()
-    );
+    // Damped dynamics finished by FIRE (no bar friction there).
+    let finished: &[&str] = &[
+        "--set",
+        "solver.method=damped",
+        "--set",
+        "solver.fire_finish=1e-3",
+        "--set",
+        "model.tension=strain",
+        "--set",
+        "model.cohesion=0.5",
+        "--set",
+        "model.clamp=bundle",
+    ];
+    for terms in [every_term, finished] {
+        let tmp = tempfile::tempdir().unwrap();
+        let mut whole = vec!["run", "--quiet", "--out", "whole"];
+        whole.extend(SMALL);
+        whole.extend(terms);
+        let o = towspread(&whole, tmp.path(), &[]);
+        assert!(o.status.success(), "{}", text(&o));
+        let mut part = vec!["run", "--quiet", "--out", "part"];
+        part.extend(SMALL);
+        part.extend(terms);
+        let o = towspread(&part, tmp.path(), &[("TOWSPREAD_STOP_AFTER_HEIGHTS", "1")]);
+        assert_eq!(o.status.code(), Some(130), "{}", text(&o));
+        assert_eq!(
+            summary(&tmp.path().join("part"))["results"]
+                .as_array()
+                .unwrap()
+                .len(),
+            1
+        );
+        let o = towspread(&["run", "--resume", "part", "--quiet"], tmp.path(), &[]);
+        assert!(o.status.success(), "{}", text(&o));
+        let a = results_without_timings(&tmp.path().join("whole"));
+        assert_eq!(a.as_array().unwrap().len(), 3);
+        assert_eq!(a, results_without_timings(&tmp.path().join("part")));
+        assert_eq!(
+            std::fs::read_to_string(tmp.path().join("whole/h_20mm/particles.csv")).unwrap(),
+            std::fs::read_to_string(tmp.path().join("part/h_20mm/particles.csv")).unwrap()
+        );
+    }
 }
 
 mod common;
