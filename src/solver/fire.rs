@@ -55,7 +55,7 @@ pub fn soft_start_with(requested: Real, cohesion: Real) -> Real {
 }
 
 /// Iterations of a stage after which a settled cohesion reference F_a is
-/// held (see `relax_stage`): 100 refreshes. Measured: the sized tow at
+/// held (see `relax_from`): 100 refreshes. Measured: the sized tow at
 /// N = 3000 cycled with a period of ~900 k iterations at h = 20 mm
 /// (residual 0.06–0.10 of the load, never below the tolerance) with F_a
 /// refreshed every 1000 iterations; stages that converge earlier are
@@ -171,11 +171,11 @@ impl Fire {
         ctx: &RelaxContext,
     ) -> Result<RelaxOutcome, Divergence> {
         if soft_start_with(self.soft_start, field.cohesion.factor) <= 1.0 {
-            return self.relax_stage(field, p, list, ctx, 0, self.max_steps);
+            return self.relax_from(field, p, list, ctx, 0);
         }
         let soft_fire = self.for_softer_contacts(self.soft_start);
         let mut soft = field.with_softer_contacts(self.soft_start);
-        let mut done = soft_fire.relax_stage(&mut soft, p, list, ctx, 0, self.max_steps)?;
+        let mut done = soft_fire.relax_from(&mut soft, p, list, ctx, 0)?;
         if !done.interrupted && self.matched_stage {
             list.update(p);
             let pads = matched_pads(p, list, self.soft_start);
@@ -185,8 +185,7 @@ impl Fire {
             }
             soft.set_filament_radii(Some(radii.clone()));
             list.rebuild(p);
-            let budget = self.max_steps.saturating_sub(done.iterations);
-            let matched = soft_fire.relax_stage(&mut soft, p, list, ctx, done.iterations, budget);
+            let matched = soft_fire.relax_from(&mut soft, p, list, ctx, done.iterations);
             // The real radii again (exactly), whatever the stage's outcome.
             p.set_radii_by_id(&radii);
             soft.set_filament_radii(None);
@@ -198,24 +197,8 @@ impl Fire {
         if done.interrupted {
             return Ok(done);
         }
-        let budget = self.max_steps.saturating_sub(done.iterations);
-        let real = self.relax_stage(field, p, list, ctx, done.iterations, budget)?;
+        let real = self.relax_from(field, p, list, ctx, done.iterations)?;
         Ok(done.followed_by(real))
-    }
-
-    /// One stage at the real stiffness from the state `p` is in, its
-    /// iterations counted from `offset` (the stages before it) within
-    /// [`Fire::max_steps`] in all: the finish of [`super::Relaxer::DampedThenFire`].
-    pub fn relax_from(
-        &self,
-        field: &mut ForceField,
-        p: &mut Particles,
-        list: &mut VerletList,
-        ctx: &RelaxContext,
-        offset: u64,
-    ) -> Result<RelaxOutcome, Divergence> {
-        let budget = self.max_steps.saturating_sub(offset);
-        self.relax_stage(field, p, list, ctx, offset, budget)
     }
 
     /// A divergence with the coarse preconditioner on names it as a
@@ -230,17 +213,20 @@ impl Fire {
         e
     }
 
-    /// One FIRE relaxation of at most `budget` iterations, counted from
-    /// `offset` in the history, the progress display and the diagnoses.
-    fn relax_stage(
+    /// One FIRE stage from the state `p` is in, its iterations counted
+    /// from `offset` (the stages before it: the history, the progress
+    /// display and the diagnoses count on) within [`Fire::max_steps`] in
+    /// all: each stage of [`Fire::relax`] and the finish of
+    /// [`super::Relaxer::DampedThenFire`].
+    pub fn relax_from(
         &self,
         field: &mut ForceField,
         p: &mut Particles,
         list: &mut VerletList,
         ctx: &RelaxContext,
         offset: u64,
-        budget: u64,
     ) -> Result<RelaxOutcome, Divergence> {
+        let budget = self.max_steps.saturating_sub(offset);
         let n = p.len();
         p.stop();
         list.update(p);
