@@ -201,7 +201,7 @@ pub fn final_model_study(particles: usize) -> Vec<(String, Vec<String>)> {
 /// Time a case given by `--set`s to equilibrium (settling + every height).
 fn time_case(name: &str, sets: &[String]) -> CaseTiming {
     let case = Case::default_case(sets).expect("a valid built-in case");
-    let solver = format!("{:?}", case.solver.method).to_lowercase();
+    let solver = case.relaxer_name().to_string();
     let t = Instant::now();
     let mut sim = Simulation::new(case.spec()).expect("a valid simulation");
     let results = sim.run().expect("the case runs");
@@ -324,9 +324,9 @@ pub fn run_with(
         let study = time_final_model_study(n);
         if print {
             for c in &study.cases {
-                println!("{}", c.line(&c.case, 28));
+                println!("{}", c.line(&format!("{} ({})", c.case, c.solver), 46));
             }
-            println!("  the whole study       {:>8.2} s", study.seconds);
+            println!("  {:<46} {:>8.2} s", "the whole study", study.seconds);
         }
         report.final_model_study = Some(study);
     }
