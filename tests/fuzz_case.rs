@@ -84,6 +84,9 @@ fn keys() -> Vec<String> {
             "model.twist_deg",
             "model.twist_per_m",
             "solver.stiffness_n_per_m",
+            "solver.fire_matched_stage",
+            "solver.fire_coarse_gain",
+            "solver.fire_finish",
         ]
         .map(String::from),
     );
