@@ -201,9 +201,9 @@ pub fn final_model_study(particles: usize) -> Vec<(String, Vec<String>)> {
 /// Time a case given by `--set`s to equilibrium (settling + every height).
 fn time_case(name: &str, sets: &[String]) -> CaseTiming {
     let case = Case::default_case(sets).expect("a valid built-in case");
-    let solver = case.relaxer_name().to_string();
     let t = Instant::now();
     let mut sim = Simulation::new(case.spec()).expect("a valid simulation");
+    let solver = sim.relaxer().name().to_string();
     let results = sim.run().expect("the case runs");
     CaseTiming {
         case: name.into(),

@@ -178,41 +178,6 @@ pub struct Solver {
     pub skin: Real,
 }
 
-impl Case {
-    /// The energy ratio at which damped dynamics hands over to FIRE (0:
-    /// never): `solver.fire_finish`, or its default for this case.
-    pub fn fire_finish(&self) -> Real {
-        self.solver.fire_finish.unwrap_or_else(|| {
-            crate::solver::damped::fire_finish_by_default(
-                self.model.particles,
-                self.model.wall_friction,
-            )
-        })
-    }
-
-    /// The relaxer's name as the outputs give it.
-    pub fn relaxer_name(&self) -> &'static str {
-        match self.solver.method {
-            Method::Fire => "fire",
-            Method::Damped if self.fire_finish() > 0.0 => "damped_then_fire",
-            Method::Damped => "damped",
-        }
-    }
-
-    /// The stopping rule shown to the user: (tolerance, measure). With a
-    /// FIRE finish, the damped stage's hand-over.
-    pub fn stop_rule(&self) -> (Real, &'static str) {
-        let v = &self.solver;
-        match v.method {
-            Method::Fire => (v.force_tolerance, "residual"),
-            Method::Damped if self.fire_finish() > 0.0 => {
-                (self.fire_finish(), "energy ratio (then FIRE)")
-            }
-            Method::Damped => (v.energy_tolerance, "energy ratio"),
-        }
-    }
-}
-
 impl Default for Solver {
     fn default() -> Self {
         Self {
@@ -938,7 +903,7 @@ impl Case {
                 fire_soft_start: v.fire_soft_start,
                 fire_matched_stage: v.fire_matched_stage,
                 fire_coarse_gain: v.fire_coarse_gain,
-                fire_finish: self.fire_finish(),
+                fire_finish: v.fire_finish,
                 max_steps: v.max_steps,
                 skin: v.skin,
                 mass_scale: 1.0,

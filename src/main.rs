@@ -649,7 +649,7 @@ fn run_case(
         measurements_path,
         report: report_flag,
     } = *opts;
-    let run_info = RunInfo::from_case(case);
+    let run_info = RunInfo::from_case(case, sim.relaxer());
     std::fs::create_dir_all(out).map_err(|e| {
         Failure::runtime(format!(
             "cannot create output directory {}: {e}",
@@ -697,7 +697,8 @@ fn run_case(
     let summary_of = |results: &[HeightResult], settled: Option<&HeightResult>, complete| {
         summary_full(results, settled, complete, None, None)
     };
-    let bar = |stage: String| show_progress.then(|| StageProgress::new(stage, case));
+    let stop_rule = sim.relaxer().stop_rule();
+    let bar = |stage: String| show_progress.then(|| StageProgress::new(stage, stop_rule));
     let interrupted = |stage: &str| {
         let whole = if label.is_empty() {
             out.to_path_buf()
@@ -1020,8 +1021,7 @@ struct StageProgress {
 const BAR_STEPS: u64 = 1000;
 
 impl StageProgress {
-    fn new(stage: String, case: &Case) -> Self {
-        let (tolerance, measure) = case.stop_rule();
+    fn new(stage: String, (tolerance, measure): (f64, &'static str)) -> Self {
         let bar = indicatif::ProgressBar::new(BAR_STEPS);
         bar.set_style(
             indicatif::ProgressStyle::with_template(

@@ -75,8 +75,9 @@ pub struct SolverSpec {
     /// [`crate::solver::coarse::gain_by_default`].
     pub fire_coarse_gain: Option<Real>,
     /// Damped dynamics hands over to FIRE below this energy ratio
-    /// ([`Relaxer::DampedThenFire`]); 0: off.
-    pub fire_finish: Real,
+    /// ([`Relaxer::DampedThenFire`]); 0: off; None: chosen by
+    /// [`crate::solver::damped::fire_finish_by_default`].
+    pub fire_finish: Option<Real>,
     pub max_steps: u64,
     /// Verlet skin as a fraction of the mean radius.
     pub skin: Real,
@@ -291,11 +292,14 @@ impl Simulation {
         }
         let numerics = Numerics::new(&spec.solver.numerics, mean_radius, &particles.mass, load);
         let s = &spec.solver;
+        let fire_finish = s.fire_finish.unwrap_or_else(|| {
+            crate::solver::damped::fire_finish_by_default(spec.particles, spec.wall_friction)
+        });
         let relaxer = match s.method {
-            Method::Damped if s.fire_finish > 0.0 => Relaxer::DampedThenFire {
+            Method::Damped if fire_finish > 0.0 => Relaxer::DampedThenFire {
                 damped: DampedDynamics {
                     time_step: numerics.time_step,
-                    energy_tolerance: s.fire_finish,
+                    energy_tolerance: fire_finish,
                     window: s.energy_window,
                     max_steps: s.max_steps,
                 },

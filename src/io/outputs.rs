@@ -367,12 +367,12 @@ pub fn source_name(path: &Path) -> String {
 
 impl RunInfo {
     /// From the case being run.
-    pub fn from_case(case: &crate::case::Case) -> Self {
+    pub fn from_case(case: &crate::case::Case, relaxer: &crate::solver::Relaxer) -> Self {
         Self {
             case_name: case.name.clone(),
-            solver: case.relaxer_name().into(),
+            solver: relaxer.name().into(),
             particles: case.model.particles,
-            tolerance: Some(case.stop_rule()),
+            tolerance: Some(relaxer.stop_rule()),
             area_mm2: case.tow.cross_section_mm2,
             formats: case.output.formats(),
             plots: case.output.plots,
@@ -455,7 +455,7 @@ mod tests {
                 "case": serde_json::to_value(&case).unwrap(),
                 "protocol": crate::io::summary::Protocol::of(&sim),
             });
-            let shown = RunInfo::from_case(&case);
+            let shown = RunInfo::from_case(&case, sim.relaxer());
             let read = RunInfo::from_summary(&summary).unwrap();
             assert_eq!(shown.solver, name);
             assert_eq!(read.solver, name);

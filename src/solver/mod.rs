@@ -41,6 +41,18 @@ impl Relaxer {
         }
     }
 
+    /// The stopping rule as shown to the user: (tolerance, measure); with
+    /// a FIRE finish, the damped stage's hand-over.
+    pub fn stop_rule(&self) -> (Real, &'static str) {
+        match self {
+            Relaxer::Damped(d) => (d.energy_tolerance, "energy ratio"),
+            Relaxer::Fire(f) => (f.force_tolerance, "residual"),
+            Relaxer::DampedThenFire { damped, .. } => {
+                (damped.energy_tolerance, "energy ratio (then FIRE)")
+            }
+        }
+    }
+
     /// Relax `p` under `field` until the method's stopping rule holds.
     pub fn relax(
         &self,
