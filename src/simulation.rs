@@ -295,14 +295,17 @@ impl Simulation {
         let fire_finish = s.fire_finish.unwrap_or_else(|| {
             crate::solver::damped::fire_finish_by_default(spec.particles, spec.wall_friction)
         });
+        // Damped dynamics stops at its energy rule, or hands over to FIRE
+        // at the looser `fire_finish`.
+        let damped = |energy_tolerance| DampedDynamics {
+            time_step: numerics.time_step,
+            energy_tolerance,
+            window: s.energy_window,
+            max_steps: s.max_steps,
+        };
         let relaxer = match s.method {
             Method::Damped if fire_finish > 0.0 => Relaxer::DampedThenFire {
-                damped: DampedDynamics {
-                    time_step: numerics.time_step,
-                    energy_tolerance: fire_finish,
-                    window: s.energy_window,
-                    max_steps: s.max_steps,
-                },
+                damped: damped(fire_finish),
                 // From a near-equilibrium: one stage at the real stiffness.
                 fire: Fire::with_defaults(
                     numerics.time_step,
@@ -312,12 +315,7 @@ impl Simulation {
                     1.0,
                 ),
             },
-            Method::Damped => Relaxer::Damped(DampedDynamics {
-                time_step: numerics.time_step,
-                energy_tolerance: s.energy_tolerance,
-                window: s.energy_window,
-                max_steps: s.max_steps,
-            }),
+            Method::Damped => Relaxer::Damped(damped(s.energy_tolerance)),
             Method::Fire => Relaxer::Fire(Fire {
                 matched_stage: s.fire_matched_stage.unwrap_or_else(|| {
                     crate::solver::fire::matched_stage_by_default(

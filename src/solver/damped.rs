@@ -22,15 +22,14 @@ pub const DEFAULT_FIRE_FINISH: Real = 1e-3;
 /// from [`FIRE_FINISH_AUTO_PARTICLES`] particles without bar friction, else
 /// 0 (off). Measured (docs/performance.md, "Damped dynamics finished by
 /// FIRE"): at N = 3000 the sized tow over 3 seeds took 1.6–1.9 times fewer
-/// steps (seed 1 on two threads 112 → 59 s), its mean spread 0.5–0.8 % below the damped rule's (seed sd
-/// 2.4–3.6 %, single runs within 4 %); the final model (z_c = 96.2 mm,
-/// L_e = 0) 1.5 times fewer steps on the heights, spreads within 2.1 %;
-/// the default crystal 1.3 times fewer steps, spreads within 2.3 %. At
-/// N = 1000 (sized tow, 4 seeds) the means moved by +2 … +5 %, about half
-/// a seed standard deviation.
-/// At N = 500 the hand-over scattered the sized tow 2–3 times more over
-/// seeds (single runs up to 29 % off). FIRE stops on its uphill limit
-/// with bar friction.
+/// steps (seed 1 on two threads 112 → 59 s), its mean spread 0.5–0.8 %
+/// below the damped rule's (seed sd 2.4–3.6 %, single runs within 4 %);
+/// the final model (z_c = 96.2 mm, L_e = 0) 1.5 times fewer steps on the
+/// heights, spreads within 2.1 %; the default crystal 1.3 times fewer
+/// steps, spreads within 2.3 %. At N = 1000 (sized tow, 4 seeds) the means
+/// moved by +2 … +5 %, about half a seed standard deviation; at N = 500
+/// the hand-over scattered the sized tow 2–3 times more over seeds (single
+/// runs up to 29 % off). FIRE stops on its uphill limit with bar friction.
 pub fn fire_finish_by_default(particles: usize, wall_friction: Real) -> Real {
     if particles >= FIRE_FINISH_AUTO_PARTICLES && wall_friction == 0.0 {
         DEFAULT_FIRE_FINISH
