@@ -167,8 +167,9 @@ pub struct Solver {
     /// None: on for strain tension with at least
     /// [`crate::solver::fire::MATCHED_STAGE_AUTO_PARTICLES`] particles.
     pub fire_matched_stage: Option<bool>,
-    /// None: [`crate::solver::coarse::gain_by_default`] (0.1 from 1000
-    /// particles without cohesion or bar friction, else off); 0: off.
+    /// None: [`crate::solver::coarse::gain_by_default`] (0.1 without
+    /// cohesion or bar friction for a polydisperse tow or from 1000
+    /// particles, else off); 0: off.
     pub fire_coarse_gain: Option<Real>,
     /// With damped dynamics: hand over to FIRE once the energy ratio is
     /// below this ([`crate::solver::Relaxer::DampedThenFire`]); 0: off;

@@ -649,11 +649,12 @@ fn the_coarse_preconditioner_reaches_an_equilibrium_in_fewer_iterations() {
     );
 }
 
-/// Without the key the coarse preconditioner is on (gain 0.1) from 1000
-/// particles without cohesion or bar friction and off otherwise; the key
+/// Without the key the coarse preconditioner is on (gain 0.1) without
+/// cohesion or bar friction for a polydisperse tow of any size or a
+/// monodisperse one from 1000 particles, and off otherwise; the key
 /// overrides either way.
 #[test]
-fn the_coarse_preconditioner_is_chosen_by_size_unless_set() {
+fn the_coarse_preconditioner_is_chosen_by_size_and_sizes_unless_set() {
     let gain = |sets: &[&str]| {
         let sim = Simulation::new(small_case(sets).spec()).unwrap();
         match sim.relaxer() {
@@ -664,6 +665,22 @@ fn the_coarse_preconditioner_is_chosen_by_size_unless_set() {
     assert_eq!(gain(&["model.particles=1000"]), 0.1);
     assert_eq!(gain(&["model.particles=999"]), 0.0);
     assert_eq!(gain(&["model.particles=200", "model.cohesion=1"]), 0.0);
+    let normal = "tow.distribution=\"normal\"";
+    let bidisperse = "tow.distribution=\"equivalent_bidisperse\"";
+    assert_eq!(gain(&["model.particles=200", normal]), 0.1);
+    assert_eq!(gain(&["model.particles=200", bidisperse]), 0.1);
+    assert_eq!(
+        gain(&["model.particles=200", normal, "model.cohesion=1"]),
+        0.0
+    );
+    assert_eq!(
+        gain(&["model.particles=200", bidisperse, "model.wall_friction=0.1"]),
+        0.0
+    );
+    assert_eq!(
+        gain(&["model.particles=200", normal, "solver.fire_coarse_gain=0"]),
+        0.0
+    );
     assert_eq!(
         gain(&["model.particles=1000", "model.wall_friction=0.1"]),
         0.0

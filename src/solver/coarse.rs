@@ -67,15 +67,24 @@ pub const MAX_STEP: Real = 0.1;
 /// mean per particle times its particles (see [`LateralCoarse::build`]).
 pub const ONSITE_FLOOR: Real = 0.1;
 
-/// The default gain g, used from [`COARSE_AUTO_PARTICLES`] particles.
+/// The default gain g (see [`gain_by_default`]).
 pub const DEFAULT_GAIN: Real = 0.1;
 
-/// The smallest tow for which the preconditioner is on by default.
+/// The smallest monodisperse tow for which the preconditioner is on by
+/// default (a polydisperse one has it at any size).
 pub const COARSE_AUTO_PARTICLES: usize = 1000;
 
 /// The gain a run without an explicit `solver.fire_coarse_gain` uses:
-/// [`DEFAULT_GAIN`] from [`COARSE_AUTO_PARTICLES`] particles without
-/// cohesion and without bar friction, else 0 (off). With cohesion the
+/// [`DEFAULT_GAIN`] without cohesion and without bar friction for a
+/// polydisperse tow, or a monodisperse one of at least
+/// [`COARSE_AUTO_PARTICLES`] particles; else 0 (off). Measured
+/// (docs/performance.md, "The preconditioner at 500 particles"): at 500
+/// polydisperse particles (7 cases, 6 seeds) 3–5 times fewer iterations,
+/// mean spreads within 1.7 % (about one seed sd) except z_c = 35 mm with
+/// high stiffness, which moves up to 7.7 % towards damped dynamics; the
+/// 500-particle monodisperse crystal jumps between column counts with
+/// any change of path (+1.0 and +1.6 % in the default case), so it keeps
+/// plain FIRE. With cohesion the
 /// glue's reference force F_a builds up over a fixed number of iterations
 /// (§4.3.5), so a pile that flows in fewer iterations spreads before the
 /// glue holds it: the sized tow at N = 3000 settled to 1.23 mm with the
@@ -84,8 +93,16 @@ pub const COARSE_AUTO_PARTICLES: usize = 1000;
 /// not in the chain: FIRE with μ = 0.1 at N = 3000 stopped unconverged
 /// either way, with the preconditioner at residuals 17–180 times larger
 /// and a pile that hardly spread (0.41 against 1.03 mm at h = 5 mm).
-pub fn gain_by_default(particles: usize, cohesion: Real, wall_friction: Real) -> Real {
-    if particles >= COARSE_AUTO_PARTICLES && cohesion == 0.0 && wall_friction == 0.0 {
+pub fn gain_by_default(
+    particles: usize,
+    polydisperse: bool,
+    cohesion: Real,
+    wall_friction: Real,
+) -> Real {
+    if (polydisperse || particles >= COARSE_AUTO_PARTICLES)
+        && cohesion == 0.0
+        && wall_friction == 0.0
+    {
         DEFAULT_GAIN
     } else {
         0.0
