@@ -287,25 +287,10 @@ impl ForceField {
             PULL_TWO_POINTS
         };
         let NormalLaw::LinearSpringDashpot(w) = self.wall;
-        let parts = match (pull, self.wall_friction.is_some()) {
-            (PULL_STORED, false) => {
-                self.particle_pass::<_, _, PULL_STORED, false>(&w, p, list, arrays, &finish)
-            }
-            (PULL_ONE_POINT, false) => {
-                self.particle_pass::<_, _, PULL_ONE_POINT, false>(&w, p, list, arrays, &finish)
-            }
-            (_, false) => {
-                self.particle_pass::<_, _, PULL_TWO_POINTS, false>(&w, p, list, arrays, &finish)
-            }
-            (PULL_STORED, true) => {
-                self.particle_pass::<_, _, PULL_STORED, true>(&w, p, list, arrays, &finish)
-            }
-            (PULL_ONE_POINT, true) => {
-                self.particle_pass::<_, _, PULL_ONE_POINT, true>(&w, p, list, arrays, &finish)
-            }
-            (_, true) => {
-                self.particle_pass::<_, _, PULL_TWO_POINTS, true>(&w, p, list, arrays, &finish)
-            }
+        let parts = if self.wall_friction.is_some() {
+            self.particle_pass_pulling::<_, _, true>(pull, &w, p, list, arrays, &finish)
+        } else {
+            self.particle_pass_pulling::<_, _, false>(pull, &w, p, list, arrays, &finish)
         };
         (p.fx, p.fy, p.vx, p.vy, p.tension) = (fx, fy, vx, vy, tension);
         let wall_energy: Real = parts.iter().map(|(e, _)| e).sum();
@@ -316,6 +301,32 @@ impl ForceField {
             },
             acc,
         )
+    }
+
+    /// [`Self::particle_pass`] with `pull` (one of `PULL_*`) made a constant.
+    fn particle_pass_pulling<W: NormalForce, F, const FRICTION: bool>(
+        &self,
+        pull: u8,
+        wall: &W,
+        p: &Particles,
+        list: &VerletList,
+        arrays: [&mut [Real]; 5],
+        finish: &F,
+    ) -> Vec<(Real, Acc)>
+    where
+        F: Fn(Real, Real, &mut Real, &mut Real, Real, Real) -> Acc + Sync + Send,
+    {
+        match pull {
+            PULL_STORED => {
+                self.particle_pass::<_, _, PULL_STORED, FRICTION>(wall, p, list, arrays, finish)
+            }
+            PULL_ONE_POINT => {
+                self.particle_pass::<_, _, PULL_ONE_POINT, FRICTION>(wall, p, list, arrays, finish)
+            }
+            _ => {
+                self.particle_pass::<_, _, PULL_TWO_POINTS, FRICTION>(wall, p, list, arrays, finish)
+            }
+        }
     }
 
     /// Per particle: reduce the pair buffers, add bar, tension, damping and
