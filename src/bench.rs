@@ -252,9 +252,31 @@ pub fn time_final_model_study(particles: usize) -> StudyTiming {
     }
 }
 
+/// The vector extensions this binary was compiled to use (the build is
+/// for the machine that builds, `.cargo/config.toml`): benchmark numbers
+/// depend on them, the results do not.
+pub fn vector_extensions() -> Vec<&'static str> {
+    let mut v = Vec::new();
+    if cfg!(target_feature = "sse2") {
+        v.push("sse2");
+    }
+    if cfg!(target_feature = "avx2") {
+        v.push("avx2");
+    }
+    if cfg!(target_feature = "avx512f") {
+        v.push("avx512f");
+    }
+    if cfg!(target_feature = "neon") {
+        v.push("neon");
+    }
+    v
+}
+
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct BenchReport {
     pub threads: usize,
+    /// [`vector_extensions`].
+    pub vector_extensions: Vec<&'static str>,
     pub throughput: Vec<Throughput>,
     pub cases: Vec<CaseTiming>,
     /// The final-model study, when asked for.
@@ -278,11 +300,15 @@ pub fn run_with(
 ) -> BenchReport {
     let threads = rayon::current_num_threads();
     if print {
-        println!("threads: {threads}");
+        println!(
+            "threads: {threads}; built for: {}",
+            vector_extensions().join(" ")
+        );
         println!("particles     steps   seconds   M particle-steps/s   rebuilds   pairs/particle");
     }
     let mut report = BenchReport {
         threads,
+        vector_extensions: vector_extensions(),
         throughput: Vec::new(),
         cases: Vec::new(),
         final_model_study: None,

@@ -569,6 +569,18 @@ fn bench_runs_exact_steps_and_exports_lammps_input() {
     let report: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(report["throughput"][0]["particles"], 120);
     assert_eq!(report["throughput"][0]["steps"], 37);
+    // The report names the vector extensions of the build (the test and
+    // the binary are built with the same flags).
+    let built_for = |e: &str| {
+        report["vector_extensions"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|x| x == e)
+    };
+    assert_eq!(built_for("sse2"), cfg!(target_feature = "sse2"));
+    assert_eq!(built_for("avx2"), cfg!(target_feature = "avx2"));
+    assert_eq!(built_for("avx512f"), cfg!(target_feature = "avx512f"));
 
     let dir = tmp.path().join("lmp");
     let o = towspread(
