@@ -6,8 +6,11 @@
 //! branch vectors. This enumerator walks the same Verlet list with the same
 //! overlap test and calls the same [`NormalForce`] law, so the forces it
 //! lists are the forces the simulation applied (a test checks they sum to
-//! the pair loop's per-particle totals). A future force term (cohesion,
-//! tangential friction) adds its part to [`Contact::force`] here.
+//! the pair loop's per-particle totals). Cohesion comes in through its law
+//! (the pair loop's `Cohesive` law), bar friction in
+//! [`super::ForceField::contacts`];
+//! a future tangential particle–particle force adds its part to
+//! [`Contact::force`] here.
 
 use super::contact::NormalForce;
 use crate::math::{Real, Vec2};
