@@ -84,10 +84,9 @@ pub const COARSE_AUTO_PARTICLES: usize = 1000;
 /// high stiffness, which moves up to 7.7 % towards damped dynamics; the
 /// 500-particle monodisperse crystal jumps between column counts with
 /// any change of path (+1.0 and +1.6 % in the default case), so it keeps
-/// plain FIRE. With cohesion the
-/// glue's reference force F_a builds up over a fixed number of iterations
-/// (§4.3.5), so a pile that flows in fewer iterations spreads before the
-/// glue holds it: the sized tow at N = 3000 settled to 1.23 mm with the
+/// plain FIRE. With cohesion the glue's reference force F_a builds up over
+/// a fixed number of iterations (§4.3.5), so a pile that flows in fewer
+/// iterations spreads before the glue holds it: the sized tow at N = 3000 settled to 1.23 mm with the
 /// preconditioner and 0.69 mm without (the soft start stays off with
 /// cohesion for the same reason). Bar friction is not conservative and
 /// not in the chain: FIRE with μ = 0.1 at N = 3000 stopped unconverged
