@@ -265,13 +265,26 @@ mod tests {
                     panic!("item 1");
                 }
             };
-            let r = std::panic::catch_unwind(|| run(2, &f));
-            match r {
-                Err(_) => panicked += 1,
-                Ok(ran) => assert!(!ran, "a region that ran the panicking item returned"),
+            // Another test may hold the team for a while (`run` returns
+            // false then, having run nothing): wait for it, so that every
+            // round runs a region.
+            loop {
+                match std::panic::catch_unwind(|| run(2, &f)) {
+                    Err(_) => {
+                        panicked += 1;
+                        break;
+                    }
+                    Ok(ran) => {
+                        assert!(!ran, "a region that ran the panicking item returned");
+                        std::thread::yield_now();
+                    }
+                }
             }
         }
-        assert!(panicked > 0, "the team ran no region");
+        assert_eq!(
+            panicked, 200,
+            "every region with the panicking item panicked"
+        );
         let count = AtomicUsize::new(0);
         let f = |_: usize| {
             count.fetch_add(1, Ordering::Relaxed);
