@@ -15,7 +15,8 @@ use crate::plot::colour::ScalarDisplay;
 use crate::plot::cross_section::CrossSection;
 use crate::plot::history::HistoryPlot;
 use crate::plot::spread::{MeasuredPoint, SpreadPlot};
-use crate::plot::{Formats, Picture, render};
+use crate::plot::{Formats, Picture, PlotError, Rendered, render};
+use rayon::prelude::*;
 
 /// Names of the picture files (without extension).
 pub const CROSS_SECTION: &str = "cross_section";
@@ -210,7 +211,17 @@ fn picture(
     formats: Formats,
     written: &mut Vec<PathBuf>,
 ) -> Result<(), OutputError> {
-    let r = render(p, formats).map_err(|e| fail(&dir.join(stem), e))?;
+    write_picture(dir, stem, render(p, formats), written)
+}
+
+/// Write a rendered picture's files `dir/stem.svg` and `.png`.
+fn write_picture(
+    dir: &Path,
+    stem: &str,
+    rendered: Result<Rendered, PlotError>,
+    written: &mut Vec<PathBuf>,
+) -> Result<(), OutputError> {
+    let r = rendered.map_err(|e| fail(&dir.join(stem), e))?;
     if let Some(svg) = r.svg {
         write(&dir.join(format!("{stem}.svg")), svg.as_bytes(), written)?;
     }
@@ -232,19 +243,17 @@ pub fn height_outputs(
     let origin = dir.join("particles.csv").display().to_string();
     if let Some(t) = particles {
         if run.plots && run.formats.any() {
-            let xs = cross_section(t, run, h, &origin).map_err(|e| fail(dir, e))?;
-            picture(dir, CROSS_SECTION, &xs, run.formats, &mut written)?;
+            // The cross-section and the field maps, drawn and encoded in
+            // parallel (they are independent), written in order.
+            let mut maps = vec![(
+                CROSS_SECTION.to_string(),
+                cross_section(t, run, h, &origin).map_err(|e| fail(dir, e))?,
+            )];
             for (column, _) in FIELD_MAPS {
                 if run.field_maps && t.get(column).is_some() {
                     let map =
                         cross_section_by(t, column, run, h, &origin).map_err(|e| fail(dir, e))?;
-                    picture(
-                        dir,
-                        &format!("field_{column}"),
-                        &map,
-                        run.formats,
-                        &mut written,
-                    )?;
+                    maps.push((format!("field_{column}"), map));
                 }
             }
             if let (true, Some(s1), Some(s2), Some(angle), Some(p)) = (
@@ -261,7 +270,14 @@ pub fn height_outputs(
                         .map(|i| (s1[i] / p[i], s2[i] / p[i], angle[i].to_radians()))
                         .collect(),
                 );
-                picture(dir, PRINCIPAL, &map, run.formats, &mut written)?;
+                maps.push((PRINCIPAL.to_string(), map));
+            }
+            let rendered: Vec<_> = maps
+                .par_iter()
+                .map(|(_, map)| render(map, run.formats))
+                .collect();
+            for ((stem, _), r) in maps.iter().zip(rendered) {
+                write_picture(dir, stem, r, &mut written)?;
             }
         }
         if run.vtk {
