@@ -1,6 +1,7 @@
 //! Criterion benchmarks of the engine's hot loop: one damped-dynamics step
-//! (forces, integration, neighbour-list upkeep) on a synthetic pile.
-//! `towspread bench` prints the same as particle-steps per second.
+//! (forces, integration, neighbour-list upkeep) on a synthetic pile, and
+//! one neighbour-list rebuild (cell sort and list) on the same piles.
+//! `towspread bench` prints the step as particle-steps per second.
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use towspread::bench::synthetic_pile;
@@ -19,5 +20,17 @@ fn step(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, step);
+fn rebuild(c: &mut Criterion) {
+    let mut group = c.benchmark_group("neighbour_rebuild");
+    for n in [3000usize, 30000] {
+        let (mut sim, _, _) = synthetic_pile(n);
+        group.throughput(Throughput::Elements(n as u64));
+        group.bench_with_input(BenchmarkId::from_parameter(n), &n, |b, _| {
+            b.iter(|| sim.list.rebuild(&mut sim.particles))
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, step, rebuild);
 criterion_main!(benches);
