@@ -303,7 +303,6 @@ impl Simulation {
             window: s.energy_window,
             max_steps: s.max_steps,
         };
-        let polydisperse = particles.radius.iter().any(|&a| a != particles.radius[0]);
         let relaxer = match s.method {
             Method::Damped if fire_finish > 0.0 => Relaxer::DampedThenFire {
                 damped: damped(fire_finish),
@@ -327,7 +326,8 @@ impl Simulation {
                 coarse_gain: s.fire_coarse_gain.unwrap_or_else(|| {
                     crate::solver::coarse::gain_by_default(
                         spec.particles,
-                        polydisperse,
+                        // Polydisperse: any two radii differ.
+                        particles.radius.iter().any(|&a| a != particles.radius[0]),
                         spec.cohesion,
                         spec.wall_friction,
                     )
