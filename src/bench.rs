@@ -68,6 +68,40 @@ pub struct Throughput {
     pub particle_steps_per_second: Real,
     pub neighbour_rebuilds: u64,
     pub pairs_per_particle: Real,
+    /// Where the two-or-more-thread time goes, when the helper team ran
+    /// the steps' regions (several chunks, the team on).
+    pub team: Option<TeamProfile>,
+}
+
+/// The helper team's share of a step, from a second, shorter run of the
+/// same pile with the team's clocks on ([`crate::team::clock`]; they cost
+/// a little, so the throughput is timed without them).
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct TeamProfile {
+    pub steps: u64,
+    pub seconds: Real,
+    /// Of the wall time, the part the leader spent waiting for a helper to
+    /// finish its items after finishing its own.
+    pub wait_fraction: Real,
+    /// Of the wall time, the part outside the team's regions (the leader
+    /// alone: neighbour-list rebuilds, a step's bookkeeping).
+    pub serial_fraction: Real,
+    /// A helper's mean time per item over the leader's: the chunks hold
+    /// equal work, so above 1 the helper's core ran slower.
+    pub helper_slowdown: Real,
+    pub timing: crate::team::Timing,
+}
+
+impl TeamProfile {
+    fn line(&self) -> String {
+        format!(
+            "          team clocks ({} more steps): the leader waits {:.1} % of the time for a helper, {:.1} % outside the parallel regions; a helper's chunk takes {:.3}x the leader's",
+            self.steps,
+            100.0 * self.wait_fraction,
+            100.0 * self.serial_fraction,
+            self.helper_slowdown
+        )
+    }
 }
 
 /// Step the synthetic pile `steps` times; particle-steps per second.
@@ -85,13 +119,33 @@ pub fn throughput(n: usize, steps: u64) -> Throughput {
         stepper.step(&mut field, &mut sim.particles, &mut sim.list);
     }
     let seconds = t.elapsed().as_secs_f64();
+    let neighbour_rebuilds = sim.list.rebuilds - rebuilds;
+    let team = (crate::team::enabled() && sim.list.chunks().len() > 1).then(|| {
+        let more = (steps / 4).max(20);
+        crate::team::clock(true);
+        let t = Instant::now();
+        for _ in 0..more {
+            stepper.step(&mut field, &mut sim.particles, &mut sim.list);
+        }
+        let seconds = t.elapsed().as_secs_f64();
+        let timing = crate::team::clock(false);
+        TeamProfile {
+            steps: more,
+            seconds,
+            wait_fraction: timing.wait_seconds / seconds,
+            serial_fraction: (1.0 - timing.region_seconds / seconds).max(0.0),
+            helper_slowdown: timing.helper_slowdown(),
+            timing,
+        }
+    });
     Throughput {
         particles: n,
         steps,
         seconds,
         particle_steps_per_second: (n as Real * steps as Real) / seconds,
-        neighbour_rebuilds: sim.list.rebuilds - rebuilds,
+        neighbour_rebuilds,
         pairs_per_particle: sim.list.pairs() as Real / n as Real,
+        team,
     }
 }
 
@@ -326,6 +380,9 @@ pub fn run_with(
                 t.neighbour_rebuilds,
                 t.pairs_per_particle
             );
+            if let Some(team) = &t.team {
+                println!("{}", team.line());
+            }
         }
         report.throughput.push(t);
     }

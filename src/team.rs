@@ -28,6 +28,7 @@ use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::sync::atomic::{AtomicBool, AtomicPtr, AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Mutex, OnceLock, TryLockError};
 use std::thread::Thread;
+use std::time::Instant;
 
 /// Spin iterations (`spin_loop` hints, ~10 ns each) before a helper parks.
 const SPIN_BEFORE_PARK: u32 = 20_000;
@@ -37,6 +38,78 @@ pub const MAX_ITEMS: usize = 256;
 
 static ENABLED: AtomicBool = AtomicBool::new(false);
 static TEAM: OnceLock<Team> = OnceLock::new();
+
+/// The team's clocks (see [`Timing`]): off unless [`clock`] switched them on.
+static CLOCKS: AtomicBool = AtomicBool::new(false);
+/// Regions timed; the leader's own items (count, ns); its wait for the
+/// helpers (ns); the regions' wall time (ns); the helpers' items (count, ns).
+static TIMES: [AtomicU64; 7] = [const { AtomicU64::new(0) }; 7];
+const REGIONS: usize = 0;
+const LEADER_ITEMS: usize = 1;
+const LEADER_NS: usize = 2;
+const WAIT_NS: usize = 3;
+const REGION_NS: usize = 4;
+const HELPER_ITEMS: usize = 5;
+const HELPER_NS: usize = 6;
+
+/// Where the team's regions spend their time, summed over the regions run
+/// while the clocks were on (docs/performance.md: the two-thread loss).
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+pub struct Timing {
+    /// Regions run on the team.
+    pub regions: u64,
+    /// Items the leader ran, and its time in them, s.
+    pub leader_items: u64,
+    pub leader_seconds: f64,
+    /// The leader's wait, after its last item, for the helpers to finish
+    /// theirs, s: what a region loses to its slowest thread.
+    pub wait_seconds: f64,
+    /// Wall time of the regions, from publishing to the last item done, s.
+    pub region_seconds: f64,
+    /// Items the helpers ran, and their time in them, s.
+    pub helper_items: u64,
+    pub helper_seconds: f64,
+}
+
+impl Timing {
+    /// A helper's mean time per item over the leader's (1 when the cores
+    /// run alike and the items hold equal work, as the engine's chunks do).
+    pub fn helper_slowdown(&self) -> f64 {
+        if self.helper_items == 0 || self.leader_items == 0 || self.leader_seconds == 0.0 {
+            return f64::NAN;
+        }
+        (self.helper_seconds / self.helper_items as f64)
+            / (self.leader_seconds / self.leader_items as f64)
+    }
+}
+
+/// Switch the team's clocks on (from zero) or off; returns what they
+/// measured until now. They read the time twice per item and per region,
+/// so a benchmark times its steps with them off.
+pub fn clock(on: bool) -> Timing {
+    let read = |k: usize| TIMES[k].load(Ordering::Relaxed);
+    let seconds = |k: usize| read(k) as f64 * 1e-9;
+    let timing = Timing {
+        regions: read(REGIONS),
+        leader_items: read(LEADER_ITEMS),
+        leader_seconds: seconds(LEADER_NS),
+        wait_seconds: seconds(WAIT_NS),
+        region_seconds: seconds(REGION_NS),
+        helper_items: read(HELPER_ITEMS),
+        helper_seconds: seconds(HELPER_NS),
+    };
+    if on {
+        for t in &TIMES {
+            t.store(0, Ordering::Relaxed);
+        }
+    }
+    CLOCKS.store(on, Ordering::SeqCst);
+    timing
+}
+
+fn add_time(k: usize, since: Instant, until: Instant) {
+    TIMES[k].fetch_add((until - since).as_nanos() as u64, Ordering::Relaxed);
+}
 
 /// Use the team for the parallel regions from now on, or stop using it.
 /// The team is created on the first call with `on`, with `helpers` helper
@@ -127,7 +200,10 @@ impl Shared {
     /// Thread `me` of the team runs what it can take of region `epoch`
     /// (`count` items): its own item first, then the others in turn (a
     /// panic in an item sets `panicked`).
-    fn work(&self, epoch: u64, count: usize, me: usize) {
+    /// Returns the number of items it ran.
+    fn work(&self, epoch: u64, count: usize, me: usize) -> u64 {
+        let clocks = me > 0 && CLOCKS.load(Ordering::Relaxed);
+        let mut ran = 0;
         for j in 0..count {
             let i = (me + j) % count;
             if !self.take(i, epoch) {
@@ -139,12 +215,19 @@ impl Shared {
             // acquiring CAS, which follows our acquiring read of the epoch)
             // is alive.
             let job = unsafe { &*(self.job.load(Ordering::Acquire) as *const Job<'_>) };
+            let start = clocks.then(Instant::now);
             if catch_unwind(AssertUnwindSafe(|| (job.f)(i))).is_err() {
                 // Before `done`: the leader reads the flag once all are done.
                 self.panicked.store(true, Ordering::Release);
             }
+            if let Some(start) = start {
+                add_time(HELPER_NS, start, Instant::now());
+                TIMES[HELPER_ITEMS].fetch_add(1, Ordering::Relaxed);
+            }
+            ran += 1;
             self.done.fetch_add(1, Ordering::AcqRel);
         }
+        ran
     }
 }
 
@@ -178,6 +261,7 @@ impl Team {
     /// Run region `epoch`; true if an item panicked.
     fn lead(&self, epoch: u64, count: usize, f: &(dyn Fn(usize) + Sync)) -> bool {
         let s = self.shared;
+        let published = CLOCKS.load(Ordering::Relaxed).then(Instant::now);
         let job = Job { f };
         s.job
             .store(&job as *const Job<'_> as *mut (), Ordering::Release);
@@ -189,9 +273,19 @@ impl Team {
                 t.unpark();
             }
         }
-        s.work(epoch, count, 0);
+        let own = published.map(|_| Instant::now());
+        let ran = s.work(epoch, count, 0);
+        let own_done = published.map(|_| Instant::now());
         while s.done.load(Ordering::Acquire) < count {
             std::hint::spin_loop();
+        }
+        if let (Some(published), Some(own), Some(own_done)) = (published, own, own_done) {
+            let all_done = Instant::now();
+            add_time(LEADER_NS, own, own_done);
+            add_time(WAIT_NS, own_done, all_done);
+            add_time(REGION_NS, published, all_done);
+            TIMES[LEADER_ITEMS].fetch_add(ran, Ordering::Relaxed);
+            TIMES[REGIONS].fetch_add(1, Ordering::Relaxed);
         }
         s.job.store(std::ptr::null_mut(), Ordering::Release);
         s.panicked.swap(false, Ordering::AcqRel)
@@ -251,6 +345,55 @@ mod tests {
             }
         }
         assert!(hits.iter().all(|h| h.load(Ordering::Relaxed) == 2000));
+    }
+
+    /// The clocks account for every region and item they saw: the items'
+    /// time, wherever they ran, covers the work put in them, and a region
+    /// lasts at least as long as the leader's items and wait.
+    #[test]
+    fn the_clocks_account_for_the_work_of_every_region() {
+        enable(true, 1);
+        let spin = std::time::Duration::from_micros(200);
+        let f = |i: usize| {
+            if i == 1 {
+                let t = Instant::now();
+                while t.elapsed() < spin {
+                    std::hint::spin_loop();
+                }
+            }
+        };
+        clock(true);
+        let mut ran = 0u64;
+        while ran < 50 {
+            if run(2, &f) {
+                ran += 1;
+            } else {
+                std::thread::yield_now();
+            }
+        }
+        let t = clock(false);
+        // Other tests may share the team (and its clocks) meanwhile, so
+        // every check is a bound.
+        assert!(t.regions >= 50, "{t:?}");
+        assert!(t.leader_items + t.helper_items >= 100, "{t:?}");
+        assert!(
+            t.leader_seconds + t.helper_seconds >= 50.0 * spin.as_secs_f64(),
+            "{t:?}"
+        );
+        assert!(
+            t.region_seconds >= t.leader_seconds + t.wait_seconds,
+            "{t:?}"
+        );
+        assert!(t.wait_seconds >= 0.0 && t.region_seconds < 10.0, "{t:?}");
+        let even = Timing {
+            leader_items: 4,
+            leader_seconds: 2.0,
+            helper_items: 2,
+            helper_seconds: 1.5,
+            ..Timing::default()
+        };
+        assert_eq!(even.helper_slowdown(), 1.5);
+        assert!(Timing::default().helper_slowdown().is_nan());
     }
 
     /// A panic in an item, on whichever thread, reaches the leader once the

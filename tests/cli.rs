@@ -550,6 +550,42 @@ fn an_unwritable_output_directory_is_refused() {
     assert_eq!(left, ["file", "good.toml"]);
 }
 
+/// With two threads and a pile of several chunks the helper team runs the
+/// steps, and the report says where its time went (the team's clocks).
+#[test]
+fn bench_reports_the_helper_teams_share_of_a_step() {
+    let tmp = tempfile::tempdir().unwrap();
+    let o = Command::new(env!("CARGO_BIN_EXE_towspread"))
+        .args([
+            "bench",
+            "--sizes",
+            "3000",
+            "--steps",
+            "200",
+            "--no-cases",
+            "--json",
+        ])
+        .env("RAYON_NUM_THREADS", "2")
+        .current_dir(tmp.path())
+        .output()
+        .expect("runs towspread");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let report: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(report["threads"], 2);
+    let team = &report["throughput"][0]["team"];
+    // 50 more steps, three regions each (drift, pairs, per particle),
+    // two chunks a region.
+    assert_eq!(team["steps"], 50);
+    let timing = &team["timing"];
+    assert_eq!(timing["regions"], 150, "{team}");
+    let items = timing["leader_items"].as_u64().unwrap() + timing["helper_items"].as_u64().unwrap();
+    assert_eq!(items, 300, "{team}");
+    for f in ["wait_fraction", "serial_fraction"] {
+        let v = team[f].as_f64().unwrap();
+        assert!((0.0..1.0).contains(&v), "{f} = {v}");
+    }
+}
+
 #[test]
 fn bench_runs_exact_steps_and_exports_lammps_input() {
     let tmp = tempfile::tempdir().unwrap();
@@ -581,6 +617,9 @@ fn bench_runs_exact_steps_and_exports_lammps_input() {
     assert_eq!(built_for("sse2"), cfg!(target_feature = "sse2"));
     assert_eq!(built_for("avx2"), cfg!(target_feature = "avx2"));
     assert_eq!(built_for("avx512f"), cfg!(target_feature = "avx512f"));
+
+    // One chunk (120 particles): no team, so no team profile.
+    assert!(report["throughput"][0]["team"].is_null());
 
     let dir = tmp.path().join("lmp");
     let o = towspread(
