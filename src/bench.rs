@@ -67,6 +67,9 @@ pub struct Throughput {
     pub seconds: Real,
     pub particle_steps_per_second: Real,
     pub neighbour_rebuilds: u64,
+    /// The rebuilds' wall time, s (serial but for the permutation and the
+    /// rows, which go to the chunks).
+    pub rebuild_seconds: Real,
     pub pairs_per_particle: Real,
     /// Where the two-or-more-thread time goes, when the helper team ran
     /// the steps' regions (several chunks, the team on).
@@ -114,12 +117,14 @@ pub fn throughput(n: usize, steps: u64) -> Throughput {
         stepper.step(&mut field, &mut sim.particles, &mut sim.list);
     }
     let rebuilds = sim.list.rebuilds;
+    let rebuild_time = sim.list.rebuild_time;
     let t = Instant::now();
     for _ in 0..steps {
         stepper.step(&mut field, &mut sim.particles, &mut sim.list);
     }
     let seconds = t.elapsed().as_secs_f64();
     let neighbour_rebuilds = sim.list.rebuilds - rebuilds;
+    let rebuild_seconds = (sim.list.rebuild_time - rebuild_time).as_secs_f64();
     let team = (crate::team::enabled() && sim.list.chunks().len() > 1).then(|| {
         let more = (steps / 4).max(20);
         crate::team::clock(true);
@@ -144,6 +149,7 @@ pub fn throughput(n: usize, steps: u64) -> Throughput {
         seconds,
         particle_steps_per_second: (n as Real * steps as Real) / seconds,
         neighbour_rebuilds,
+        rebuild_seconds,
         pairs_per_particle: sim.list.pairs() as Real / n as Real,
         team,
     }
@@ -358,7 +364,9 @@ pub fn run_with(
             "threads: {threads}; built for: {}",
             vector_extensions().join(" ")
         );
-        println!("particles     steps   seconds   M particle-steps/s   rebuilds   pairs/particle");
+        println!(
+            "particles     steps   seconds   M particle-steps/s   rebuilds (us each)   pairs/particle"
+        );
     }
     let mut report = BenchReport {
         threads,
@@ -371,13 +379,15 @@ pub fn run_with(
         let steps = steps.unwrap_or_else(|| ((work / n as Real) as u64).max(20));
         let t = throughput(n, steps);
         if print {
+            let each = 1e6 * t.rebuild_seconds / t.neighbour_rebuilds.max(1) as Real;
             println!(
-                "{:>9} {:>9} {:>9.3} {:>20.2} {:>10} {:>16.2}",
+                "{:>9} {:>9} {:>9.3} {:>20.2} {:>10} {:>9.1} {:>16.2}",
                 t.particles,
                 t.steps,
                 t.seconds,
                 t.particle_steps_per_second / 1e6,
                 t.neighbour_rebuilds,
+                each,
                 t.pairs_per_particle
             );
             if let Some(team) = &t.team {

@@ -19,6 +19,8 @@ pub struct VerletList {
     y_ref: Vec<Real>,
     /// Number of rebuilds so far (a diagnostic).
     pub rebuilds: u64,
+    /// Their wall time in all (a diagnostic).
+    pub rebuild_time: std::time::Duration,
     /// Fixed chunks of the particles for the parallel loops (bounds depend
     /// on N only), with the reach of their pairs.
     chunks: Vec<Chunk>,
@@ -104,6 +106,12 @@ impl VerletList {
 
     /// Sort the particles by cell and rebuild the list.
     pub fn rebuild(&mut self, p: &mut Particles) {
+        let started = std::time::Instant::now();
+        self.sort_and_build(p);
+        self.rebuild_time += started.elapsed();
+    }
+
+    fn sort_and_build(&mut self, p: &mut Particles) {
         let n = p.len();
         self.rebuilds += 1;
         if n == 0 {
