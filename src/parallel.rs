@@ -11,6 +11,7 @@
 use std::sync::Mutex;
 
 use rayon::prelude::*;
+use smallvec::SmallVec;
 
 use crate::math::Real;
 
@@ -54,20 +55,29 @@ pub fn chunks_for(n: usize) -> Vec<Chunk> {
         .collect()
 }
 
+/// Per-chunk results: inline for up to four chunks (N < 7500), so that a
+/// step's parallel regions allocate nothing at the sizes where their
+/// bookkeeping is a measurable part of a step.
+pub type Parts<R> = SmallVec<[R; 4]>;
+
 /// Run `f` on every chunk index, in parallel when there are several, and
 /// return the results in chunk order.
-pub fn map_chunks<R: Send>(count: usize, f: impl Fn(usize) -> R + Sync + Send) -> Vec<R> {
-    map_items((0..count).collect(), f)
+pub fn map_chunks<R: Send>(count: usize, f: impl Fn(usize) -> R + Sync + Send) -> Parts<R> {
+    map_items(0..count, f)
 }
 
 /// Run `f` on every item (each taken once, by value), in parallel when
 /// there are several: on the [`crate::team`] when it is on and free, else
 /// on rayon's pool. Results in item order, whichever thread ran an item.
-pub fn map_items<T: Send, R: Send>(items: Vec<T>, f: impl Fn(T) -> R + Sync + Send) -> Vec<R> {
+pub fn map_items<T: Send, R: Send>(
+    items: impl IntoIterator<Item = T>,
+    f: impl Fn(T) -> R + Sync + Send,
+) -> Parts<R> {
+    let items: Parts<T> = items.into_iter().collect();
     if items.len() <= 1 || (rayon::current_num_threads() == 1 && !crate::team::enabled()) {
         return items.into_iter().map(f).collect();
     }
-    let slots: Vec<Mutex<(Option<T>, Option<R>)>> = items
+    let slots: Parts<Mutex<(Option<T>, Option<R>)>> = items
         .into_iter()
         .map(|t| Mutex::new((Some(t), None)))
         .collect();
@@ -127,23 +137,20 @@ pub fn for_chunks<'a, const M: usize, R: Send>(
     chunks: &[Chunk],
     arrays: [&'a mut [Real]; M],
     f: impl Fn(&Chunk, [&mut [Real]; M]) -> R + Sync + Send,
-) -> Vec<R> {
-    let mut per: Vec<Vec<&'a mut [Real]>> =
-        (0..chunks.len()).map(|_| Vec::with_capacity(M)).collect();
-    for a in arrays {
-        for (c, s) in split_mut(a, chunks).into_iter().enumerate() {
-            per[c].push(s);
-        }
-    }
-    let items: Vec<(usize, [&'a mut [Real]; M])> = per
-        .into_iter()
-        .map(|v| {
-            v.try_into()
-                .unwrap_or_else(|_| unreachable!("M slices per chunk"))
-        })
-        .enumerate()
-        .collect();
-    map_items(items, |(c, s)| f(&chunks[c], s))
+) -> Parts<R> {
+    // Each array's part after the chunks cut so far, which starts at `at`.
+    let mut rest = arrays;
+    let mut at = 0;
+    let items = chunks.iter().map(|c| {
+        let slices: [&'a mut [Real]; M] = std::array::from_fn(|m| {
+            let (head, tail) = std::mem::take(&mut rest[m]).split_at_mut(c.end - at);
+            rest[m] = tail;
+            &mut head[c.start - at..]
+        });
+        at = c.end;
+        (c, slices)
+    });
+    map_items(items, |(c, s)| f(c, s))
 }
 
 #[cfg(test)]
@@ -179,5 +186,32 @@ mod tests {
         );
         assert_eq!(parts[0], &[0, 1, 2, 3]);
         assert_eq!(parts[1], &[4, 5, 6, 7, 8, 9]);
+    }
+
+    /// Every chunk gets its own slice of each array (inline results up to
+    /// four chunks, on the heap beyond), and the results come in chunk order.
+    #[test]
+    fn for_chunks_hands_every_chunk_its_own_slices_in_order() {
+        for n in [10usize, 3000, 20_000] {
+            let chunks = chunks_for(n);
+            let mut a: Vec<Real> = (0..n).map(|i| i as Real).collect();
+            let mut b = vec![0.0; n];
+            let out = for_chunks(&chunks, [&mut a, &mut b], |c, [a, b]| {
+                assert_eq!((a.len(), b.len()), (c.len(), c.len()));
+                for k in 0..c.len() {
+                    assert_eq!(a[k], (c.start + k) as Real);
+                    b[k] = 2.0 * a[k];
+                }
+                c.start
+            });
+            let starts: Vec<usize> = chunks.iter().map(|c| c.start).collect();
+            assert_eq!(out.to_vec(), starts, "n = {n}");
+            assert!(b.iter().enumerate().all(|(i, &v)| v == 2.0 * i as Real));
+            let squares = map_chunks(chunks.len(), |c| c * c);
+            assert_eq!(
+                squares.to_vec(),
+                (0..chunks.len()).map(|c| c * c).collect::<Vec<_>>()
+            );
+        }
     }
 }

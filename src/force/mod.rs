@@ -294,7 +294,9 @@ impl ForceField {
         };
         (p.fx, p.fy, p.vx, p.vy, p.tension) = (fx, fy, vx, vy, tension);
         let wall_energy: Real = parts.iter().map(|(e, _)| e).sum();
-        let acc = parallel::combine_all(&parts.iter().map(|(_, a)| *a).collect::<Vec<_>>());
+        let acc = parts
+            .iter()
+            .fold([0.0; 4], |acc, (_, a)| parallel::combine(acc, *a));
         (
             ForceTotals {
                 potential: pair_energy + wall_energy,
@@ -312,7 +314,7 @@ impl ForceField {
         list: &VerletList,
         arrays: [&mut [Real]; 5],
         finish: &F,
-    ) -> Vec<(Real, Acc)>
+    ) -> parallel::Parts<(Real, Acc)>
     where
         F: Fn(Real, Real, &mut Real, &mut Real, Real, Real) -> Acc + Sync + Send,
     {
@@ -341,7 +343,7 @@ impl ForceField {
         list: &VerletList,
         arrays: [&mut [Real]; 5],
         finish: &F,
-    ) -> Vec<(Real, Acc)>
+    ) -> parallel::Parts<(Real, Acc)>
     where
         F: Fn(Real, Real, &mut Real, &mut Real, Real, Real) -> Acc + Sync + Send,
     {
@@ -700,8 +702,7 @@ fn pair_pass<L: NormalForce>(
             pair_rows::<L, false>(law, p, list, Some(c), bx, by, None)
         }
     };
-    let energies: Vec<Real> =
-        crate::parallel::map_items(chunks.iter().zip(local.iter_mut()).collect(), run);
+    let energies = crate::parallel::map_items(chunks.iter().zip(local.iter_mut()), run);
     energies.iter().sum()
 }
 
