@@ -41,16 +41,21 @@ static TEAM: OnceLock<Team> = OnceLock::new();
 
 /// The team's clocks (see [`Timing`]): off unless [`clock`] switched them on.
 static CLOCKS: AtomicBool = AtomicBool::new(false);
-/// Regions timed; the leader's own items (count, ns); its wait for the
-/// helpers (ns); the regions' wall time (ns); the helpers' items (count, ns).
-static TIMES: [AtomicU64; 7] = [const { AtomicU64::new(0) }; 7];
+/// The clocks' counters: the leader's (regions timed; its own items:
+/// count, ns; its wait for the helpers, ns; the regions' wall time, ns)
+/// and the helpers' (items: count, ns) on separate cache lines, so that
+/// counting does not move a line between the cores between regions.
+#[repr(align(128))]
+struct Counters<const K: usize>([AtomicU64; K]);
+static LEADER: Counters<5> = Counters([const { AtomicU64::new(0) }; 5]);
+static HELPERS: Counters<2> = Counters([const { AtomicU64::new(0) }; 2]);
 const REGIONS: usize = 0;
 const LEADER_ITEMS: usize = 1;
 const LEADER_NS: usize = 2;
 const WAIT_NS: usize = 3;
 const REGION_NS: usize = 4;
-const HELPER_ITEMS: usize = 5;
-const HELPER_NS: usize = 6;
+const HELPER_ITEMS: usize = 0;
+const HELPER_NS: usize = 1;
 
 /// Where the team's regions spend their time, summed over the regions run
 /// while the clocks were on (docs/performance.md: the two-thread loss).
@@ -87,19 +92,19 @@ impl Timing {
 /// measured until now. They read the time twice per item and per region,
 /// so a benchmark times its steps with them off.
 pub fn clock(on: bool) -> Timing {
-    let read = |k: usize| TIMES[k].load(Ordering::Relaxed);
-    let seconds = |k: usize| read(k) as f64 * 1e-9;
+    let leader = |k: usize| LEADER.0[k].load(Ordering::Relaxed);
+    let helpers = |k: usize| HELPERS.0[k].load(Ordering::Relaxed);
     let timing = Timing {
-        regions: read(REGIONS),
-        leader_items: read(LEADER_ITEMS),
-        leader_seconds: seconds(LEADER_NS),
-        wait_seconds: seconds(WAIT_NS),
-        region_seconds: seconds(REGION_NS),
-        helper_items: read(HELPER_ITEMS),
-        helper_seconds: seconds(HELPER_NS),
+        regions: leader(REGIONS),
+        leader_items: leader(LEADER_ITEMS),
+        leader_seconds: leader(LEADER_NS) as f64 * 1e-9,
+        wait_seconds: leader(WAIT_NS) as f64 * 1e-9,
+        region_seconds: leader(REGION_NS) as f64 * 1e-9,
+        helper_items: helpers(HELPER_ITEMS),
+        helper_seconds: helpers(HELPER_NS) as f64 * 1e-9,
     };
     if on {
-        for t in &TIMES {
+        for t in LEADER.0.iter().chain(&HELPERS.0) {
             t.store(0, Ordering::Relaxed);
         }
     }
@@ -107,8 +112,8 @@ pub fn clock(on: bool) -> Timing {
     timing
 }
 
-fn add_time(k: usize, since: Instant, until: Instant) {
-    TIMES[k].fetch_add((until - since).as_nanos() as u64, Ordering::Relaxed);
+fn add_time(counter: &AtomicU64, since: Instant, until: Instant) {
+    counter.fetch_add((until - since).as_nanos() as u64, Ordering::Relaxed);
 }
 
 /// Use the team for the parallel regions from now on, or stop using it.
@@ -221,8 +226,8 @@ impl Shared {
                 self.panicked.store(true, Ordering::Release);
             }
             if let Some(start) = start {
-                add_time(HELPER_NS, start, Instant::now());
-                TIMES[HELPER_ITEMS].fetch_add(1, Ordering::Relaxed);
+                add_time(&HELPERS.0[HELPER_NS], start, Instant::now());
+                HELPERS.0[HELPER_ITEMS].fetch_add(1, Ordering::Relaxed);
             }
             ran += 1;
             self.done.fetch_add(1, Ordering::AcqRel);
@@ -281,11 +286,11 @@ impl Team {
         }
         if let (Some(published), Some(own), Some(own_done)) = (published, own, own_done) {
             let all_done = Instant::now();
-            add_time(LEADER_NS, own, own_done);
-            add_time(WAIT_NS, own_done, all_done);
-            add_time(REGION_NS, published, all_done);
-            TIMES[LEADER_ITEMS].fetch_add(ran, Ordering::Relaxed);
-            TIMES[REGIONS].fetch_add(1, Ordering::Relaxed);
+            add_time(&LEADER.0[LEADER_NS], own, own_done);
+            add_time(&LEADER.0[WAIT_NS], own_done, all_done);
+            add_time(&LEADER.0[REGION_NS], published, all_done);
+            LEADER.0[LEADER_ITEMS].fetch_add(ran, Ordering::Relaxed);
+            LEADER.0[REGIONS].fetch_add(1, Ordering::Relaxed);
         }
         s.job.store(std::ptr::null_mut(), Ordering::Release);
         s.panicked.swap(false, Ordering::AcqRel)
