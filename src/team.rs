@@ -167,7 +167,8 @@ struct Shared {
     /// Per item: the last epoch in which it was taken.
     taken: Vec<AtomicU64>,
     /// The current region's [`Job`] (valid while an item of it is claimed
-    /// and not yet done).
+    /// and not yet done; left dangling after a region, when no item of it
+    /// can be claimed any more).
     job: AtomicPtr<()>,
     /// Items of the current region finished.
     done: AtomicUsize,
@@ -292,8 +293,12 @@ impl Team {
             LEADER.0[LEADER_ITEMS].fetch_add(ran, Ordering::Relaxed);
             LEADER.0[REGIONS].fetch_add(1, Ordering::Relaxed);
         }
-        s.job.store(std::ptr::null_mut(), Ordering::Release);
-        s.panicked.swap(false, Ordering::AcqRel)
+        // The job pointer is left as it is: no helper can take an item of
+        // this epoch any more (all are done), so none reads it again; a
+        // store here (and a read-modify-write of `panicked` where a read
+        // does) would wait for the helper's copy of their cache line on
+        // the way to the next region (~190 cycles a region, measured).
+        s.panicked.load(Ordering::Acquire) && s.panicked.swap(false, Ordering::AcqRel)
     }
 }
 
