@@ -63,9 +63,15 @@ pub fn synthetic_pile(n: usize) -> (Simulation, crate::force::ForceField, Damped
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct Throughput {
     pub particles: usize,
+    /// Timed steps of each repeat.
     pub steps: u64,
+    /// Wall time of all the repeats, s.
     pub seconds: Real,
+    /// The median over the repeats (the one run without `--repeat`).
     pub particle_steps_per_second: Real,
+    pub best_particle_steps_per_second: Real,
+    /// Particle-steps per second of each repeat, in order.
+    pub repeats: Vec<Real>,
     pub neighbour_rebuilds: u64,
     /// The rebuilds' wall time, s (serial but for the permutation and the
     /// rows, which go to the chunks).
@@ -107,8 +113,9 @@ impl TeamProfile {
     }
 }
 
-/// Step the synthetic pile `steps` times; particle-steps per second.
-pub fn throughput(n: usize, steps: u64) -> Throughput {
+/// Step the synthetic pile `steps` times, `repeat` times over (one pile,
+/// one after the other); particle-steps per second of each.
+pub fn throughput(n: usize, steps: u64, repeat: usize) -> Throughput {
     let (mut sim, mut field, stepper) = synthetic_pile(n);
     sim.list.rebuild(&mut sim.particles);
     field.compute(&mut sim.particles, &sim.list);
@@ -118,11 +125,17 @@ pub fn throughput(n: usize, steps: u64) -> Throughput {
     }
     let rebuilds = sim.list.rebuilds;
     let rebuild_time = sim.list.rebuild_time;
-    let t = Instant::now();
-    for _ in 0..steps {
-        stepper.step(&mut field, &mut sim.particles, &mut sim.list);
+    let mut rates = Vec::with_capacity(repeat.max(1));
+    let mut seconds = 0.0;
+    for _ in 0..repeat.max(1) {
+        let t = Instant::now();
+        for _ in 0..steps {
+            stepper.step(&mut field, &mut sim.particles, &mut sim.list);
+        }
+        let s = t.elapsed().as_secs_f64();
+        rates.push(n as Real * steps as Real / s);
+        seconds += s;
     }
-    let seconds = t.elapsed().as_secs_f64();
     let neighbour_rebuilds = sim.list.rebuilds - rebuilds;
     let rebuild_seconds = (sim.list.rebuild_time - rebuild_time).as_secs_f64();
     let team = (crate::team::enabled() && sim.list.chunks().len() > 1).then(|| {
@@ -147,7 +160,9 @@ pub fn throughput(n: usize, steps: u64) -> Throughput {
         particles: n,
         steps,
         seconds,
-        particle_steps_per_second: (n as Real * steps as Real) / seconds,
+        particle_steps_per_second: median(&rates),
+        best_particle_steps_per_second: rates.iter().cloned().fold(0.0, Real::max),
+        repeats: rates,
         neighbour_rebuilds,
         rebuild_seconds,
         pairs_per_particle: sim.list.pairs() as Real / n as Real,
@@ -343,17 +358,32 @@ pub struct BenchReport {
     pub final_model_study: Option<StudyTiming>,
 }
 
+/// The median of `v` (the mean of the middle two for an even count; 0
+/// for none).
+fn median(v: &[Real]) -> Real {
+    let mut s = v.to_vec();
+    s.sort_by(Real::total_cmp);
+    match s.len() {
+        0 => 0.0,
+        k if k % 2 == 1 => s[k / 2],
+        k => 0.5 * (s[k / 2 - 1] + s[k / 2]),
+    }
+}
+
 /// Run the benchmark suite; `print` writes a table as it goes.
 pub fn run(sizes: &[usize], work: Real, cases: bool, print: bool) -> BenchReport {
-    run_with(sizes, work, None, cases, None, print)
+    run_with(sizes, work, None, 1, cases, None, print)
 }
 
 /// As [`run`]; `steps` fixes the number of timed steps at every size
-/// (instead of `work / N`), e.g. to match a LAMMPS run step for step.
+/// (instead of `work / N`), e.g. to match a LAMMPS run step for step;
+/// `repeat` times every size that many times over (best and median: these
+/// machines are shared and noisy).
 pub fn run_with(
     sizes: &[usize],
     work: Real,
     steps: Option<u64>,
+    repeat: usize,
     cases: bool,
     final_particles: Option<usize>,
     print: bool,
@@ -377,7 +407,7 @@ pub fn run_with(
     };
     for &n in sizes {
         let steps = steps.unwrap_or_else(|| ((work / n as Real) as u64).max(20));
-        let t = throughput(n, steps);
+        let t = throughput(n, steps, repeat);
         if print {
             let each = 1e6 * t.rebuild_seconds / t.neighbour_rebuilds.max(1) as Real;
             println!(
@@ -390,6 +420,19 @@ pub fn run_with(
                 each,
                 t.pairs_per_particle
             );
+            if t.repeats.len() > 1 {
+                println!(
+                    "          {} repeats: best {:.2}, median {:.2} (the column); each: {}",
+                    t.repeats.len(),
+                    t.best_particle_steps_per_second / 1e6,
+                    t.particle_steps_per_second / 1e6,
+                    t.repeats
+                        .iter()
+                        .map(|r| format!("{:.1}", r / 1e6))
+                        .collect::<Vec<_>>()
+                        .join(" ")
+                );
+            }
             if let Some(team) = &t.team {
                 println!("{}", team.line());
             }

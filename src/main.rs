@@ -127,6 +127,11 @@ enum Command {
         /// warm-up of steps/10), instead of `--work / N`.
         #[arg(long)]
         steps: Option<u64>,
+        /// Time every size this many times over, one pile, one run after
+        /// the other, and report the best and the median (the machine's
+        /// noise in one command).
+        #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..=1000))]
+        repeat: u64,
         /// Write the benchmark pile of every size as LAMMPS input
         /// (bench/lammps/) into DIR, and run nothing.
         #[arg(long, value_name = "DIR")]
@@ -287,13 +292,14 @@ fn run_command(cli: Cli) -> ExitCode {
             final_particles,
             json,
             steps,
+            repeat,
             export_lammps,
             check_steps,
         } => match export_lammps {
             Some(dir) => export_lammps_cmd(&dir, &sizes, check_steps),
             None => {
                 let study = (!no_cases && final_particles > 0).then_some(final_particles);
-                bench_cmd(&sizes, work, steps, !no_cases, study, json)
+                bench_cmd(&sizes, work, steps, repeat as usize, !no_cases, study, json)
             }
         },
     };
@@ -1256,6 +1262,7 @@ fn bench_cmd(
     sizes: &[usize],
     work: f64,
     steps: Option<u64>,
+    repeat: usize,
     cases: bool,
     study: Option<usize>,
     json: bool,
@@ -1269,7 +1276,7 @@ fn bench_cmd(
             })?;
         }
     }
-    let report = bench::run_with(sizes, work, steps, cases, study, !json);
+    let report = bench::run_with(sizes, work, steps, repeat, cases, study, !json);
     if json {
         println!(
             "{}",

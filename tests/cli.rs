@@ -596,6 +596,8 @@ fn bench_runs_exact_steps_and_exports_lammps_input() {
             "120",
             "--steps",
             "37",
+            "--repeat",
+            "3",
             "--no-cases",
             "--json",
         ],
@@ -605,6 +607,21 @@ fn bench_runs_exact_steps_and_exports_lammps_input() {
     let report: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(report["throughput"][0]["particles"], 120);
     assert_eq!(report["throughput"][0]["steps"], 37);
+    // Three timed runs of 37 steps: the reported rate is their median.
+    let t = &report["throughput"][0];
+    let mut each: Vec<f64> = t["repeats"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| r.as_f64().unwrap())
+        .collect();
+    assert_eq!(each.len(), 3);
+    each.sort_by(f64::total_cmp);
+    assert_eq!(t["particle_steps_per_second"].as_f64().unwrap(), each[1]);
+    assert_eq!(
+        t["best_particle_steps_per_second"].as_f64().unwrap(),
+        each[2]
+    );
     // The report names the vector extensions of the build (the test and
     // the binary are built with the same flags).
     let built_for = |e: &str| {
