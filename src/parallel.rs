@@ -104,19 +104,6 @@ fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
     m.lock().unwrap_or_else(|e| e.into_inner())
 }
 
-/// Split `v` into the disjoint slices of `chunks`.
-pub fn split_mut<'a, T>(mut v: &'a mut [T], chunks: &[Chunk]) -> Vec<&'a mut [T]> {
-    let mut out = Vec::with_capacity(chunks.len());
-    let mut at = 0;
-    for c in chunks {
-        let (head, tail) = v.split_at_mut(c.end - at);
-        out.push(&mut head[c.start - at..]);
-        v = tail;
-        at = c.end;
-    }
-    out
-}
-
 /// Four accumulators with fixed combination rules: the first three add,
 /// the last takes the maximum (e.g. Σ F·v, Σ v², Σ F², max |F|²).
 pub type Acc = [Real; 4];
@@ -168,28 +155,11 @@ mod tests {
         }
         assert_eq!(chunks_for(3000).len(), 2);
         assert_eq!(chunks_for(500).len(), 1);
-        let mut v: Vec<usize> = (0..10).collect();
-        let parts = split_mut(
-            &mut v,
-            &[
-                Chunk {
-                    start: 0,
-                    end: 4,
-                    reach: 4,
-                },
-                Chunk {
-                    start: 4,
-                    end: 10,
-                    reach: 10,
-                },
-            ],
-        );
-        assert_eq!(parts[0], &[0, 1, 2, 3]);
-        assert_eq!(parts[1], &[4, 5, 6, 7, 8, 9]);
     }
 
-    /// Every chunk gets its own slice of each array (inline results up to
-    /// four chunks, on the heap beyond), and the results come in chunk order.
+    /// Every chunk gets its own slice of each array, however many chunks
+    /// (inline results up to four, on the heap beyond), and the results
+    /// come in chunk order.
     #[test]
     fn for_chunks_hands_every_chunk_its_own_slices_in_order() {
         for n in [10usize, 3000, 20_000] {
