@@ -6,6 +6,7 @@
 use criterion::{BatchSize, BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use rand::{RngExt, SeedableRng};
 use towspread::bench::synthetic_pile;
+use towspread::models::tow2d::TowModel;
 
 fn step(c: &mut Criterion) {
     let mut group = c.benchmark_group("damped_step");
@@ -15,7 +16,13 @@ fn step(c: &mut Criterion) {
         field.compute(&mut sim.particles, &sim.list);
         group.throughput(Throughput::Elements(n as u64));
         group.bench_with_input(BenchmarkId::from_parameter(n), &n, |b, _| {
-            b.iter(|| stepper.step(&mut field, &mut sim.particles, &mut sim.list))
+            b.iter(|| {
+                stepper.step(&mut TowModel::new(
+                    &mut field,
+                    &mut sim.particles,
+                    &mut sim.list,
+                ))
+            })
         });
     }
     group.finish();

@@ -6,6 +6,7 @@ use std::time::Instant;
 
 use crate::case::Case;
 use crate::math::{MM, Real};
+use crate::models::tow2d::TowModel;
 use crate::simulation::Simulation;
 use crate::solver::{DampedDynamics, Relaxer};
 
@@ -121,7 +122,11 @@ pub fn throughput(n: usize, steps: u64, repeat: usize) -> Throughput {
     field.compute(&mut sim.particles, &sim.list);
     // Warm up (caches, first rebuilds).
     for _ in 0..(steps / 10).max(1) {
-        stepper.step(&mut field, &mut sim.particles, &mut sim.list);
+        stepper.step(&mut TowModel::new(
+            &mut field,
+            &mut sim.particles,
+            &mut sim.list,
+        ));
     }
     let rebuilds = sim.list.rebuilds;
     let rebuild_time = sim.list.rebuild_time;
@@ -130,7 +135,11 @@ pub fn throughput(n: usize, steps: u64, repeat: usize) -> Throughput {
     for _ in 0..repeat.max(1) {
         let t = Instant::now();
         for _ in 0..steps {
-            stepper.step(&mut field, &mut sim.particles, &mut sim.list);
+            stepper.step(&mut TowModel::new(
+                &mut field,
+                &mut sim.particles,
+                &mut sim.list,
+            ));
         }
         let s = t.elapsed().as_secs_f64();
         rates.push(n as Real * steps as Real / s);
@@ -143,7 +152,11 @@ pub fn throughput(n: usize, steps: u64, repeat: usize) -> Throughput {
         crate::team::clock(true);
         let t = Instant::now();
         for _ in 0..more {
-            stepper.step(&mut field, &mut sim.particles, &mut sim.list);
+            stepper.step(&mut TowModel::new(
+                &mut field,
+                &mut sim.particles,
+                &mut sim.list,
+            ));
         }
         let seconds = t.elapsed().as_secs_f64();
         let timing = crate::team::clock(false);

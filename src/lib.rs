@@ -6,6 +6,7 @@
 //! [`fields`], [`wilson`], [`simulation`]. Input and output: [`case`], [`io`].
 
 pub mod math;
+pub mod models;
 
 pub mod fields;
 pub mod force;

@@ -1,6 +1,7 @@
 //! What is measured on a configuration (MODEL.md §7): spread, robust
 //! spreads, thickness, layers, contacts, overlaps, tensions, force balance.
 
+use crate::force::pairs::{Pair, PairVisitor, visit_pairs};
 use crate::force::{ForceBreakdown, ForceField};
 use crate::math::Real;
 use crate::neighbor::VerletList;
@@ -72,19 +73,31 @@ pub fn for_each_overlap(
     list: &VerletList,
     mut visit: impl FnMut(usize, Option<usize>, Real),
 ) {
-    for i in 0..p.len() {
-        for &j in list.row(i) {
-            let j = j as usize;
-            let overlap = p.radius[i] + p.radius[j] - (p.x[i] - p.x[j]).hypot(p.y[i] - p.y[j]);
+    struct Overlaps<'a, V> {
+        y: &'a [Real],
+        radius: &'a [Real],
+        visit: V,
+    }
+    impl<V: FnMut(usize, Option<usize>, Real)> PairVisitor for Overlaps<'_, V> {
+        fn pair(&mut self, pair: &Pair) {
+            let overlap = pair.overlap_hypot();
             if overlap > 0.0 {
-                visit(i, Some(j), overlap);
+                (self.visit)(pair.i, Some(pair.j), overlap);
             }
         }
-        let overlap = p.radius[i] - p.y[i];
-        if overlap > 0.0 {
-            visit(i, None, overlap);
+        fn end_row(&mut self, i: usize) {
+            let overlap = self.radius[i] - self.y[i];
+            if overlap > 0.0 {
+                (self.visit)(i, None, overlap);
+            }
         }
     }
+    let mut overlaps = Overlaps {
+        y: &p.y,
+        radius: &p.radius,
+        visit: &mut visit,
+    };
+    visit_pairs(p, list, 0..p.len(), Real::INFINITY, &mut overlaps);
 }
 
 /// Largest overlap as a fraction of the radius: δ/ā_ij for pairs (ā_ij the

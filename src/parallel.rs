@@ -125,19 +125,50 @@ pub fn for_chunks<'a, const M: usize, R: Send>(
     arrays: [&'a mut [Real]; M],
     f: impl Fn(&Chunk, [&mut [Real]; M]) -> R + Sync + Send,
 ) -> Parts<R> {
-    // Each array's part after the chunks cut so far, which starts at `at`.
-    let mut rest = arrays;
-    let mut at = 0;
-    let items = chunks.iter().map(|c| {
-        let slices: [&'a mut [Real]; M] = std::array::from_fn(|m| {
-            let (head, tail) = std::mem::take(&mut rest[m]).split_at_mut(c.end - at);
-            rest[m] = tail;
+    let mut cut = Cut::new(arrays);
+    let items = chunks.iter().map(|c| (c, cut.next(c)));
+    map_items(items, |(c, s)| f(c, s))
+}
+
+/// [`for_chunks`] over two groups of arrays (e.g. the positions and the
+/// velocities of a model, `D` components each).
+pub fn for_chunks2<'a, const A: usize, const B: usize, R: Send>(
+    chunks: &[Chunk],
+    first: [&'a mut [Real]; A],
+    second: [&'a mut [Real]; B],
+    f: impl Fn(&Chunk, [&mut [Real]; A], [&mut [Real]; B]) -> R + Sync + Send,
+) -> Parts<R> {
+    let (mut cut_a, mut cut_b) = (Cut::new(first), Cut::new(second));
+    let items = chunks.iter().map(|c| (c, cut_a.next(c), cut_b.next(c)));
+    map_items(items, |(c, a, b)| f(c, a, b))
+}
+
+/// Cuts arrays into consecutive chunks' slices, without allocating.
+struct Cut<'a, const M: usize> {
+    /// Each array's part after the chunks cut so far, which starts at `at`.
+    rest: [&'a mut [Real]; M],
+    at: usize,
+}
+
+impl<'a, const M: usize> Cut<'a, M> {
+    fn new(arrays: [&'a mut [Real]; M]) -> Self {
+        Self {
+            rest: arrays,
+            at: 0,
+        }
+    }
+
+    /// The slices of chunk `c` (chunks come in order).
+    fn next(&mut self, c: &Chunk) -> [&'a mut [Real]; M] {
+        let at = self.at;
+        let slices = std::array::from_fn(|m| {
+            let (head, tail) = std::mem::take(&mut self.rest[m]).split_at_mut(c.end - at);
+            self.rest[m] = tail;
             &mut head[c.start - at..]
         });
-        at = c.end;
-        (c, slices)
-    });
-    map_items(items, |(c, s)| f(c, s))
+        self.at = c.end;
+        slices
+    }
 }
 
 #[cfg(test)]

@@ -12,6 +12,7 @@ use crate::force::tension::{ClampModel, ClampPlacement, StrainTension, TensionMo
 use crate::force::{ForceField, WallFriction};
 use crate::geometry::{BarGeometry, GeometryError};
 use crate::math::{G, Real};
+use crate::models::tow2d::TowModel;
 use crate::neighbor::VerletList;
 use crate::numerics::{Numerics, NumericsInput, expected_contact_force};
 use crate::observables::{self, Balance, TensionStats};
@@ -72,7 +73,7 @@ pub struct SolverSpec {
     pub fire_matched_stage: Option<bool>,
     /// Gain of FIRE's coarse lateral preconditioner
     /// ([`crate::solver::coarse`]; 0: off); None: chosen by
-    /// [`crate::solver::coarse::gain_by_default`].
+    /// [`crate::models::tow2d::coarse::gain_by_default`].
     pub fire_coarse_gain: Option<Real>,
     /// Damped dynamics hands over to FIRE below this energy ratio
     /// ([`Relaxer::DampedThenFire`]); 0: off; None: chosen by
@@ -130,6 +131,66 @@ pub enum SimulationError {
     /// [`Simulation::stop`] was set during this stage (Ctrl-C).
     #[error("{stage}: interrupted at iteration {iteration}")]
     Interrupted { stage: String, iteration: u64 },
+}
+
+/// One stage of a protocol (docs/model.md §6.8): relax the tow from the
+/// state the previous stage left, at one height under one load, with one
+/// damping and stopping rule.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Stage {
+    /// How messages and progress displays name the stage.
+    pub label: String,
+    /// Height h, m.
+    pub height: Real,
+    /// Virtual damping as a fraction of the critical damping of the
+    /// lateral tension mode (damped dynamics; FIRE relaxes without it).
+    pub damping: Real,
+    /// The dead weight on both sides as a multiple of the case's weight.
+    pub weight_factor: Real,
+    /// The relaxer's stopping tolerance for this stage (energy ratio or
+    /// residual); None: the relaxer's own.
+    pub tolerance: Option<Real>,
+    /// A height of the results (false: a preparation, e.g. settling).
+    pub reported: bool,
+}
+
+/// A protocol: the stages of a run, in order (docs/model.md §6.8).
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Protocol {
+    /// The stages, in run order.
+    pub stages: Vec<Stage>,
+}
+
+impl Protocol {
+    /// The thesis's protocol (§4.2.5): settle at a small height with large
+    /// virtual damping, then every height of `spec` in order.
+    pub fn settle_then_heights(spec: &SimulationSpec) -> Self {
+        let s = &spec.solver;
+        let settle = Stage {
+            label: "settling".into(),
+            height: s.settle_height,
+            damping: s.settle_virtual_damping,
+            weight_factor: 1.0,
+            tolerance: None,
+            reported: false,
+        };
+        let heights = spec.heights.iter().map(|&h| Stage {
+            label: format!("height {} mm", h * 1e3),
+            height: h,
+            damping: s.virtual_damping,
+            weight_factor: 1.0,
+            tolerance: None,
+            reported: true,
+        });
+        Self {
+            stages: std::iter::once(settle).chain(heights).collect(),
+        }
+    }
+
+    /// The reported stages (the heights of the results), in order.
+    pub fn reported(&self) -> impl Iterator<Item = &Stage> {
+        self.stages.iter().filter(|s| s.reported)
+    }
 }
 
 /// The state a run continues from after a finished stage: the particle
@@ -220,6 +281,12 @@ pub struct Simulation {
     /// Set to true to stop the running stage at its next check (Ctrl-C):
     /// it then fails with [`SimulationError::Interrupted`].
     pub stop: Option<crate::solver::StopFlag>,
+    /// The stages of the run ([`Protocol::settle_then_heights`] unless
+    /// replaced before the first stage runs).
+    pub protocol: Protocol,
+    /// The weight factor of the last stage run (the loads of
+    /// [`Simulation::field`]).
+    weight_factor: Real,
 }
 
 impl Simulation {
@@ -324,7 +391,7 @@ impl Simulation {
                     )
                 }),
                 coarse_gain: s.fire_coarse_gain.unwrap_or_else(|| {
-                    crate::solver::coarse::gain_by_default(
+                    crate::models::tow2d::coarse::gain_by_default(
                         spec.particles,
                         // Polydisperse: any two radii differ.
                         particles.radius.iter().any(|&a| a != particles.radius[0]),
@@ -345,7 +412,10 @@ impl Simulation {
             }),
         };
         let list = VerletList::new(s.skin * mean_radius);
+        let protocol = Protocol::settle_then_heights(&spec);
         Ok(Self {
+            protocol,
+            weight_factor: 1.0,
             spec,
             numerics,
             particles,
@@ -363,12 +433,13 @@ impl Simulation {
         &self.relaxer
     }
 
-    /// Total tension T (one side), N.
+    /// Total tension T (one side) of the current stage's weight, N.
     pub fn total_tension(&self) -> Real {
-        self.spec.weight * G
+        self.spec.weight * self.weight_factor * G
     }
 
-    /// The force field at height `h` with virtual damping ratio `damping`.
+    /// The force field at height `h` with virtual damping ratio `damping`
+    /// under the current stage's weight.
     pub fn field(&self, h: Real, damping: Real) -> Result<ForceField, SimulationError> {
         let spec = &self.spec;
         let g = BarGeometry::new(spec.clamp_distance, spec.bar_radius, h)?;
@@ -408,13 +479,15 @@ impl Simulation {
         Ok(field)
     }
 
-    /// Relax at height `h` from the current state and measure the result.
-    pub fn relax_at(
-        &mut self,
-        h: Real,
-        damping: Real,
-        stage: &str,
-    ) -> Result<HeightResult, SimulationError> {
+    /// Run one stage from the current state and measure its result.
+    pub fn run_stage(&mut self, stage: &Stage) -> Result<HeightResult, SimulationError> {
+        let (h, damping) = (stage.height, stage.damping);
+        self.weight_factor = stage.weight_factor;
+        let relaxer = match stage.tolerance {
+            Some(t) => self.relaxer.with_tolerance(t),
+            None => self.relaxer.clone(),
+        };
+        let stage = stage.label.as_str();
         let started = Instant::now();
         let geometry = BarGeometry::new(self.spec.clamp_distance, self.spec.bar_radius, h)?;
         let mut field = self.field(h, damping)?;
@@ -434,13 +507,14 @@ impl Simulation {
             progress: self.progress.clone(),
             stop: self.stop.clone(),
         };
-        let outcome = self
-            .relaxer
-            .relax(&mut field, &mut self.particles, &mut self.list, &ctx)
-            .map_err(|source| SimulationError::Diverged {
-                stage: stage.to_string(),
-                source,
-            })?;
+        let mut tow = TowModel::new(&mut field, &mut self.particles, &mut self.list);
+        let outcome =
+            relaxer
+                .relax(&mut tow, &ctx)
+                .map_err(|source| SimulationError::Diverged {
+                    stage: stage.to_string(),
+                    source,
+                })?;
         if outcome.interrupted {
             return Err(SimulationError::Interrupted {
                 stage: stage.to_string(),
@@ -548,28 +622,35 @@ impl Simulation {
         Ok(())
     }
 
-    /// The settling stage (§4.2.5).
+    /// The protocol's first unreported stage (settling, §4.2.5).
     pub fn settle(&mut self) -> Result<HeightResult, SimulationError> {
-        let s = &self.spec.solver;
-        let r = self.relax_at(s.settle_height, s.settle_virtual_damping, "settling")?;
+        let stage = self
+            .protocol
+            .stages
+            .iter()
+            .find(|s| !s.reported)
+            .cloned()
+            .expect("the protocol settles first");
+        let r = self.run_stage(&stage)?;
         self.settled = Some(r.clone());
         Ok(r)
     }
 
-    /// Relax at the `k`-th requested height (from the current state).
+    /// Run the `k`-th reported stage (the `k`-th height, from the current state).
     pub fn run_height(&mut self, k: usize) -> Result<HeightResult, SimulationError> {
-        let h = self.spec.heights[k];
-        self.relax_at(
-            h,
-            self.spec.solver.virtual_damping,
-            &format!("height {} mm", h * 1e3),
-        )
+        let stage = self
+            .protocol
+            .reported()
+            .nth(k)
+            .cloned()
+            .expect("a reported stage of the protocol");
+        self.run_stage(&stage)
     }
 
     /// Settle, then run every height in order.
     pub fn run(&mut self) -> Result<Vec<HeightResult>, SimulationError> {
         self.settle()?;
-        (0..self.spec.heights.len())
+        (0..self.protocol.reported().count())
             .map(|k| self.run_height(k))
             .collect()
     }

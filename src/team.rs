@@ -1,5 +1,5 @@
 //! A persistent team of helper threads for the engine's per-step parallel
-//! regions (docs/performance.md, issue 4).
+//! regions (docs/performance.md).
 //!
 //! A rayon fork–join costs a few microseconds when the other worker has to
 //! be woken or has yielded its core to another process; a step at

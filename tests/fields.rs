@@ -1,4 +1,4 @@
-//! Continuum fields (MODEL.md §7, issue 6): hexagonal packings, static
+//! Continuum fields (MODEL.md §7): hexagonal packings, static
 //! balance on real equilibria, the coarse-graining identity, principal
 //! stresses.
 

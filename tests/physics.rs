@@ -7,6 +7,7 @@ use towspread::case::Case;
 use towspread::force::ForceField;
 use towspread::force::contact::{LinearSpringDashpot, NormalLaw};
 use towspread::force::tension::{ClampPlacement, TensionModel};
+use towspread::models::tow2d::TowModel;
 use towspread::neighbor::VerletList;
 use towspread::observables;
 use towspread::particles::Particles;
@@ -60,7 +61,7 @@ fn two_disk_impact_matches_contact_time_and_restitution() {
         let overlap = |p: &Particles| 2.0 - (p.x[1] - p.x[0]).abs();
         let mut prev = overlap(&p);
         for _ in 0..200_000 {
-            stepper.step(&mut field, &mut p, &mut list);
+            stepper.step(&mut TowModel::new(&mut field, &mut p, &mut list));
             t += dt;
             let now = overlap(&p);
             // Interpolate the crossing times of δ = 0.
@@ -176,7 +177,7 @@ fn overlaps_stay_near_the_target() {
 }
 
 /// The default case: spread grows with h and lies between 0.6× and 1.1×
-/// Wilson at every height (issue 2), with both solvers' states reported.
+/// Wilson at every height, with both solvers' states reported.
 #[test]
 fn default_case_grows_with_height_and_brackets_wilson() {
     let case = Case::default_case(&["output.history=false".into()]).unwrap();
@@ -227,7 +228,11 @@ fn thread_count_does_not_change_a_bit() {
             );
             field.compute(&mut sim.particles, &sim.list);
             for _ in 0..300 {
-                stepper.step(&mut field, &mut sim.particles, &mut sim.list);
+                stepper.step(&mut TowModel::new(
+                    &mut field,
+                    &mut sim.particles,
+                    &mut sim.list,
+                ));
             }
             let o = sim.particles.order_by_id();
             let x: Vec<f64> = o.iter().map(|&i| sim.particles.x[i]).collect();
@@ -396,11 +401,11 @@ fn bar_friction_holds_below_mu_n_and_slides_above() {
         // Settle onto the bar (the first steps, before the normal force
         // builds up, let it drift a little), then watch it.
         for _ in 0..10_000 {
-            stepper.step(&mut field, &mut p, &mut list);
+            stepper.step(&mut TowModel::new(&mut field, &mut p, &mut list));
         }
         let x0 = p.x[0];
         for _ in 0..10_000 {
-            stepper.step(&mut field, &mut p, &mut list);
+            stepper.step(&mut TowModel::new(&mut field, &mut p, &mut list));
         }
         (x0 / a, (p.x[0] - x0) / a)
     };
@@ -784,7 +789,10 @@ fn fire_holds_a_settled_cohesion_reference_and_checks_it_at_the_stop() {
             ..Fire::with_defaults(sim.numerics.time_step, 10.0, 1e-3, 400_000, 1.0)
         };
         let out = fire
-            .relax(&mut field, &mut sim.particles, &mut sim.list, &ctx)
+            .relax(
+                &mut TowModel::new(&mut field, &mut sim.particles, &mut sim.list),
+                &ctx,
+            )
             .unwrap();
         assert!(out.converged, "hold after {hold_after}: {out:?}");
         assert!(

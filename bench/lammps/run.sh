@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Side-by-side benchmark of towspread and LAMMPS on the same 2D tow model,
-# state, time step and number of steps (issue 4), plus a static-force
+# state, time step and number of steps, plus a static-force
 # cross-check. A benchmark only: nothing in `cargo test` needs LAMMPS.
 #
 # usage: bench/lammps/run.sh [N ...]          (default N: 3000)

@@ -34,6 +34,7 @@ use crate::force::ForceField;
 use crate::force::contact::NormalLaw;
 use crate::force::tension::TensionModel;
 use crate::math::Real;
+use crate::models::tow2d::TowModel;
 use crate::particles::Particles;
 use crate::simulation::Simulation;
 use crate::solver::DampedDynamics;
@@ -399,7 +400,11 @@ pub fn export(dir: &Path, n: usize, check_steps: u64) -> Result<ExportedFiles, E
     sim.list.rebuild(&mut sim.particles);
     field.compute(&mut sim.particles, &sim.list);
     for _ in 0..check_steps {
-        stepper.step(&mut field, &mut sim.particles, &mut sim.list);
+        stepper.step(&mut TowModel::new(
+            &mut field,
+            &mut sim.particles,
+            &mut sim.list,
+        ));
     }
     sim.list.rebuild(&mut sim.particles);
     let check_contacts = contacts(&sim.particles, &sim.list);

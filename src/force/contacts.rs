@@ -57,39 +57,26 @@ pub fn enumerate<L: NormalForce, W: NormalForce>(
     let n = p.len();
     assert_eq!(list.start().len(), n + 1, "neighbour list is out of date");
     let mut out = Vec::with_capacity(3 * n);
-    for i in 0..n {
-        let (xi, yi, ai) = (p.x[i], p.y[i], p.radius[i]);
-        for &j in list.row(i) {
-            let j = j as usize;
-            let dx = xi - p.x[j];
-            let dy = yi - p.y[j];
-            let r2 = dx * dx + dy * dy;
-            let reach = ai + p.radius[j];
-            if r2 < reach * reach {
-                // The same arithmetic as the pair loop, so the forces agree bit for bit.
-                let r = r2.sqrt();
-                let inv_r = 1.0 / r;
-                let (nx, ny) = (dx * inv_r, dy * inv_r);
-                let overlap = reach - r;
-                let approach = -((p.vx[i] - p.vx[j]) * nx + (p.vy[i] - p.vy[j]) * ny);
-                let f = contact.force(overlap, approach);
-                let normal = Vec2::new(nx, ny);
-                let branch = normal * -(ai - 0.5 * overlap);
-                let point = Vec2::new(xi, yi) + branch;
-                out.push(Contact {
-                    i,
-                    partner: Partner::Particle {
-                        j,
-                        branch: point - Vec2::new(p.x[j], p.y[j]),
-                    },
-                    force: Vec2::new(f * nx, f * ny),
-                    point,
-                    branch,
-                    overlap,
-                });
-            }
-        }
-    }
+    // The pair loop's geometry and law, so the forces agree bit for bit.
+    super::pairs::for_each_touching(p, list, |pair, t| {
+        let (i, j) = (pair.i, pair.j);
+        let approach = -((p.vx[i] - p.vx[j]) * t.nx + (p.vy[i] - p.vy[j]) * t.ny);
+        let f = contact.force(t.overlap, approach);
+        let normal = Vec2::new(t.nx, t.ny);
+        let branch = normal * -(p.radius[i] - 0.5 * t.overlap);
+        let point = Vec2::new(p.x[i], p.y[i]) + branch;
+        out.push(Contact {
+            i,
+            partner: Partner::Particle {
+                j,
+                branch: point - Vec2::new(p.x[j], p.y[j]),
+            },
+            force: Vec2::new(f * t.nx, f * t.ny),
+            point,
+            branch,
+            overlap: t.overlap,
+        });
+    });
     for i in 0..n {
         let overlap = p.radius[i] - p.y[i];
         if overlap > 0.0 {

@@ -4,6 +4,8 @@
 
 pub mod contact;
 pub mod contacts;
+pub mod history;
+pub mod pairs;
 pub mod tension;
 pub mod wall;
 
@@ -11,6 +13,7 @@ use crate::math::Real;
 use crate::neighbor::VerletList;
 use crate::parallel::{self, Acc};
 use crate::particles::Particles;
+use crate::solver::Finish;
 use contact::{NormalForce, NormalLaw};
 use tension::{ClampPlacement, TensionModel};
 
@@ -193,10 +196,10 @@ impl ForceField {
 
     /// Evaluate all forces into `p.fx`, `p.fy`. `list` must be up to date.
     pub fn compute(&mut self, p: &mut Particles, list: &VerletList) -> ForceTotals {
-        self.compute_then(p, list, |_, _, _, _, _, _| [0.0; 4]).0
+        self.compute_then(p, list, |_, _, _, _| [0.0; 4]).0
     }
 
-    /// Evaluate all forces, then call `finish(fx, fy, &mut vx, &mut vy,
+    /// Evaluate all forces, then call `finish(&[fx, fy], &mut [vx, vy],
     /// 1/m, m)` on every particle with its final force (an integrator's
     /// kick, a relaxer's sums) and combine what it returns
     /// ([`parallel::combine`]: three sums and a maximum).
@@ -212,7 +215,7 @@ impl ForceField {
         finish: F,
     ) -> (ForceTotals, Acc)
     where
-        F: Fn(Real, Real, &mut Real, &mut Real, Real, Real) -> Acc + Sync + Send,
+        F: Finish<2>,
     {
         self.evaluate(p, list, finish, true)
     }
@@ -222,7 +225,7 @@ impl ForceField {
     /// same forces, the same bits. Returns `finish`'s accumulators.
     pub fn compute_forces_then<F>(&mut self, p: &mut Particles, list: &VerletList, finish: F) -> Acc
     where
-        F: Fn(Real, Real, &mut Real, &mut Real, Real, Real) -> Acc + Sync + Send,
+        F: Finish<2>,
     {
         self.evaluate(p, list, finish, false).1
     }
@@ -235,7 +238,7 @@ impl ForceField {
         energy: bool,
     ) -> (ForceTotals, Acc)
     where
-        F: Fn(Real, Real, &mut Real, &mut Real, Real, Real) -> Acc + Sync + Send,
+        F: Finish<2>,
     {
         assert_eq!(
             list.start().len(),
@@ -316,7 +319,7 @@ impl ForceField {
         finish: &F,
     ) -> parallel::Parts<(Real, Acc)>
     where
-        F: Fn(Real, Real, &mut Real, &mut Real, Real, Real) -> Acc + Sync + Send,
+        F: Finish<2>,
     {
         match pull {
             PULL_STORED => {
@@ -345,7 +348,7 @@ impl ForceField {
         finish: &F,
     ) -> parallel::Parts<(Real, Acc)>
     where
-        F: Fn(Real, Real, &mut Real, &mut Real, Real, Real) -> Acc + Sync + Send,
+        F: Finish<2>,
     {
         let chunks = list.chunks();
         let local = &self.local;
@@ -435,10 +438,10 @@ impl ForceField {
                 }
                 fx[l] = fxk;
                 fy[l] = fyk;
-                acc = parallel::combine(
-                    acc,
-                    finish(fxk, fyk, &mut vx[l], &mut vy[l], inv_mass[l], mass[l]),
-                );
+                let mut v = [vx[l], vy[l]];
+                let done = finish(&[fxk, fyk], &mut v, inv_mass[l], mass[l]);
+                [vx[l], vy[l]] = v;
+                acc = parallel::combine(acc, done);
             }
             (energy, acc)
         })
@@ -496,16 +499,14 @@ impl ForceField {
         };
         let attraction = self.cohesion.attraction();
         let mut e = Energy::default();
-        for i in 0..p.len() {
-            for &j in list.row(i) {
-                let j = j as usize;
-                let r = (p.x[i] - p.x[j]).hypot(p.y[i] - p.y[j]);
-                let overlap = p.radius[i] + p.radius[j] - r;
-                if overlap > 0.0 {
-                    e.elastic += contact.energy(overlap);
-                    e.cohesion -= attraction * overlap;
-                }
+        pairs::for_each_listed(p, list, |pair| {
+            let overlap = pair.overlap_hypot();
+            if overlap > 0.0 {
+                e.elastic += contact.energy(overlap);
+                e.cohesion -= attraction * overlap;
             }
+        });
+        for i in 0..p.len() {
             if let Some((_, stored)) = wall::bar_force(&wall, p.y[i], 0.0, p.radius[i]) {
                 e.elastic += stored;
             }
@@ -540,27 +541,22 @@ impl ForceField {
         let mean_a = p.radius.iter().sum::<Real>() / p.len() as Real;
         let reach2 = (6.0 * mean_a).powi(2);
         let (mut sum, mut count) = (0.0, 0usize);
-        for i in 0..p.len() {
-            for &j in list.row(i) {
-                let j = j as usize;
-                let (dx, dy) = (p.x[i] - p.x[j], p.y[i] - p.y[j]);
-                let r = dx.hypot(dy);
-                let overlap = p.radius[i] + p.radius[j] - r;
-                if overlap <= 0.0 {
-                    continue;
-                }
-                // Contact point: on the line of centres, a_i − δ/2 from i.
-                let t = (p.radius[i] - 0.5 * overlap) / r;
-                let (cx, cy) = (p.x[i] - t * dx, p.y[i] - t * dy);
-                if (cx - centre_x).powi(2) + cy * cy <= reach2 {
-                    let elastic = match self.contact {
-                        NormalLaw::LinearSpringDashpot(l) => l.force(overlap, 0.0),
-                    };
-                    sum += elastic;
-                    count += 1;
-                }
+        let NormalLaw::LinearSpringDashpot(law) = self.contact;
+        pairs::for_each_listed(p, list, |pair| {
+            let i = pair.i;
+            let r = pair.dx.hypot(pair.dy);
+            let overlap = pair.reach - r;
+            if overlap <= 0.0 {
+                return;
             }
-        }
+            // Contact point: on the line of centres, a_i − δ/2 from i.
+            let t = (p.radius[i] - 0.5 * overlap) / r;
+            let (cx, cy) = (p.x[i] - t * pair.dx, p.y[i] - t * pair.dy);
+            if (cx - centre_x).powi(2) + cy * cy <= reach2 {
+                sum += law.force(overlap, 0.0);
+                count += 1;
+            }
+        });
         let old = self.cohesion.reference_force;
         let new = if count > 0 {
             (sum / count as Real / (1.0 + self.cohesion.factor)).max(0.0)
@@ -785,10 +781,8 @@ fn pair_rows<L: NormalForce, const ENERGY: bool>(
     }
 }
 
-/// The kernel itself, without bounds checks: the list was built for these
-/// particles (`start.len() == N + 1`, rows increasing to `nbr.len()`,
-/// every neighbour `i < j < N` — [`VerletList`] keeps these, its fields
-/// are private) and every neighbour of `rows` is below `reach` (a chunk's
+/// The kernel itself, a [`pairs::PairVisitor`] without bounds checks on
+/// the buffers: every neighbour of `rows` is below `reach` (a chunk's
 /// reach, computed from its rows when the list was built, or N), which
 /// the buffers must cover: checked once here instead of at every access.
 #[allow(clippy::too_many_arguments)]
@@ -809,58 +803,87 @@ fn pair_kernel<L: NormalForce, const COUNT: bool, const ENERGY: bool>(
     assert!(reach >= rows.end);
     assert!(reach <= n && reach - offset <= fx.len() && reach - offset <= fy.len());
     assert!(!COUNT || reach - offset <= contacts.len());
-    let (x, y, vx, vy, a) = (&p.x[..n], &p.y[..n], &p.vx[..n], &p.vy[..n], &p.radius[..n]);
-    let mut energy = 0.0;
-    for i in rows {
-        // SAFETY: i < rows.end ≤ n; start has n + 1 increasing entries
-        // ending at nbr.len() (the list's invariant); every j read from
-        // these rows is < reach ≤ n (the chunk's reach, or j < n) and
-        // j − offset < the buffer lengths (asserted above); i − offset <
-        // reach − offset likewise.
+    let mut kernel = PairKernel::<L, COUNT, ENERGY> {
+        law,
+        vx: &p.vx[..n],
+        vy: &p.vy[..n],
+        offset,
+        fx,
+        fy,
+        contacts,
+        vi: (0.0, 0.0),
+        fi: (0.0, 0.0),
+        energy: 0.0,
+    };
+    pairs::visit_pairs(p, list, rows, 0.0, &mut kernel);
+    kernel.energy
+}
+
+/// The pair forces of [`pair_kernel`]: per row the velocity of i and the
+/// force on it accumulated, each pair's force added equal and opposite.
+struct PairKernel<'a, L, const COUNT: bool, const ENERGY: bool> {
+    law: &'a L,
+    vx: &'a [Real],
+    vy: &'a [Real],
+    offset: usize,
+    fx: &'a mut [Real],
+    fy: &'a mut [Real],
+    contacts: &'a mut [u32],
+    /// Velocity of the row's particle.
+    vi: (Real, Real),
+    /// Force on the row's particle so far.
+    fi: (Real, Real),
+    energy: Real,
+}
+
+impl<L: NormalForce, const COUNT: bool, const ENERGY: bool> pairs::PairVisitor
+    for PairKernel<'_, L, COUNT, ENERGY>
+{
+    #[inline(always)]
+    fn begin_row(&mut self, i: usize) {
+        // SAFETY: i < n (a row of the walk), the velocity slices have n entries.
         unsafe {
-            let (xi, yi, vxi, vyi, ai) = (
-                *x.get_unchecked(i),
-                *y.get_unchecked(i),
-                *vx.get_unchecked(i),
-                *vy.get_unchecked(i),
-                *a.get_unchecked(i),
-            );
-            let (mut fxi, mut fyi) = (0.0, 0.0);
-            let s = *list.start().get_unchecked(i) as usize;
-            let e = *list.start().get_unchecked(i + 1) as usize;
-            for &j in list.nbr().get_unchecked(s..e) {
-                let j = j as usize;
-                let dx = xi - *x.get_unchecked(j);
-                let dy = yi - *y.get_unchecked(j);
-                let r2 = dx * dx + dy * dy;
-                let reach = ai + *a.get_unchecked(j);
-                if r2 < reach * reach {
-                    let r = r2.sqrt();
-                    let inv_r = 1.0 / r;
-                    let (nx, ny) = (dx * inv_r, dy * inv_r);
-                    let overlap = reach - r;
-                    let approach =
-                        -((vxi - *vx.get_unchecked(j)) * nx + (vyi - *vy.get_unchecked(j)) * ny);
-                    let f = law.force(overlap, approach);
-                    let (cx, cy) = (f * nx, f * ny);
-                    fxi += cx;
-                    fyi += cy;
-                    *fx.get_unchecked_mut(j - offset) -= cx;
-                    *fy.get_unchecked_mut(j - offset) -= cy;
-                    if ENERGY {
-                        energy += law.energy(overlap);
-                    }
-                    if COUNT {
-                        *contacts.get_unchecked_mut(i - offset) += 1;
-                        *contacts.get_unchecked_mut(j - offset) += 1;
-                    }
-                }
+            self.vi = (*self.vx.get_unchecked(i), *self.vy.get_unchecked(i));
+        }
+        self.fi = (0.0, 0.0);
+    }
+
+    #[inline(always)]
+    fn pair(&mut self, pair: &pairs::Pair) {
+        if !pair.touching() {
+            return;
+        }
+        let (i, j) = (pair.i, pair.j);
+        let t = pair.touch();
+        // SAFETY: j < reach ≤ n and j − offset, i − offset < reach − offset
+        // ≤ the buffer lengths (asserted in `pair_kernel`).
+        unsafe {
+            let approach = -((self.vi.0 - *self.vx.get_unchecked(j)) * t.nx
+                + (self.vi.1 - *self.vy.get_unchecked(j)) * t.ny);
+            let f = self.law.force(t.overlap, approach);
+            let (cx, cy) = (f * t.nx, f * t.ny);
+            self.fi.0 += cx;
+            self.fi.1 += cy;
+            *self.fx.get_unchecked_mut(j - self.offset) -= cx;
+            *self.fy.get_unchecked_mut(j - self.offset) -= cy;
+            if ENERGY {
+                self.energy += self.law.energy(t.overlap);
             }
-            *fx.get_unchecked_mut(i - offset) += fxi;
-            *fy.get_unchecked_mut(i - offset) += fyi;
+            if COUNT {
+                *self.contacts.get_unchecked_mut(i - self.offset) += 1;
+                *self.contacts.get_unchecked_mut(j - self.offset) += 1;
+            }
         }
     }
-    energy
+
+    #[inline(always)]
+    fn end_row(&mut self, i: usize) {
+        // SAFETY: as in `pair`.
+        unsafe {
+            *self.fx.get_unchecked_mut(i - self.offset) += self.fi.0;
+            *self.fy.get_unchecked_mut(i - self.offset) += self.fi.1;
+        }
+    }
 }
 
 #[cfg(test)]

@@ -2,14 +2,12 @@
 //! stopped when the kinetic/potential energy ratio averaged over the last
 //! `window` steps falls below `energy_tolerance` (MODEL.md §6).
 
+use super::model::dot;
 use super::{
-    Divergence, EnergyWatch, REFRESH_EVERY, REFRESH_SETTLED, RelaxContext, RelaxOutcome,
+    Divergence, EnergyWatch, Model, REFRESH_EVERY, REFRESH_SETTLED, RelaxContext, RelaxOutcome,
     kick_drift, periodic,
 };
-use crate::force::ForceField;
 use crate::math::Real;
-use crate::neighbor::VerletList;
-use crate::particles::Particles;
 
 /// From this many particles damped dynamics hands over to FIRE by default
 /// ([`fire_finish_by_default`]).
@@ -53,33 +51,28 @@ pub struct DampedDynamics {
 impl DampedDynamics {
     /// One velocity-Verlet step; returns (kinetic, potential) energy after it.
     /// The damping force uses the half-step velocity.
-    pub fn step(
-        &self,
-        field: &mut ForceField,
-        p: &mut Particles,
-        list: &mut VerletList,
-    ) -> (Real, Real) {
+    pub fn step<M: Model<D>, const D: usize>(&self, model: &mut M) -> (Real, Real) {
         let dt = self.time_step;
         let half = 0.5 * dt;
-        kick_drift(p, list, half, dt);
-        let (totals, acc) = field.compute_then(p, list, |fx, fy, vx, vy, inv_m, m| {
-            *vx += half * fx * inv_m;
-            *vy += half * fy * inv_m;
-            [m * (*vx * *vx + *vy * *vy), 0.0, 0.0, 0.0]
+        kick_drift(model, half, dt);
+        let (potential, acc) = model.forces_then(true, |f, v, inv_m, m| {
+            for k in 0..D {
+                v[k] += half * f[k] * inv_m;
+            }
+            [m * dot(v, v), 0.0, 0.0, 0.0]
         });
-        (0.5 * acc[0], totals.potential)
+        (0.5 * acc[0], potential)
     }
 
-    pub fn relax(
+    /// Relax `model` from its current state (see the module's docs).
+    pub fn relax<M: Model<D>, const D: usize>(
         &self,
-        field: &mut ForceField,
-        p: &mut Particles,
-        list: &mut VerletList,
+        model: &mut M,
         ctx: &RelaxContext,
     ) -> Result<RelaxOutcome, Divergence> {
-        list.update(p);
-        field.refresh(p, list);
-        field.compute(p, list);
+        model.update_neighbours();
+        model.refresh();
+        model.forces_then(true, |_, _, _, _| [0.0; 4]);
         let mut watch = EnergyWatch::default();
         let mut last_change: Real = 0.0;
         let window = self.window.max(1) as usize;
@@ -88,7 +81,7 @@ impl DampedDynamics {
         let mut out = RelaxOutcome::default();
         let mut average = Real::INFINITY;
         for step in 1..=self.max_steps {
-            let (kinetic, potential) = self.step(field, p, list);
+            let (kinetic, potential) = self.step(model);
             let ratio = if potential > 0.0 {
                 (kinetic / potential).min(1e30)
             } else {
@@ -103,9 +96,9 @@ impl DampedDynamics {
             }
             out.iterations = step;
             if step % REFRESH_EVERY == 0 {
-                last_change = field.refresh(p, list);
+                last_change = model.refresh();
             }
-            if periodic(ctx, field, p, list, step, &mut watch, ratio, &mut out)? {
+            if periodic(ctx, model, step, &mut watch, ratio, &mut out)? {
                 break;
             }
             if step as usize >= window {
@@ -119,8 +112,7 @@ impl DampedDynamics {
                 hook.tick(step, if average.is_finite() { average } else { ratio });
             }
         }
-        ctx.guard
-            .check(field, p, list, out.iterations, &mut watch)?;
+        ctx.guard.check(model, out.iterations, &mut watch)?;
         out.stop_measure = average;
         out.energy_peak = watch.peak;
         Ok(out)

@@ -30,23 +30,20 @@
 //! itself and the pile grows; a strain-tension pile at N = 3000 then
 //! slides apart by about two radii on each side, the slowest motion there
 //! is, for tens of thousands of iterations. A second soft stage with each
-//! particle's contact radius padded ([`matched_pads`]) has the real
+//! particle's contact radius padded ([`Model::match_soft_contacts`]; the tow's pads: `models::tow2d::matched_pads`) has the real
 //! centre distances at the soft forces, so that growth happens at the
 //! soft stage's pace and the real stage has a third of the slide left
 //! (docs/performance.md: 5–13 % fewer iterations at N = 3000, none at
 //! N = 500; each iteration ~5 % dearer, so 1–5 % less time). The strain
 //! model keeps the real cross-sections
-//! ([`ForceField::set_filament_radii`]) and the radii are restored exactly.
+//! (`ForceField::set_filament_radii`) and the radii are restored exactly.
 
-use super::coarse::LateralCoarse;
+use super::model::dot;
 use super::{
-    Divergence, EnergyWatch, REFRESH_EVERY, REFRESH_SETTLED, RelaxContext, RelaxOutcome, periodic,
-    residual, update_drift,
+    Divergence, Dofs, EnergyWatch, Model, REFRESH_EVERY, REFRESH_SETTLED, RelaxContext,
+    RelaxOutcome, periodic, residual, stop, update_drift,
 };
-use crate::force::ForceField;
 use crate::math::Real;
-use crate::neighbor::VerletList;
-use crate::particles::Particles;
 
 /// The soft-start factor a run with cohesion factor `cohesion` uses:
 /// `requested`, or one stage with cohesion (module docs).
@@ -104,9 +101,9 @@ pub struct Fire {
     /// the real stiffness). Not used with cohesion (module docs).
     pub soft_start: Real,
     /// After the soft stage, a soft stage with matched contact radii
-    /// ([`matched_pads`]) before the real stiffness (module docs).
+    /// ([`Model::match_soft_contacts`]) before the real stiffness (module docs).
     pub matched_stage: bool,
-    /// Gain g of the coarse lateral preconditioner ([`super::coarse`]);
+    /// Gain g of the coarse lateral preconditioner ([`Model::start_preconditioner`]; the tow's: `models::tow2d::coarse`);
     /// 0: off.
     pub coarse_gain: Real,
     /// Iterations of a stage after which a settled cohesion reference F_a
@@ -156,48 +153,44 @@ impl Fire {
         }
     }
 
-    /// `field` must be conservative (see [`ForceField::without_dissipation`]).
+    /// `model`'s dissipation must be off (see [`Model::set_dissipation`]).
     ///
     /// With a soft start: the contacts `soft_start` times softer, then
     /// (with [`Fire::matched_stage`]) the same soft contacts with every
-    /// particle's contact radius padded so that the soft equilibrium has
-    /// the real stiffness's centre distances ([`matched_pads`]), then the
-    /// real contacts.
-    pub fn relax(
+    /// body's contact size padded so that the soft equilibrium has the
+    /// real stiffness's centre distances ([`Model::match_soft_contacts`]),
+    /// then the real contacts.
+    pub fn relax<M: Model<D>, const D: usize>(
         &self,
-        field: &mut ForceField,
-        p: &mut Particles,
-        list: &mut VerletList,
+        model: &mut M,
         ctx: &RelaxContext,
     ) -> Result<RelaxOutcome, Divergence> {
-        if soft_start_with(self.soft_start, field.cohesion.factor) <= 1.0 {
-            return self.relax_from(field, p, list, ctx, 0);
+        if self.soft_start <= 1.0 || !model.allows_soft_start() {
+            return self.relax_from(model, ctx, 0);
         }
         let soft_fire = self.for_softer_contacts(self.soft_start);
-        let mut soft = field.with_softer_contacts(self.soft_start);
-        let mut done = soft_fire.relax_from(&mut soft, p, list, ctx, 0)?;
-        if !done.interrupted && self.matched_stage {
-            list.update(p);
-            let pads = matched_pads(p, list, self.soft_start);
-            let radii = p.radii_by_id();
-            for (a, pad) in p.radius.iter_mut().zip(&pads) {
-                *a += pad;
+        model.soften(self.soft_start);
+        let mut done = match soft_fire.relax_from(model, ctx, 0) {
+            Ok(done) => done,
+            Err(e) => {
+                model.harden();
+                return Err(e);
             }
-            soft.set_filament_radii(Some(radii.clone()));
-            list.rebuild(p);
-            let matched = soft_fire.relax_from(&mut soft, p, list, ctx, done.iterations);
-            // The real radii again (exactly), whatever the stage's outcome.
-            p.set_radii_by_id(&radii);
-            soft.set_filament_radii(None);
-            list.rebuild(p);
+        };
+        if !done.interrupted && self.matched_stage {
+            model.update_neighbours();
+            model.match_soft_contacts(self.soft_start);
+            let matched = soft_fire.relax_from(model, ctx, done.iterations);
+            // The real sizes again (exactly), whatever the stage's outcome.
+            model.harden();
             done = done.followed_by(matched?);
+        } else {
+            model.harden();
         }
-        field.cohesion = soft.cohesion;
-        field.extension = soft.extension;
         if done.interrupted {
             return Ok(done);
         }
-        let real = self.relax_from(field, p, list, ctx, done.iterations)?;
+        let real = self.relax_from(model, ctx, done.iterations)?;
         Ok(done.followed_by(real))
     }
 
@@ -218,53 +211,76 @@ impl Fire {
     /// display and the diagnoses count on) within [`Fire::max_steps`] in
     /// all: each stage of [`Fire::relax`] and the finish of
     /// [`super::Relaxer::DampedThenFire`].
-    pub fn relax_from(
+    pub fn relax_from<M: Model<D>, const D: usize>(
         &self,
-        field: &mut ForceField,
-        p: &mut Particles,
-        list: &mut VerletList,
+        model: &mut M,
         ctx: &RelaxContext,
         offset: u64,
     ) -> Result<RelaxOutcome, Divergence> {
         let budget = self.max_steps.saturating_sub(offset);
-        let n = p.len();
-        p.stop();
-        list.update(p);
-        field.refresh(p, list);
-        if let Some(f) = field.wall_friction.as_mut() {
-            f.time_step = self.time_step;
-        }
-        // F·v, Σ |F|² and max |F|² of the current forces, from the force
-        // pass itself (summed in the order the kick pass would use).
-        let power_and_worst =
-            |fx: Real, fy: Real, vx: &mut Real, vy: &mut Real, _: Real, _: Real| {
-                let f2 = fx * fx + fy * fy;
-                [fx * *vx + fy * *vy, f2, 0.0, f2]
-            };
-        let mut acc = field.compute_forces_then(p, list, power_and_worst);
+        stop(model);
+        model.update_neighbours();
+        model.refresh();
+        model.set_time_step(self.time_step);
+        let mut acc = model.forces_then(false, power_and_worst::<D>).1;
         let mut watch = EnergyWatch::default();
+        let mut out = RelaxOutcome::default();
+        let mut measure = residual(model, ctx.reference_load);
+        let preconditioned = self.coarse_gain > 0.0 && model.start_preconditioner(self.coarse_gain);
+        let result = self.iterate(
+            model,
+            ctx,
+            offset,
+            budget,
+            preconditioned,
+            &mut acc,
+            &mut watch,
+            &mut out,
+            &mut measure,
+        );
+        if preconditioned {
+            model.stop_preconditioner();
+        }
+        result?;
+        stop(model);
+        out.stop_measure = measure;
+        out.energy_peak = watch.peak;
+        Ok(out)
+    }
+
+    /// The iterations of [`Fire::relax_from`] and its final check.
+    #[allow(clippy::too_many_arguments)]
+    fn iterate<M: Model<D>, const D: usize>(
+        &self,
+        model: &mut M,
+        ctx: &RelaxContext,
+        offset: u64,
+        budget: u64,
+        preconditioned: bool,
+        acc: &mut crate::parallel::Acc,
+        watch: &mut EnergyWatch<M::WatchMemory>,
+        out: &mut RelaxOutcome,
+        measure: &mut Real,
+    ) -> Result<(), Divergence> {
         let mut dt = self.time_step;
         let mut alpha = self.alpha_start;
         let (mut downhill, mut uphill) = (0u64, 0u64);
-        let mut out = RelaxOutcome::default();
         let tol2 = (self.force_tolerance * ctx.reference_load).powi(2);
-        let mut measure = residual(p, ctx.reference_load);
-        let mut coarse = (self.coarse_gain > 0.0).then(|| LateralCoarse::new(self.coarse_gain));
         let mut settled_reference = false;
         for it in offset + 1..=offset + budget {
             let (power, worst) = (acc[0], acc[3]);
-            measure = worst.sqrt() / ctx.reference_load;
+            *measure = worst.sqrt() / ctx.reference_load;
             if worst < tol2 {
                 // Converged, unless refreshing F_a moves the target: then
                 // the forces of the refreshed field must pass the test too
                 // (and a held F_a follows the pile again).
-                if field.refresh(p, list) == 0.0 {
+                if model.refresh() == 0.0 {
                     out.converged = true;
                     break;
                 }
                 settled_reference = false;
-                acc = field.compute_forces_then(p, list, power_and_worst);
-                if residual(p, ctx.reference_load) < self.force_tolerance {
+                *acc = model.forces_then(false, power_and_worst::<D>).1;
+                if residual(model, ctx.reference_load) < self.force_tolerance {
                     out.converged = true;
                     break;
                 }
@@ -288,20 +304,15 @@ impl Fire {
                     dt = (dt * self.shrink).max(self.min_time_step);
                     alpha = self.alpha_start;
                 }
-                for i in 0..n {
-                    p.x[i] -= 0.5 * dt * p.vx[i];
-                    p.y[i] -= 0.5 * dt * p.vy[i];
-                }
-                p.stop();
+                step_back(model, 0.5 * dt);
+                stop(model);
             }
             // Semi-implicit Euler with FIRE mixing: kick, norms, mix, drift.
             // The norms are those of the metric: |v|²_M and |M⁻¹F|²_M.
-            let (v2, f2) = match coarse.as_mut() {
-                Some(coarse) => {
-                    coarse.refresh(field, p, list, it);
-                    coarse.kick(p, list, dt)
-                }
-                None => (plain_kick(p, list, dt), acc[1]),
+            let (v2, f2) = if preconditioned {
+                model.preconditioned_kick(dt, it)
+            } else {
+                (plain_kick(model, dt), acc[1])
             };
             let mix = if f2 > 0.0 {
                 alpha * (v2 / f2).sqrt()
@@ -310,96 +321,92 @@ impl Fire {
             };
             let keep = 1.0 - alpha;
             // Mix and drift in one pass (the same operations as two). The
-            // coarse kick left m M⁻¹F in p.fx.
-            if coarse.is_some() {
-                update_drift(p, list, dt, |v, f, inv_m| keep * v + mix * f * inv_m);
+            // preconditioned kick left m M⁻¹F in the forces.
+            if preconditioned {
+                update_drift(model, dt, |v, f, inv_m| keep * v + mix * f * inv_m);
             } else {
-                update_drift(p, list, dt, |v, f, _| keep * v + mix * f);
+                update_drift(model, dt, |v, f, _| keep * v + mix * f);
             }
             // F_a follows the pile; in a long stage it is held once a
             // refresh moves it by less than REFRESH_SETTLED (a cohesive
             // pile chasing a target that moves every REFRESH_EVERY
             // iterations can cycle for ever), and checked again at the stop.
             if !settled_reference && (it - offset).is_multiple_of(REFRESH_EVERY) {
-                let change = field.refresh(p, list);
+                let change = model.refresh();
                 settled_reference =
                     it - offset >= self.hold_reference_after && change < REFRESH_SETTLED;
             }
-            if let Some(f) = field.wall_friction.as_mut() {
-                f.time_step = dt;
+            model.set_time_step(dt);
+            *acc = model.forces_then(false, power_and_worst::<D>).1;
+            if preconditioned && it.is_multiple_of(ctx.guard.every) {
+                watch.kinetic = model.metric_kinetic_energy();
             }
-            acc = field.compute_forces_then(p, list, power_and_worst);
-            if let Some(coarse) = coarse.as_mut()
-                && it.is_multiple_of(ctx.guard.every)
-            {
-                watch.kinetic = Some(coarse.metric_kinetic_energy(p));
-            }
-            let stop = periodic(ctx, field, p, list, it, &mut watch, Real::NAN, &mut out);
+            let stop = periodic(ctx, model, it, watch, Real::NAN, out);
             if stop.map_err(|e| self.with_coarse_hint(e))? {
                 break;
             }
             if let Some(hook) = &ctx.progress {
-                hook.tick(it, measure);
+                hook.tick(it, *measure);
             }
         }
-        if let Some(coarse) = coarse.as_mut() {
-            watch.kinetic = Some(coarse.metric_kinetic_energy(p));
+        if preconditioned {
+            watch.kinetic = model.metric_kinetic_energy();
         }
         ctx.guard
-            .check(field, p, list, offset + out.iterations, &mut watch)
-            .map_err(|e| self.with_coarse_hint(e))?;
-        p.stop();
-        out.stop_measure = measure;
-        out.energy_peak = watch.peak;
-        Ok(out)
+            .check(model, offset + out.iterations, watch)
+            .map_err(|e| self.with_coarse_hint(e))
+    }
+}
+
+/// F·v, Σ |F|² and max |F|² of the current forces, from the force pass
+/// itself (summed in the order the kick pass would use).
+fn power_and_worst<const D: usize>(
+    f: &[Real; D],
+    v: &mut [Real; D],
+    _: Real,
+    _: Real,
+) -> crate::parallel::Acc {
+    let f2 = dot(f, f);
+    [dot(f, v), f2, 0.0, f2]
+}
+
+/// FIRE's step back after an uphill step: `x −= back · v`.
+fn step_back<M: Model<D>, const D: usize>(model: &mut M, back: Real) {
+    let Dofs { x, v, .. } = model.dofs();
+    for (x, v) in x.into_iter().zip(v) {
+        for (x, v) in x.iter_mut().zip(v.iter()) {
+            *x -= back * *v;
+        }
     }
 }
 
 /// FIRE's kick `v += Δt F/m`; returns `Σ |v|²` after it.
-fn plain_kick(p: &mut Particles, list: &VerletList, dt: Real) -> Real {
-    let (fx, fy, inv_m) = (&p.fx, &p.fy, &p.inv_mass);
-    let norms =
-        crate::parallel::for_chunks(list.chunks(), [&mut p.vx, &mut p.vy], |c, [vx, vy]| {
-            let mut v2 = 0.0;
-            let r = c.start..c.end;
-            let (fx, fy, inv_m) = (&fx[r.clone()], &fy[r.clone()], &inv_m[r]);
-            let (vx, vy) = (&mut vx[..c.len()], &mut vy[..c.len()]);
-            for l in 0..c.len() {
-                vx[l] += dt * fx[l] * inv_m[l];
-                vy[l] += dt * fy[l] * inv_m[l];
-                v2 += vx[l] * vx[l] + vy[l] * vy[l];
+fn plain_kick<M: Model<D>, const D: usize>(model: &mut M, dt: Real) -> Real {
+    let Dofs {
+        v,
+        f,
+        inv_mass,
+        chunks,
+        ..
+    } = model.dofs();
+    let f: [&[Real]; D] = f.map(|f| &*f);
+    let norms = crate::parallel::for_chunks(chunks, v, |c, v| {
+        let mut v2 = 0.0;
+        let r = c.start..c.end;
+        let inv_m = &inv_mass[r.clone()];
+        let f: [&[Real]; D] = std::array::from_fn(|k| &f[k][r.clone()]);
+        let v = v.map(|v| &mut v[..c.len()]);
+        for l in 0..c.len() {
+            let mut s = 0.0;
+            for k in 0..D {
+                v[k][l] += dt * f[k][l] * inv_m[l];
+                s += v[k][l] * v[k][l];
             }
-            [v2, 0.0, 0.0, 0.0]
-        });
-    crate::parallel::combine_all(&norms)[0]
-}
-
-/// Per particle (storage order), the pad of its contact radius that gives
-/// the contacts `factor` times softer the centre distances of the real
-/// ones at the current (soft) forces: a contact with soft overlap δ
-/// closes to δ/`factor` at the real stiffness, so the pair wants
-/// (1 − 1/`factor`) δ shared by its two particles, a bar contact the whole
-/// (1 − 1/`factor`) δ for its particle; each particle takes the mean of
-/// what its contacts want (0 without contacts). `list` must be up to date.
-pub fn matched_pads(p: &Particles, list: &VerletList, factor: Real) -> Vec<Real> {
-    let n = p.len();
-    let closing = 1.0 - 1.0 / factor;
-    let (mut want, mut count) = (vec![0.0; n], vec![0u32; n]);
-    let mut add = |k: usize, pad: Real| {
-        want[k] += pad;
-        count[k] += 1;
-    };
-    crate::observables::for_each_overlap(p, list, |i, j, overlap| match j {
-        Some(j) => {
-            add(i, 0.5 * closing * overlap);
-            add(j, 0.5 * closing * overlap);
+            v2 += s;
         }
-        None => add(i, closing * overlap),
+        [v2, 0.0, 0.0, 0.0]
     });
-    want.iter()
-        .zip(&count)
-        .map(|(&w, &c)| if c > 0 { w / c as Real } else { 0.0 })
-        .collect()
+    crate::parallel::combine_all(&norms)[0]
 }
 
 #[cfg(test)]
@@ -423,51 +430,5 @@ mod tests {
             "{}",
             hinted.hint
         );
-    }
-
-    /// Two disks of radius a touching with overlap δ, both `bar` into the
-    /// bar (none when negative), a third far away.
-    fn three(a: Real, overlap: Real, bar: Real) -> (Particles, VerletList) {
-        let y0 = a - bar;
-        let mut p = Particles::new(
-            vec![0.0, 2.0 * a - overlap, 40.0 * a],
-            vec![y0, y0, 10.0 * a],
-            vec![a; 3],
-            vec![1.0; 3],
-        );
-        let mut list = VerletList::new(0.3 * a);
-        list.rebuild(&mut p);
-        (p, list)
-    }
-
-    #[test]
-    fn matched_pads_give_the_soft_contacts_the_real_centre_distances() {
-        let (a, overlap, factor) = (4e-6, 2e-8, 8.0);
-        let closing = 1.0 - 1.0 / factor;
-        // Pair only: each disk takes half of (1 − 1/f) δ, so the padded
-        // soft contact (the same force, so the same overlap δ) sits at the
-        // real contact's centre distance 2a − δ/f.
-        let (p, list) = three(a, overlap, -1e-7);
-        let pads = matched_pads(&p, &list, factor);
-        let by_id = |id: u32| pads[p.id.iter().position(|&k| k == id).unwrap()];
-        assert!((by_id(0) - 0.5 * closing * overlap).abs() < 1e-12 * overlap);
-        assert!((by_id(1) - 0.5 * closing * overlap).abs() < 1e-12 * overlap);
-        assert_eq!(by_id(2), 0.0);
-        let padded = 2.0 * a + by_id(0) + by_id(1) - overlap;
-        let real = 2.0 * a - overlap / factor;
-        assert!((padded - real).abs() < 1e-9 * overlap);
-        // On the bar as well: each disk's pad is the mean of the pair's
-        // half share and the bar's whole share.
-        let bar = 3e-8;
-        let (p, list) = three(a, overlap, bar);
-        let pads = matched_pads(&p, &list, factor);
-        let first = pads[p.id.iter().position(|&k| k == 0).unwrap()];
-        let expected = 0.5 * (0.5 * closing * overlap + closing * bar);
-        assert!(
-            (first - expected).abs() < 1e-9 * expected,
-            "{first} vs {expected}"
-        );
-        // One stage's factor: nothing to match.
-        assert!(matched_pads(&p, &list, 1.0).iter().all(|&x| x == 0.0));
     }
 }

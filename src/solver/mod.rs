@@ -1,19 +1,17 @@
-//! Relaxers that bring the tow to static equilibrium (MODEL.md §6): damped
+//! Relaxers that bring a model to static equilibrium (MODEL.md §6): damped
 //! dynamics (the thesis's protocol) and FIRE 2.0. Both share the
-//! divergence guard and the history they record.
+//! divergence guard and the history they record, and know a model only
+//! through the [`Model`] trait.
 
-pub mod coarse;
 pub mod damped;
 pub mod fire;
+pub mod model;
 
-use crate::force::ForceField;
 use crate::math::Real;
-use crate::neighbor::VerletList;
-use crate::observables;
-use crate::particles::Particles;
 
 pub use damped::DampedDynamics;
 pub use fire::Fire;
+pub use model::{Dofs, Finish, MechanicalEnergy, Model};
 
 /// A relaxation method, chosen once per run.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
@@ -53,41 +51,60 @@ impl Relaxer {
         }
     }
 
-    /// Relax `p` under `field` until the method's stopping rule holds.
-    pub fn relax(
+    /// The same method stopping at `tolerance` instead: the energy ratio
+    /// of damped dynamics, the residual of FIRE (and of the FIRE finish
+    /// of damped-then-FIRE, whose hand-over stays).
+    pub fn with_tolerance(&self, tolerance: Real) -> Relaxer {
+        match self {
+            Relaxer::Damped(d) => Relaxer::Damped(DampedDynamics {
+                energy_tolerance: tolerance,
+                ..d.clone()
+            }),
+            Relaxer::Fire(f) => Relaxer::Fire(Fire {
+                force_tolerance: tolerance,
+                ..f.clone()
+            }),
+            Relaxer::DampedThenFire { damped, fire } => Relaxer::DampedThenFire {
+                damped: damped.clone(),
+                fire: Fire {
+                    force_tolerance: tolerance,
+                    ..fire.clone()
+                },
+            },
+        }
+    }
+
+    /// Relax `model` until the method's stopping rule holds.
+    pub fn relax<M: Model<D>, const D: usize>(
         &self,
-        field: &mut ForceField,
-        p: &mut Particles,
-        list: &mut VerletList,
+        model: &mut M,
         ctx: &RelaxContext,
     ) -> Result<RelaxOutcome, Divergence> {
         match self {
-            Relaxer::Damped(d) => d.relax(field, p, list, ctx),
-            Relaxer::Fire(f) => fire_without_dissipation(field, |c| f.relax(c, p, list, ctx)),
+            Relaxer::Damped(d) => d.relax(model, ctx),
+            Relaxer::Fire(f) => without_dissipation(model, |m| f.relax(m, ctx)),
             Relaxer::DampedThenFire { damped, fire } => {
-                let path = damped.relax(field, p, list, ctx)?;
+                let path = damped.relax(model, ctx)?;
                 if path.interrupted || !path.converged {
                     return Ok(path);
                 }
                 let offset = path.iterations;
-                let finish =
-                    fire_without_dissipation(field, |c| fire.relax_from(c, p, list, ctx, offset))?;
+                let finish = without_dissipation(model, |m| fire.relax_from(m, ctx, offset))?;
                 Ok(path.followed_by(finish))
             }
         }
     }
 }
 
-/// Run FIRE on the conservative part of `field` (no virtual damping) and
-/// carry the slowly updated terms it moved (F_a, ΔL) back.
-fn fire_without_dissipation(
-    field: &mut ForceField,
-    relax: impl FnOnce(&mut ForceField) -> Result<RelaxOutcome, Divergence>,
+/// Run a static relaxer (FIRE) on the conservative part of `model` (no
+/// dashpots, no virtual damping), whatever its outcome.
+fn without_dissipation<M: Model<D>, const D: usize>(
+    model: &mut M,
+    relax: impl FnOnce(&mut M) -> Result<RelaxOutcome, Divergence>,
 ) -> Result<RelaxOutcome, Divergence> {
-    let mut conservative = field.without_dissipation();
-    let out = relax(&mut conservative);
-    field.cohesion = conservative.cohesion;
-    field.extension = conservative.extension;
+    model.set_dissipation(false);
+    let out = relax(model);
+    model.set_dissipation(true);
     out
 }
 
@@ -195,71 +212,52 @@ pub struct Guard {
     pub energy_checks: u32,
 }
 
-/// Watches the mechanical energy `H = E_kin + E_elastic + E_cohesion +
-/// U_tension` of a relaxation (MODEL.md §6). Damped dynamics and FIRE only
-/// ever remove energy from the conservative system, so `H` can rise above
-/// its lowest value only by the integrator's error, a small fraction of the
-/// vibrational energy `E_kin + E_elastic` for a stable time step. A time
-/// step past the stability limit creates energy instead: the excess of `H`
-/// over its lowest value becomes most of the vibrational energy, check
-/// after check. The watch reports that excess as a share of the
-/// vibrational energy (a test measures its peak on every model).
-///
-/// The strain model's force is not a gradient: it leaves out the wrap
-/// term `2 β T_i ŷ` (see [`crate::force::tension::TensionModel::potential`]),
-/// whose work `2β Σ T_i Δy_i` the watch adds up between checks (trapezoid
-/// rule; T_i varies slowly) and subtracts. A refresh of the cohesion
-/// reference moves `H` and restarts the watch.
-#[derive(Clone, Debug, Default)]
-pub struct EnergyWatch {
+/// Watches the mechanical energy `H = E_kin + U − W` of a relaxation
+/// (MODEL.md §6; U the model's potential, W the work of its
+/// non-conservative forces, [`MechanicalEnergy`]). Damped dynamics and
+/// FIRE only ever remove energy from the conservative system, so `H` can
+/// rise above its lowest value only by the integrator's error, a small
+/// fraction of the vibrational energy `E_kin + E_elastic` for a stable time
+/// step. A time step past the stability limit creates energy instead: the
+/// excess of `H` over its lowest value becomes most of the vibrational
+/// energy, check after check. The watch reports that excess as a share of
+/// the vibrational energy (a test measures its peak on every model). A
+/// refresh of the model's slow terms ([`MechanicalEnergy::reference`])
+/// moves `H` and restarts the watch.
+#[derive(Debug, Default)]
+pub struct EnergyWatch<W> {
     lowest: Option<Real>,
-    attraction: Real,
-    /// Work of the wrap term so far, J.
-    wrap_work: Real,
-    /// y and T_i by particle id at the last check (strain model only).
-    last: Vec<(Real, Real)>,
+    reference: Real,
+    /// What the model keeps between observations.
+    memory: W,
     /// Checks in a row whose share was above the guard's limit.
     above: u32,
     /// Largest share seen.
     pub peak: Real,
     /// The kinetic energy in the relaxer's own metric, when it is not
-    /// `½ Σ m v²` (FIRE's coarse preconditioner), J; taken once.
+    /// `½ Σ m v²` (FIRE's preconditioner), J; taken once.
     pub kinetic: Option<Real>,
 }
 
-impl EnergyWatch {
+impl<W: Default> EnergyWatch<W> {
     /// Take the energy of the current state; returns the share of the
     /// vibrational energy that `H` has gained over its lowest value.
-    pub fn observe(&mut self, field: &ForceField, p: &Particles, list: &VerletList) -> Real {
-        let kinetic = self.kinetic.take().unwrap_or_else(|| p.kinetic_energy());
-        let energy = field.energy(p, list);
-        let wrap = field.tension.wrap_angle();
-        if wrap != 0.0 {
-            if self.last.len() == p.len() {
-                let mut work = 0.0;
-                for i in 0..p.len() {
-                    let (y0, t0) = self.last[p.id[i] as usize];
-                    work += 0.5 * (t0 + p.tension[i]) * (p.y[i] - y0);
-                }
-                self.wrap_work += wrap * work;
-            } else {
-                self.last = vec![(0.0, 0.0); p.len()];
-            }
-            for i in 0..p.len() {
-                self.last[p.id[i] as usize] = (p.y[i], p.tension[i]);
-            }
-        }
-        let attraction = field.cohesion.attraction();
-        if attraction != self.attraction {
+    pub fn observe<M: Model<D, WatchMemory = W>, const D: usize>(&mut self, model: &mut M) -> Real {
+        let kinetic = match self.kinetic.take() {
+            Some(k) => k,
+            None => kinetic_energy(&model.dofs()),
+        };
+        let energy = model.energy(&mut self.memory);
+        if energy.reference != self.reference {
             self.lowest = None;
-            self.attraction = attraction;
+            self.reference = energy.reference;
         }
-        let h = kinetic + energy.potential() - self.wrap_work;
+        let h = kinetic + energy.potential - energy.nonconservative_work;
         let lowest = self.lowest.map_or(h, |l| l.min(h));
         self.lowest = Some(lowest);
         let vibration = kinetic + energy.elastic;
         // Sums of terms as large as the tension's potential lose this much.
-        let roundoff = 1e-14 * (energy.tension.abs() + energy.cohesion.abs() + vibration);
+        let roundoff = 1e-14 * (energy.magnitude + vibration);
         let excess = (h - lowest - roundoff).max(0.0);
         let share = if excess > 0.0 {
             excess / vibration
@@ -271,6 +269,19 @@ impl EnergyWatch {
     }
 }
 
+/// Kinetic energy `Σ ½ m |v|²` of a model's bodies, J.
+pub fn kinetic_energy<const D: usize>(d: &Dofs<'_, D>) -> Real {
+    let mut e = 0.0;
+    for i in 0..d.mass.len() {
+        let mut v2 = 0.0;
+        for c in 0..D {
+            v2 += d.v[c][i] * d.v[c][i];
+        }
+        e += 0.5 * d.mass[i] * v2;
+    }
+    e
+}
+
 /// A run that blew up: where, what, and what to do about it.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 #[error("diverged at iteration {iteration}: {quantity}; {hint}")]
@@ -280,33 +291,36 @@ pub struct Divergence {
     pub hint: String,
 }
 
+/// The hint of a divergence that a too large time step explains.
+pub const HINT_TIME_STEP: &str = "the time step is probably too large for the stiffness: lower solver.time_step_fraction (or raise solver.max_overlap); if solver.stiffness_n_per_m is set, it may be too soft for the load";
+
 impl Guard {
-    /// Ok, or the first sign of divergence found in `p`: a non-finite
+    /// Ok, or the first sign of divergence found in `model`: a non-finite
     /// number, energy created for several checks in a row ([`EnergyWatch`]),
-    /// a particle out of the domain, an absurd overlap (in this order).
-    pub fn check(
+    /// then the model's own signs ([`Model::check`]: a body out of the
+    /// domain, an absurd overlap), in this order.
+    pub fn check<M: Model<D>, const D: usize>(
         &self,
-        field: &ForceField,
-        p: &Particles,
-        list: &VerletList,
+        model: &mut M,
         iteration: u64,
-        watch: &mut EnergyWatch,
+        watch: &mut EnergyWatch<M::WatchMemory>,
     ) -> Result<(), Divergence> {
-        let hint_dt = "the time step is probably too large for the stiffness: lower solver.time_step_fraction (or raise solver.max_overlap); if solver.stiffness_n_per_m is set, it may be too soft for the load";
-        for i in 0..p.len() {
-            if !(p.x[i].is_finite()
-                && p.y[i].is_finite()
-                && p.vx[i].is_finite()
-                && p.vy[i].is_finite())
-            {
-                return Err(Divergence {
-                    iteration,
-                    quantity: format!("particle {} has a non-finite position or velocity", p.id[i]),
-                    hint: hint_dt.into(),
-                });
-            }
+        let bad = {
+            let d = model.dofs();
+            (0..d.mass.len())
+                .find(|&i| !(0..D).all(|c| d.x[c][i].is_finite() && d.v[c][i].is_finite()))
+        };
+        if let Some(i) = bad {
+            return Err(Divergence {
+                iteration,
+                quantity: format!(
+                    "particle {} has a non-finite position or velocity",
+                    model.id(i)
+                ),
+                hint: HINT_TIME_STEP.into(),
+            });
         }
-        let share = watch.observe(field, p, list);
+        let share = watch.observe(model);
         watch.above = if share > self.energy_limit {
             watch.above + 1
         } else {
@@ -318,35 +332,15 @@ impl Guard {
                 quantity: format!(
                     "the energy is growing: kinetic + potential energy has risen above its lowest value by {:.2} of the vibrational energy (kinetic {:.3e} J) at {} checks in a row, {} iterations apart (limit {}); a stable time step only removes energy",
                     share,
-                    p.kinetic_energy(),
+                    kinetic_energy(&model.dofs()),
                     watch.above,
                     self.every,
                     self.energy_limit,
                 ),
-                hint: hint_dt.into(),
+                hint: HINT_TIME_STEP.into(),
             });
         }
-        for i in 0..p.len() {
-            if p.x[i].abs() > self.domain || p.y[i] > self.domain || p.y[i] < -p.radius[i] {
-                return Err(Divergence {
-                    iteration,
-                    quantity: format!(
-                        "particle {} left the domain at (x, y) = ({:.4e}, {:.4e}) m",
-                        p.id[i], p.x[i], p.y[i]
-                    ),
-                    hint: hint_dt.into(),
-                });
-            }
-        }
-        let worst = observables::max_overlap(p, list);
-        if worst > self.overlap_limit {
-            return Err(Divergence {
-                iteration,
-                quantity: format!("overlap reached {:.3} of a radius (limit {})", worst, self.overlap_limit),
-                hint: "contacts are too soft for the load or the time step too large: raise solver.stiffness_n_per_m if it is set (else lower solver.max_overlap), or lower solver.time_step_fraction".into(),
-            });
-        }
-        Ok(())
+        model.check(iteration, self)
     }
 }
 
@@ -398,64 +392,75 @@ pub const REFRESH_EVERY: u64 = 1000;
 /// A refresh that changes F_a by less than this counts as settled.
 pub const REFRESH_SETTLED: Real = 1e-3;
 
-/// Move every particle: optionally kick `v += kick · F/m`, then
-/// `x += dt v`; rebuild the neighbour list when some particle moved more
-/// than half the skin (checked in the same parallel pass).
-pub(crate) fn kick_drift(p: &mut Particles, list: &mut VerletList, kick: Real, dt: Real) {
-    update_drift(p, list, dt, |v, f, inv_m| v + kick * f * inv_m);
+/// Move every body: optionally kick `v += kick · F/m`, then `x += dt v`;
+/// rebuild the neighbour list when some body moved more than the list
+/// allows (checked in the same parallel pass).
+pub(crate) fn kick_drift<M: Model<D>, const D: usize>(model: &mut M, kick: Real, dt: Real) {
+    update_drift(model, dt, |v, f, inv_m| v + kick * f * inv_m);
 }
 
-/// Move every particle: `v ← velocity(v, F, 1/m)` per component, then
-/// `x += dt v`; rebuild the neighbour list when some particle moved more
-/// than half the skin (checked in the same parallel pass).
+/// Move every body: `v ← velocity(v, F, 1/m)` per component, then
+/// `x += dt v`; rebuild the neighbour list when some body moved more than
+/// the list allows (checked in the same parallel pass).
 #[inline(always)]
-pub(crate) fn update_drift<V>(p: &mut Particles, list: &mut VerletList, dt: Real, velocity: V)
+pub(crate) fn update_drift<M: Model<D>, const D: usize, V>(model: &mut M, dt: Real, velocity: V)
 where
     V: Fn(Real, Real, Real) -> Real + Sync + Send,
 {
-    debug_assert_eq!(
-        list.chunks().last().map_or(0, |c| c.end),
-        p.len(),
-        "list built for these particles"
-    );
-    let limit = list.displacement_limit2();
-    let moved = {
-        let (xr, yr) = list.reference();
-        let (fx, fy, inv_m) = (&p.fx, &p.fy, &p.inv_mass);
-        crate::parallel::for_chunks(
-            list.chunks(),
-            [&mut p.x, &mut p.y, &mut p.vx, &mut p.vy],
-            |c, [x, y, vx, vy]| {
-                // The largest d² by its bit pattern: for d² ≥ 0 the order of
-                // the bits is the order of the numbers, and a NaN's bits
-                // exceed infinity's (a NaN displacement forces a rebuild).
-                let mut worst: u64 = 0;
-                let r = c.start..c.end;
-                let (fx, fy, inv_m) = (&fx[r.clone()], &fy[r.clone()], &inv_m[r.clone()]);
-                let (xr, yr) = (&xr[r.clone()], &yr[r]);
-                let len = c.len();
-                let (x, y, vx, vy) = (&mut x[..len], &mut y[..len], &mut vx[..len], &mut vy[..len]);
-                for l in 0..len {
-                    vx[l] = velocity(vx[l], fx[l], inv_m[l]);
-                    vy[l] = velocity(vy[l], fy[l], inv_m[l]);
-                    x[l] += dt * vx[l];
-                    y[l] += dt * vy[l];
-                    let (dx, dy) = (x[l] - xr[l], y[l] - yr[l]);
-                    worst = worst.max((dx * dx + dy * dy).to_bits());
+    let (moved, limit) = {
+        let Dofs {
+            x,
+            v,
+            f,
+            inv_mass,
+            chunks,
+            reference,
+            rebuild_limit2,
+            ..
+        } = model.dofs();
+        let f: [&[Real]; D] = f.map(|f| &*f);
+        let moved = crate::parallel::for_chunks2(chunks, x, v, |c, x, v| {
+            // The largest d² by its bit pattern: for d² ≥ 0 the order of
+            // the bits is the order of the numbers, and a NaN's bits
+            // exceed infinity's (a NaN displacement forces a rebuild).
+            let mut worst: u64 = 0;
+            let r = c.start..c.end;
+            let len = c.len();
+            let inv_m = &inv_mass[r.clone()];
+            let f: [&[Real]; D] = std::array::from_fn(|k| &f[k][r.clone()]);
+            let xr: [&[Real]; D] = std::array::from_fn(|k| &reference[k][r.clone()]);
+            let x = x.map(|x| &mut x[..len]);
+            let v = v.map(|v| &mut v[..len]);
+            for l in 0..len {
+                let mut d2 = 0.0;
+                for k in 0..D {
+                    v[k][l] = velocity(v[k][l], f[k][l], inv_m[l]);
+                    x[k][l] += dt * v[k][l];
+                    let d = x[k][l] - xr[k][l];
+                    d2 += d * d;
                 }
-                let worst = Real::from_bits(worst);
-                if worst.is_nan() {
-                    Real::INFINITY
-                } else {
-                    worst
-                }
-            },
-        )
+                worst = worst.max(Real::to_bits(d2));
+            }
+            let worst = Real::from_bits(worst);
+            if worst.is_nan() {
+                Real::INFINITY
+            } else {
+                worst
+            }
+        })
         .into_iter()
-        .fold(0.0, Real::max)
+        .fold(0.0, Real::max);
+        (moved, rebuild_limit2)
     };
     if moved > limit {
-        list.rebuild(p);
+        model.rebuild_neighbours();
+    }
+}
+
+/// Set every velocity to zero.
+pub(crate) fn stop<M: Model<D>, const D: usize>(model: &mut M) {
+    for v in model.dofs().v {
+        v.fill(0.0);
     }
 }
 
@@ -463,19 +468,16 @@ where
 /// `guard.every` iterations the divergence checks and a look at the stop
 /// flag (`out.interrupted`), every `history_every` a history point with
 /// `energy_ratio`. Returns true when the relaxer must stop (interrupted).
-#[allow(clippy::too_many_arguments)]
-pub(crate) fn periodic(
+pub(crate) fn periodic<M: Model<D>, const D: usize>(
     ctx: &RelaxContext,
-    field: &ForceField,
-    p: &Particles,
-    list: &VerletList,
+    model: &mut M,
     it: u64,
-    watch: &mut EnergyWatch,
+    watch: &mut EnergyWatch<M::WatchMemory>,
     energy_ratio: Real,
     out: &mut RelaxOutcome,
 ) -> Result<bool, Divergence> {
     if it.is_multiple_of(ctx.guard.every) {
-        ctx.guard.check(field, p, list, it, watch)?;
+        ctx.guard.check(model, it, watch)?;
         if ctx.stop_requested() {
             out.interrupted = true;
             return Ok(true);
@@ -484,19 +486,24 @@ pub(crate) fn periodic(
     if ctx.history_every > 0 && it.is_multiple_of(ctx.history_every) {
         out.history.push(HistoryPoint {
             iteration: it,
-            spread: observables::spread(p),
+            spread: model.observable(),
             energy_ratio,
-            residual: residual(p, ctx.reference_load),
+            residual: residual(model, ctx.reference_load),
         });
     }
     Ok(false)
 }
 
 /// Largest |F_i| over the reference load.
-pub(crate) fn residual(p: &Particles, reference_load: Real) -> Real {
+pub(crate) fn residual<M: Model<D>, const D: usize>(model: &mut M, reference_load: Real) -> Real {
+    let d = model.dofs();
     let mut worst: Real = 0.0;
-    for i in 0..p.len() {
-        worst = worst.max(p.fx[i] * p.fx[i] + p.fy[i] * p.fy[i]);
+    for i in 0..d.mass.len() {
+        let mut f2 = 0.0;
+        for c in 0..D {
+            f2 += d.f[c][i] * d.f[c][i];
+        }
+        worst = worst.max(f2);
     }
     worst.sqrt() / reference_load
 }

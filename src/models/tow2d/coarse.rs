@@ -31,6 +31,7 @@
 //! the neighbour list.
 
 use crate::force::ForceField;
+use crate::force::pairs::{Pair, PairVisitor, visit_pairs};
 use crate::force::tension::{TensionModel, free_lengths};
 use crate::math::Real;
 use crate::neighbor::VerletList;
@@ -273,27 +274,33 @@ impl LateralCoarse {
         }
         // Between neighbouring slices: k nₓ² per contact or pair within the
         // skin of touching.
-        let gap = list.skin;
-        for i in 0..n {
-            let si = self.slice_of[i] as usize;
-            for &j in list.row(i) {
-                let j = j as usize;
-                let sj = self.slice_of[j] as usize;
-                if si.abs_diff(sj) != 1 {
-                    continue;
+        struct Couplings<'a> {
+            slice_of: &'a [u32],
+            k_c: Real,
+            diag: &'a mut [Real],
+            off: &'a mut [Real],
+        }
+        impl PairVisitor for Couplings<'_> {
+            fn pair(&mut self, pair: &Pair) {
+                let (si, sj) = (
+                    self.slice_of[pair.i] as usize,
+                    self.slice_of[pair.j] as usize,
+                );
+                if si.abs_diff(sj) == 1 {
+                    let k = self.k_c * pair.dx * pair.dx / pair.r2;
+                    self.off[si.min(sj)] += k;
+                    self.diag[si] += k;
+                    self.diag[sj] += k;
                 }
-                let (dx, dy) = (p.x[j] - p.x[i], p.y[j] - p.y[i]);
-                let d2 = dx * dx + dy * dy;
-                let reach = p.radius[i] + p.radius[j] + gap;
-                if d2 >= reach * reach {
-                    continue;
-                }
-                let k = k_c * dx * dx / d2;
-                off[si.min(sj)] += k;
-                diag[si] += k;
-                diag[sj] += k;
             }
         }
+        let mut couplings = Couplings {
+            slice_of: &self.slice_of,
+            k_c,
+            diag: &mut diag,
+            off: &mut off,
+        };
+        visit_pairs(p, list, 0..n, list.skin, &mut couplings);
         let mean_inv_m = p.inv_mass.iter().sum::<Real>() / n as Real;
         self.rate = self.gain * k_c * mean_inv_m;
         self.stiffness.factor(&diag, &off);

@@ -1,0 +1,197 @@
+//! Per-contact state (docs/model.md §4.1): what a contact law remembers
+//! from step to step (a tangential spring's stretch, a rolling angle),
+//! kept by particle identity across the neighbour list's rebuilds and the
+//! cell sort that permutes the particles.
+//!
+//! The states lie in one array aligned with the list's pairs
+//! ([`VerletList::nbr`]; a pair's index is [`super::pairs::Pair::slot`]),
+//! so the pair loop reads and writes them in order. After a rebuild,
+//! [`ContactStore::sync`] moves every state to its pair's new slot, found
+//! by the two particles' ids; a pair that left the list (farther apart
+//! than the skin, so not touching) loses its state, a new pair starts
+//! from the default. A state without data (`()`, the frictionless laws)
+//! costs nothing: `sync` returns at once and the array holds no memory.
+
+use std::collections::HashMap;
+
+use crate::neighbor::VerletList;
+use crate::particles::Particles;
+
+/// What one contact remembers.
+pub trait ContactState: Copy + Default + PartialEq + std::fmt::Debug {
+    /// The state seen from the other particle (the pair's order in the
+    /// list flipped by a re-sort): e.g. a tangential displacement changes
+    /// sign.
+    fn reversed(self) -> Self;
+}
+
+/// The frictionless laws remember nothing.
+impl ContactState for () {
+    fn reversed(self) -> Self {}
+}
+
+/// The states of every listed pair, aligned with the list's pairs.
+#[derive(Clone, Debug, Default)]
+pub struct ContactStore<S> {
+    states: Vec<S>,
+    /// The (id_i, id_j) of every slot, in the list's order (only for a
+    /// state with data).
+    keys: Vec<(u32, u32)>,
+    /// The list's rebuild count when the slots were last matched to it.
+    synced_at: Option<u64>,
+}
+
+impl<S: ContactState> ContactStore<S> {
+    /// The state of every slot (index: [`super::pairs::Pair::slot`]).
+    pub fn states(&self) -> &[S] {
+        &self.states
+    }
+
+    /// The same, to be written by the pair loop.
+    pub fn states_mut(&mut self) -> &mut [S] {
+        &mut self.states
+    }
+
+    /// Match the slots to `list` (built for `p`) after a rebuild: every
+    /// pair listed before and now keeps its state (reversed when its
+    /// order flipped), a new pair starts from the default.
+    pub fn sync(&mut self, p: &Particles, list: &VerletList) {
+        if std::mem::size_of::<S>() == 0 {
+            // One (empty) state per pair, without memory.
+            self.states.resize(list.pairs(), S::default());
+            return;
+        }
+        if self.synced_at == Some(list.rebuilds) {
+            return;
+        }
+        let mut old: HashMap<(u32, u32), S> = self
+            .keys
+            .iter()
+            .zip(&self.states)
+            .map(|(&k, &s)| (k, s))
+            .collect();
+        self.keys.clear();
+        self.states.clear();
+        for i in 0..p.len() {
+            let id_i = p.id[i];
+            for &j in list.row(i) {
+                let id_j = p.id[j as usize];
+                let state = match old.remove(&(id_i, id_j)) {
+                    Some(s) => s,
+                    None => old
+                        .remove(&(id_j, id_i))
+                        .map_or_else(S::default, S::reversed),
+                };
+                self.keys.push((id_i, id_j));
+                self.states.push(state);
+            }
+        }
+        self.synced_at = Some(list.rebuilds);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::math::Real;
+
+    /// A tangential stretch: a vector that flips with the pair.
+    #[derive(Clone, Copy, Debug, Default, PartialEq)]
+    struct Stretch(Real, Real);
+
+    impl ContactState for Stretch {
+        fn reversed(self) -> Self {
+            Stretch(-self.0, -self.1)
+        }
+    }
+
+    fn pile() -> (Particles, VerletList) {
+        let n = 60;
+        let x = (0..n).map(|k| (k % 10) as Real * 1.9).collect();
+        let y = (0..n).map(|k| (k / 10) as Real * 1.9).collect();
+        let mut p = Particles::new(x, y, vec![1.0; n], vec![1.0; n]);
+        let mut list = VerletList::new(0.5);
+        list.rebuild(&mut p);
+        (p, list)
+    }
+
+    /// The state each pair should carry: a function of the ids, oriented
+    /// from the first id to the second.
+    fn mark(a: u32, b: u32) -> Stretch {
+        Stretch(a as Real + 0.25 * b as Real, 1.0)
+    }
+
+    #[test]
+    fn states_follow_their_pairs_through_a_re_sort() {
+        let (mut p, mut list) = pile();
+        let mut store = ContactStore::<Stretch>::default();
+        store.sync(&p, &list);
+        assert_eq!(store.states().len(), list.pairs());
+        assert!(store.states().iter().all(|s| *s == Stretch::default()));
+        // Give every pair its mark.
+        let mut slot = 0;
+        for i in 0..p.len() {
+            for &j in list.row(i) {
+                store.states_mut()[slot] = mark(p.id[i], p.id[j as usize]);
+                slot += 1;
+            }
+        }
+        // Mirror the pile (x → −x, y → −y): the cell sort reverses the
+        // order, so every pair's order in the list flips.
+        for k in 0..p.len() {
+            p.x[k] = -p.x[k];
+            p.y[k] = -p.y[k];
+        }
+        let ids_before = p.id.clone();
+        list.rebuild(&mut p);
+        assert_ne!(p.id, ids_before, "the rebuild re-sorted the particles");
+        store.sync(&p, &list);
+        let mut slot = 0;
+        let mut flipped = 0;
+        for i in 0..p.len() {
+            for &j in list.row(i) {
+                let (a, b) = (p.id[i], p.id[j as usize]);
+                let s = store.states()[slot];
+                if s != mark(a, b) {
+                    assert_eq!(s, mark(b, a).reversed(), "pair ({a}, {b})");
+                    flipped += 1;
+                }
+                slot += 1;
+            }
+        }
+        assert!(flipped > 0);
+        // A pair pulled apart beyond the skin loses its state; brought
+        // back, it starts afresh.
+        let far = p.id.iter().position(|&id| id == 0).unwrap();
+        p.x[far] += 100.0;
+        list.rebuild(&mut p);
+        store.sync(&p, &list);
+        let far = p.id.iter().position(|&id| id == 0).unwrap();
+        p.x[far] -= 100.0;
+        list.rebuild(&mut p);
+        store.sync(&p, &list);
+        let mut slot = 0;
+        for i in 0..p.len() {
+            for &j in list.row(i) {
+                let (a, b) = (p.id[i], p.id[j as usize]);
+                let s = store.states()[slot];
+                if a == 0 || b == 0 {
+                    assert_eq!(s, Stretch::default());
+                } else {
+                    assert!(s == mark(a, b) || s == mark(b, a).reversed());
+                }
+                slot += 1;
+            }
+        }
+    }
+
+    #[test]
+    fn a_state_without_data_costs_nothing() {
+        let (p, list) = pile();
+        let mut store = ContactStore::<()>::default();
+        store.sync(&p, &list);
+        assert_eq!(store.states().len(), list.pairs());
+        assert!(store.keys.is_empty());
+        assert_eq!(std::mem::size_of::<()>(), 0);
+    }
+}
