@@ -1,0 +1,108 @@
+//! The protocol as data (docs/model.md §6.8): a run is a list of stages,
+//! each with its height, damping, weight and stopping rule.
+
+mod common;
+
+use common::small_case;
+use towspread::simulation::{Protocol, Simulation, Stage};
+
+#[test]
+fn the_default_protocol_settles_then_runs_every_height_in_order() {
+    let case = small_case(&["setup.heights_mm=[5,10,20]"]);
+    let spec = case.spec();
+    let protocol = Protocol::settle_then_heights(&spec);
+    let labels: Vec<&str> = protocol.stages.iter().map(|s| s.label.as_str()).collect();
+    assert_eq!(
+        labels,
+        ["settling", "height 5 mm", "height 10 mm", "height 20 mm"]
+    );
+    let settle = &protocol.stages[0];
+    assert!(!settle.reported);
+    assert_eq!(settle.height, spec.solver.settle_height);
+    assert_eq!(settle.damping, spec.solver.settle_virtual_damping);
+    for (stage, &h) in protocol.reported().zip(&spec.heights) {
+        assert_eq!(stage.height, h);
+        assert_eq!(stage.damping, spec.solver.virtual_damping);
+        assert_eq!((stage.weight_factor, stage.tolerance), (1.0, None));
+    }
+    assert_eq!(protocol.reported().count(), 3);
+    // Simulation::run is that protocol, stage by stage.
+    let mut by_stages = Simulation::new(spec.clone()).unwrap();
+    let mut whole = Simulation::new(spec).unwrap();
+    let settled = by_stages.run_stage(&protocol.stages[0]).unwrap();
+    let stages: Vec<_> = protocol
+        .reported()
+        .map(|s| by_stages.run_stage(s).unwrap())
+        .collect();
+    let run = whole.run().unwrap();
+    assert_eq!(whole.settled.as_ref().unwrap().spread_mm, settled.spread_mm);
+    for (a, b) in stages.iter().zip(&run) {
+        assert_eq!(a.spread_mm, b.spread_mm);
+        assert_eq!(a.iterations, b.iterations);
+    }
+    assert_eq!(by_stages.particles, whole.particles);
+}
+
+/// A stage with a tolerance of its own stops there: a tighter residual
+/// takes more iterations and ends below it.
+#[test]
+fn a_stage_stops_at_its_own_tolerance() {
+    let case = small_case(&["solver.force_tolerance=1e-3"]);
+    let stage = |tolerance| Stage {
+        label: "h = 10 mm".into(),
+        height: 10e-3,
+        damping: 1.0,
+        weight_factor: 1.0,
+        tolerance,
+        reported: true,
+    };
+    let mut results = Vec::new();
+    for tolerance in [None, Some(1e-5)] {
+        let mut sim = Simulation::new(case.spec()).unwrap();
+        sim.settle().unwrap();
+        results.push(sim.run_stage(&stage(tolerance)).unwrap());
+    }
+    let (own, tight) = (&results[0], &results[1]);
+    assert!(own.converged && tight.converged);
+    assert!(
+        own.stop_measure < 1e-3 && own.stop_measure > 1e-5,
+        "{}",
+        own.stop_measure
+    );
+    assert!(tight.stop_measure < 1e-5, "{}", tight.stop_measure);
+    assert!(tight.iterations > own.iterations);
+}
+
+/// The spread does not depend on the dead weight (thesis §3: 200 to 600 g
+/// spread alike): a stage three times heavier presses the tow on the bar
+/// three times harder and spreads it within a few per cent the same.
+#[test]
+fn a_heavier_stage_presses_harder_and_spreads_alike() {
+    let case = small_case(&["model.particles=200"]);
+    let mut results = Vec::new();
+    for weight_factor in [1.0, 3.0] {
+        let mut sim = Simulation::new(case.spec()).unwrap();
+        sim.settle().unwrap();
+        let r = sim
+            .run_stage(&Stage {
+                label: format!("{weight_factor} x weight"),
+                height: 10e-3,
+                damping: 1.0,
+                weight_factor,
+                tolerance: None,
+                reported: true,
+            })
+            .unwrap();
+        assert!(
+            (sim.total_tension() - weight_factor * 0.2 * 9.81).abs() < 1e-12,
+            "{}",
+            sim.total_tension()
+        );
+        results.push(r);
+    }
+    let (light, heavy) = (&results[0], &results[1]);
+    let pressed = heavy.balance.bar_reaction_n / light.balance.bar_reaction_n;
+    assert!((pressed - 3.0).abs() < 0.03, "bar reaction ratio {pressed}");
+    let spread = heavy.spread_mm / light.spread_mm;
+    assert!((spread - 1.0).abs() < 0.05, "spread ratio {spread}");
+}
