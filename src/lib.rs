@@ -4,6 +4,8 @@
 //! Physics modules (no I/O): [`geometry`], [`tow`], [`particles`],
 //! [`neighbor`], [`force`], [`numerics`], [`solver`], [`observables`],
 //! [`fields`], [`wilson`], [`simulation`]. Input and output: [`case`], [`io`].
+//! Running a case or its sweep, resumable, reported to observers:
+//! [`runner`] (the command line is the `towspread-cli` crate).
 
 pub mod math;
 
@@ -25,3 +27,4 @@ pub mod bench;
 pub mod case;
 pub mod io;
 pub mod plot;
+pub mod runner;

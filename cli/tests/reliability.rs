@@ -451,6 +451,7 @@ fn a_damped_run_with_every_model_term_resumes_bit_for_bit() {
     }
 }
 
+#[path = "../../tests/common/mod.rs"]
 mod common;
 
 /// A time step past the stability limit of the stiffest contacts (Δt/t_c
@@ -505,7 +506,10 @@ fn an_unstable_time_step_is_caught_by_the_growing_energy() {
 #[test]
 fn a_resumed_run_compares_with_the_measurements_of_the_first_run() {
     let tmp = tempfile::tempdir().unwrap();
-    let data = concat!(env!("CARGO_MANIFEST_DIR"), "/data/thesis_desized_zc96.csv");
+    let data = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../data/thesis_desized_zc96.csv"
+    );
     let mut part = vec!["run", "--quiet", "--out", "part", "--measurements", data];
     part.extend(SMALL);
     let o = towspread(&part, tmp.path(), &[("TOWSPREAD_STOP_AFTER_HEIGHTS", "1")]);

@@ -768,7 +768,7 @@ fn a_closed_pipe_ends_a_run_without_a_panic() {
 /// files, value for value (so its times are the study's).
 #[test]
 fn the_benchmarked_final_model_study_is_the_shipped_cases() {
-    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("cases");
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../cases");
     let mut shipped = Vec::new();
     for file in [
         "table4_3_final_zc96.toml",

@@ -438,7 +438,7 @@ fn bad_measurements_and_bad_output_keys_are_refused_before_anything_is_written()
 
 #[test]
 fn the_shipped_thesis_measurements_parse() {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("data");
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../data");
     let m = towspread::io::measurements::read(&root.join("thesis_desized_zc96.csv")).unwrap();
     assert_eq!(m.len(), 1);
     assert_eq!((m[0].h_mm, m[0].spread_mm), (10.0, 1.89));

@@ -1,0 +1,624 @@
+//! The `towspread` command line: the arguments, exit codes and the
+//! terminal; the runs themselves are the library's (`towspread::runner`).
+
+mod terminal;
+
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+use towspread::case::{Case, CaseError};
+use towspread::geometry::BarGeometry;
+use towspread::io::measurements;
+use towspread::io::outputs::{self, HeightInfo, RunInfo};
+use towspread::io::table::NumTable;
+use towspread::io::{csvfiles, height_dir, report, write_atomic};
+use towspread::math::{MM, Real};
+use towspread::runner::{Outcome, RunError, Study};
+use towspread::simulation::{Simulation, SimulationError};
+use towspread::solver::StopFlag;
+use towspread::{bench, wilson};
+
+use terminal::{Show, StudyTerminal};
+
+#[derive(Parser)]
+#[command(
+    name = "towspread",
+    version,
+    about = "DEM simulation of a fibre tow spreading over a spreader bar"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run a case (the built-in default when CASE is omitted).
+    Run {
+        /// Case file (TOML).
+        case: Option<PathBuf>,
+        /// Output folder (default: out/<case file stem>, out/default for the built-in case).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Override a case key, value in TOML: --set model.particles=1000
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        sets: Vec<String>,
+        /// Print only errors and the final table (no progress bars).
+        #[arg(long)]
+        quiet: bool,
+        /// Measured spreads to compare with (CSV: h_mm, spread_mm, sd_mm, optional label).
+        #[arg(long, value_name = "FILE.csv")]
+        measurements: Option<PathBuf>,
+        /// Write report.html in the output folder at the end (as output.report = true).
+        #[arg(long)]
+        report: bool,
+        /// Continue an interrupted run or sweep in DIR (its case.toml and
+        /// checkpoints) from its last finished height; finished sweep
+        /// values are kept as they are.
+        #[arg(long, value_name = "DIR", conflicts_with_all = ["case", "out", "sets", "initial"])]
+        resume: Option<PathBuf>,
+        /// Start from this particle configuration instead of the hexagonal
+        /// bundle (CSV with columns x_mm, y_mm, radius_um, e.g. a particles.csv).
+        #[arg(long, value_name = "FILE.csv")]
+        initial: Option<PathBuf>,
+    },
+    /// Write DIR/report.html for a finished run folder (redrawing its pictures).
+    Report {
+        /// The run's output folder (holds summary.json).
+        dir: PathBuf,
+        /// Measured spreads to compare with; updates summary.json's comparison.
+        #[arg(long, value_name = "FILE.csv")]
+        measurements: Option<PathBuf>,
+    },
+    /// Validate a case and print the derived setup per height.
+    Check {
+        case: Option<PathBuf>,
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        sets: Vec<String>,
+    },
+    /// Wilson's analytical spread width w = (12 A h)^(1/3).
+    Wilson {
+        /// Tow cross-section A, mm².
+        #[arg(long)]
+        area_mm2: Real,
+        /// Heights h, mm.
+        #[arg(long, num_args = 1.., required = true)]
+        height_mm: Vec<Real>,
+    },
+    /// Static forces on every particle of a given configuration (for
+    /// comparison with other DEM codes).
+    Forces {
+        case: PathBuf,
+        /// CSV with columns x_mm, y_mm, radius_um (e.g. a particles.csv).
+        #[arg(long)]
+        positions: PathBuf,
+        /// Height h, mm.
+        #[arg(long)]
+        height_mm: Real,
+        /// Output CSV.
+        #[arg(long)]
+        out: PathBuf,
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        sets: Vec<String>,
+    },
+    /// Throughput (particle-steps/s) and time to equilibrium.
+    Bench {
+        /// Particle counts for the throughput runs.
+        #[arg(long, num_args = 1.., default_values_t = vec![500usize, 3000, 30000, 300000])]
+        sizes: Vec<usize>,
+        /// Particle-steps per throughput measurement.
+        #[arg(long, default_value_t = 3.0e7)]
+        work: f64,
+        /// Skip the time-to-equilibrium runs.
+        #[arg(long)]
+        no_cases: bool,
+        /// Particles of the final-model study's time to equilibrium (the
+        /// thesis's table 4.3, five cases; 3000 is the real tow, ~2.5 min
+        /// on two cores); 0 skips it.
+        #[arg(long, default_value_t = 500)]
+        final_particles: usize,
+        /// Print JSON instead of a table.
+        #[arg(long)]
+        json: bool,
+        /// Time exactly this many steps at every size (after the usual
+        /// warm-up of steps/10), instead of `--work / N`.
+        #[arg(long)]
+        steps: Option<u64>,
+        /// Time every size this many times over, one pile, one run after
+        /// the other, and report the best and the median (the machine's
+        /// noise in one command).
+        #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..=1000))]
+        repeat: u64,
+        /// Write the benchmark pile of every size as LAMMPS input
+        /// (bench/lammps/) into DIR, and run nothing.
+        #[arg(long, value_name = "DIR")]
+        export_lammps: Option<PathBuf>,
+        /// Damped steps before the state exported for the force cross-check.
+        #[arg(long, default_value_t = 2000)]
+        check_steps: u64,
+    },
+}
+
+/// An error with its exit code: 2 for bad input, 1 for a failed run.
+struct Failure {
+    code: u8,
+    message: String,
+}
+
+impl Failure {
+    fn input(e: impl std::fmt::Display) -> Self {
+        Self {
+            code: 2,
+            message: e.to_string(),
+        }
+    }
+    fn runtime(e: impl std::fmt::Display) -> Self {
+        Self {
+            code: 1,
+            message: e.to_string(),
+        }
+    }
+}
+
+impl From<RunError> for Failure {
+    fn from(e: RunError) -> Self {
+        let code = match e {
+            RunError::Input(_) => 2,
+            RunError::Runtime(_) => 1,
+            RunError::Interrupted(_) => INTERRUPTED,
+        };
+        Self {
+            code,
+            message: e.message().to_string(),
+        }
+    }
+}
+
+/// Exit code of a run stopped by SIGINT/SIGTERM (128 + SIGINT).
+const INTERRUPTED: u8 = 130;
+
+/// The flag SIGINT/SIGTERM set (installed once by [`stop_flag`]).
+fn stop_flag() -> StopFlag {
+    static FLAG: std::sync::OnceLock<StopFlag> = std::sync::OnceLock::new();
+    FLAG.get_or_init(|| {
+        let flag = StopFlag::default();
+        let f = flag.clone();
+        let first = std::sync::atomic::AtomicBool::new(true);
+        let handler = ctrlc::set_handler(move || {
+            if first.swap(false, std::sync::atomic::Ordering::SeqCst) {
+                eprintln!("\ninterrupted: stopping at the next check (again to quit at once)");
+                f.set();
+            } else {
+                std::process::exit(i32::from(INTERRUPTED));
+            }
+        });
+        if let Err(e) = handler {
+            eprintln!(
+                "warning: cannot catch Ctrl-C ({e}); an interrupted run keeps its finished heights"
+            );
+        }
+        flag
+    })
+    .clone()
+}
+
+/// For tests: `TOWSPREAD_STOP_AFTER_HEIGHTS=k` stops a run as Ctrl-C would
+/// once it has finished its k-th height (counted from the first height of
+/// the case, so a resumed run counts the heights done before too).
+fn stop_after_heights() -> Option<usize> {
+    std::env::var("TOWSPREAD_STOP_AFTER_HEIGHTS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+}
+
+impl From<CaseError> for Failure {
+    fn from(e: CaseError) -> Self {
+        Self::input(e)
+    }
+}
+
+fn main() -> ExitCode {
+    // A closed pipe (`towspread run | head`) ends the program quietly, as it
+    // does any Unix tool, instead of a panic at the next line printed. The
+    // files are written atomically, so this leaves no half-written output.
+    #[cfg(unix)]
+    // SAFETY: restoring the default disposition of SIGPIPE at the start of
+    // main, before any thread exists, is what every C program starts with.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
+    let cli = Cli::parse();
+    // Run everything on a worker of the thread pool (RAYON_NUM_THREADS
+    // threads): the engine's parallel regions, several per step, then start
+    // on a worker instead of being handed across threads from outside the
+    // pool, which costs tens of microseconds each.
+    let pool = rayon::ThreadPoolBuilder::new()
+        .build()
+        .expect("thread pool");
+    pool.install(|| {
+        // The per-step regions of one run go to a spinning helper team
+        // (towspread::team); TOWSPREAD_TEAM=0 leaves them on rayon.
+        let threads = rayon::current_num_threads();
+        let team = std::env::var("TOWSPREAD_TEAM").map_or(true, |v| v != "0");
+        towspread::team::enable(team && threads > 1, threads - 1);
+        run_command(cli)
+    })
+}
+
+fn run_command(cli: Cli) -> ExitCode {
+    let result = match cli.command {
+        Command::Run {
+            case,
+            out,
+            sets,
+            quiet,
+            measurements,
+            report,
+            resume,
+            initial,
+        } => match resume {
+            Some(dir) => resume_run(&dir, quiet, measurements.as_deref(), report),
+            None => run(
+                case.as_deref(),
+                out,
+                &sets,
+                quiet,
+                measurements.as_deref(),
+                report,
+                initial.as_deref(),
+            ),
+        },
+        Command::Report { dir, measurements } => report_cmd(&dir, measurements.as_deref()),
+        Command::Check { case, sets } => check(case.as_deref(), &sets),
+        Command::Wilson {
+            area_mm2,
+            height_mm,
+        } => wilson_table(area_mm2, &height_mm),
+        Command::Forces {
+            case,
+            positions,
+            height_mm,
+            out,
+            sets,
+        } => forces(&case, &positions, height_mm, &out, &sets),
+        Command::Bench {
+            sizes,
+            work,
+            no_cases,
+            final_particles,
+            json,
+            steps,
+            repeat,
+            export_lammps,
+            check_steps,
+        } => match export_lammps {
+            Some(dir) => export_lammps_cmd(&dir, &sizes, check_steps),
+            None => {
+                let study = (!no_cases && final_particles > 0).then_some(final_particles);
+                bench_cmd(&sizes, work, steps, repeat as usize, !no_cases, study, json)
+            }
+        },
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(f) => {
+            eprintln!("error: {}", f.message);
+            ExitCode::from(f.code)
+        }
+    }
+}
+
+fn load_case(path: Option<&Path>, sets: &[String]) -> Result<Case, Failure> {
+    Ok(match path {
+        Some(p) => Case::from_file(p, sets)?,
+        None => Case::default_case(sets)?,
+    })
+}
+
+fn simulation_error(e: SimulationError) -> Failure {
+    match e {
+        SimulationError::Geometry(g) => Failure::input(g),
+        other => Failure::runtime(other),
+    }
+}
+
+fn run(
+    case_path: Option<&Path>,
+    out: Option<PathBuf>,
+    sets: &[String],
+    quiet: bool,
+    measurements_path: Option<&Path>,
+    report_flag: bool,
+    initial: Option<&Path>,
+) -> Result<(), Failure> {
+    let case = load_case(case_path, sets)?;
+    let out = out.unwrap_or_else(|| {
+        let stem = case_path
+            .and_then(|p| p.file_stem())
+            .and_then(|s| s.to_str())
+            .unwrap_or("default");
+        PathBuf::from("out").join(stem)
+    });
+    let mut study = Study::new(case, &out);
+    if let Some(p) = measurements_path {
+        study = study.measurements(p)?;
+    }
+    if out.exists() && !out.is_dir() {
+        return Err(Failure::input(format!(
+            "output directory {} exists and is not a directory",
+            out.display()
+        )));
+    }
+    if let Some(p) = initial {
+        study = study.initial(p)?;
+    }
+    run_study(study.report(report_flag), quiet)
+}
+
+/// `run --resume DIR`: the case as run (DIR/case.toml), continued from
+/// the checkpoints in DIR (or its sweep folders).
+fn resume_run(
+    dir: &Path,
+    quiet: bool,
+    measurements_path: Option<&Path>,
+    report_flag: bool,
+) -> Result<(), Failure> {
+    let study = Study::resume(dir, measurements_path)?.report(report_flag);
+    run_study(study, quiet)
+}
+
+/// Run a case or its sweep, showing it on the terminal.
+fn run_study(study: Study, quiet: bool) -> Result<(), Failure> {
+    let show = Show {
+        quiet,
+        progress: !quiet && std::io::stdout().is_terminal(),
+    };
+    let out = study.out().to_path_buf();
+    let study = study
+        .stop(stop_flag())
+        .stop_after_heights(stop_after_heights());
+    match study.run(&StudyTerminal(show))? {
+        Outcome::AlreadyComplete => {
+            println!("{}: already complete, nothing to resume", out.display());
+        }
+        Outcome::Case(_) => {}
+        Outcome::Sweep(s) => {
+            terminal::print_sweep(&s, quiet, &out);
+            if let Some(e) = s.error() {
+                return Err(e.into());
+            }
+        }
+    }
+    Ok(())
+}
+
+/// `towspread report DIR`: redraw the pictures of a finished run from its
+/// files, optionally compare with measurements, write report.html.
+fn report_cmd(dir: &Path, measurements_path: Option<&Path>) -> Result<(), Failure> {
+    let sp = dir.join("summary.json");
+    let text = std::fs::read_to_string(&sp)
+        .map_err(|e| Failure::input(format!("cannot read {}: {e}", sp.display())))?;
+    let mut summary: serde_json::Value = serde_json::from_str(&text)
+        .map_err(|e| Failure::input(format!("{}: not a towspread summary: {e}", sp.display())))?;
+    let measured = measurements_path
+        .map(measurements::read)
+        .transpose()
+        .map_err(Failure::input)?;
+    let mut run = RunInfo::from_summary(&summary)
+        .map_err(|e| Failure::input(format!("{}: {e}", sp.display())))?;
+    run.vtk = false;
+    let mut infos = Vec::new();
+    for r in summary["results"].as_array().into_iter().flatten() {
+        let h = HeightInfo::from_json(r).map_err(Failure::input)?;
+        let hd = dir.join(height_dir(h.h_mm));
+        let table = match hd.join("particles.csv") {
+            p if p.exists() => Some(NumTable::read(&p).map_err(Failure::input)?),
+            _ => None,
+        };
+        let history = match hd.join("history.csv") {
+            p if p.exists() => {
+                let o = p.display().to_string();
+                let t = NumTable::read(&p).map_err(Failure::input)?;
+                Some(towspread::io::table::history_rows(&t, &o).map_err(Failure::input)?)
+            }
+            _ => None,
+        };
+        outputs::height_outputs(&hd, table.as_ref(), history.as_deref(), &run, &h)
+            .map_err(|e| Failure::runtime(format!("cannot write {e}")))?;
+        infos.push(h);
+    }
+    let points = match (&measured, measurements_path) {
+        (Some(m), Some(p)) => {
+            let model: Vec<(f64, f64)> = infos.iter().map(|h| (h.h_mm, h.spread_mm)).collect();
+            let c = measurements::compare(&model, m, &p.display().to_string());
+            terminal::print_comparison(&c);
+            summary["measurements"] = serde_json::to_value(&c).expect("comparison serialises");
+            let mut text = serde_json::to_string_pretty(&summary).expect("summary serialises");
+            text.push('\n');
+            write_atomic(&sp, text.as_bytes())
+                .map_err(|e| Failure::runtime(format!("cannot write {}: {e}", sp.display())))?;
+            Some((m.clone(), outputs::source_name(p)))
+        }
+        _ => outputs::measurements_from_summary(&summary),
+    };
+    outputs::run_outputs(
+        dir,
+        &infos,
+        &run,
+        points.as_ref().map(|(m, s)| (m.as_slice(), s.as_str())),
+    )
+    .map_err(|e| Failure::runtime(format!("cannot write {e}")))?;
+    let path = report::write_report(dir).map_err(Failure::runtime)?;
+    println!("wrote {}", path.display());
+    Ok(())
+}
+
+fn check(case_path: Option<&Path>, sets: &[String]) -> Result<(), Failure> {
+    let case = load_case(case_path, sets)?;
+    let sim = Simulation::new(case.spec()).map_err(simulation_error)?;
+    let n = &sim.numerics;
+    let spec = &sim.spec;
+    println!("case: {} — valid", case.name);
+    if let Some(sweep) = case.sweep()? {
+        println!(
+            "sweep of {} over {} values:",
+            sweep.key,
+            sweep.variants.len()
+        );
+        for v in &sweep.variants {
+            println!("  {}", v.label);
+        }
+        println!("derived setup of the first value:");
+    }
+    println!(
+        "particles {} (radius {:.4} µm, {:.3} filaments each), tension {:?}, clamp {:?}, solver {}",
+        spec.particles,
+        spec.material.particle_radius(spec.particles) * 1e6,
+        spec.material.filaments as Real / spec.particles as Real,
+        spec.tension,
+        spec.clamp,
+        sim.relaxer().name()
+    );
+    println!(
+        "stiffness {:.4e} N/m, contact time {:.4e} s, time step {:.4e} s, restitution {:.4} (bar {:.4})",
+        n.stiffness, n.contact_time, n.time_step, n.restitution, n.wall_restitution
+    );
+    println!("    h mm   beta deg      d mm    h_p mm   Wilson mm   virtual damping kg/s");
+    let mut heights = vec![spec.solver.settle_height];
+    heights.extend(&spec.heights);
+    for (k, &h) in heights.iter().enumerate() {
+        let g =
+            BarGeometry::new(spec.clamp_distance, spec.bar_radius, h).map_err(Failure::input)?;
+        let damping = if k == 0 {
+            spec.solver.settle_virtual_damping
+        } else {
+            spec.solver.virtual_damping
+        };
+        let field = sim.field(h, damping).map_err(simulation_error)?;
+        println!(
+            "{:>8.2} {:>10.4} {:>9.4} {:>9.5} {:>11.4} {:>22.4e}{}",
+            h * 1e3,
+            g.beta_deg(),
+            g.free_length * 1e3,
+            g.contact_length * 1e3,
+            wilson::spread_width(spec.material.cross_section, h) * 1e3,
+            field.virtual_damping,
+            if k == 0 { "   (settling)" } else { "" }
+        );
+    }
+    Ok(())
+}
+
+fn wilson_table(area_mm2: Real, heights: &[Real]) -> Result<(), Failure> {
+    if !(area_mm2.is_finite() && area_mm2 > 0.0) {
+        return Err(Failure::input(format!(
+            "invalid `--area-mm2` = {area_mm2}: a positive finite number"
+        )));
+    }
+    println!("    h mm   Wilson w mm");
+    for &h in heights {
+        if !(h.is_finite() && h > 0.0) {
+            return Err(Failure::input(format!(
+                "invalid `--height-mm` = {h}: a positive finite number"
+            )));
+        }
+        println!("{:>8.3} {:>13.4}", h, wilson::spread_width(area_mm2, h));
+    }
+    Ok(())
+}
+
+fn forces(
+    case_path: &Path,
+    positions: &Path,
+    h_mm: Real,
+    out: &Path,
+    sets: &[String],
+) -> Result<(), Failure> {
+    let case = load_case(Some(case_path), sets)?;
+    if !(h_mm.is_finite() && h_mm > 0.0) {
+        return Err(Failure::input(format!(
+            "invalid `--height-mm` = {h_mm}: a positive finite number"
+        )));
+    }
+    let state = csvfiles::read_positions(positions).map_err(Failure::input)?;
+    let sim = Simulation::with_state(case.spec(), Some(state)).map_err(simulation_error)?;
+    let field = sim
+        .field(h_mm * MM, 0.0)
+        .map_err(simulation_error)?
+        .without_dissipation();
+    // Forces in input order: a fresh list over an unsorted copy.
+    let mut p = sim.particles.clone();
+    let mut list = towspread::neighbor::VerletList::new(sim.list.skin);
+    list.rebuild(&mut p);
+    let b = field.breakdown(&p, &list);
+    let order = p.order_by_id();
+    let reorder = |v: &Vec<Real>| order.iter().map(|&i| v[i]).collect::<Vec<_>>();
+    let b = towspread::force::ForceBreakdown {
+        contact_x: reorder(&b.contact_x),
+        contact_y: reorder(&b.contact_y),
+        wall_x: reorder(&b.wall_x),
+        wall_y: reorder(&b.wall_y),
+        tension_x: reorder(&b.tension_x),
+        tension_y: reorder(&b.tension_y),
+        damping_x: reorder(&b.damping_x),
+        damping_y: reorder(&b.damping_y),
+        contacts: order.iter().map(|&i| b.contacts[i]).collect(),
+    };
+    write_atomic(out, csvfiles::forces_csv(&b).as_bytes())
+        .map_err(|e| Failure::runtime(format!("cannot write {}: {e}", out.display())))?;
+    println!("wrote {} rows to {}", order.len(), out.display());
+    Ok(())
+}
+
+fn bench_cmd(
+    sizes: &[usize],
+    work: f64,
+    steps: Option<u64>,
+    repeat: usize,
+    cases: bool,
+    study: Option<usize>,
+    json: bool,
+) -> Result<(), Failure> {
+    if let Some(n) = study {
+        for (_, sets) in bench::final_model_study(n) {
+            Case::default_case(&sets).map_err(|e| {
+                Failure::input(format!(
+                    "invalid `--final-particles` = {n} (0 skips the study): {e}"
+                ))
+            })?;
+        }
+    }
+    let report = bench::run_with(sizes, work, steps, repeat, cases, study, !json);
+    if json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&report).expect("bench report serialises")
+        );
+    }
+    Ok(())
+}
+
+fn export_lammps_cmd(dir: &Path, sizes: &[usize], check_steps: u64) -> Result<(), Failure> {
+    for &n in sizes {
+        if n < 2 {
+            return Err(Failure::input(format!(
+                "invalid `--sizes` = {n}: at least 2 particles"
+            )));
+        }
+        let f = bench::lammps::export(dir, n, check_steps).map_err(Failure::runtime)?;
+        println!(
+            "N = {n}: {}, {}; check state ({} contacts, {} on the bar): {}, {}, {}",
+            f.data.display(),
+            f.params.display(),
+            f.check_contacts.0,
+            f.check_contacts.1,
+            f.check_data.display(),
+            f.check_positions.display(),
+            f.check_case.display()
+        );
+    }
+    Ok(())
+}
