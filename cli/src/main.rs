@@ -11,12 +11,9 @@ use clap::{Parser, Subcommand};
 
 use towspread::case::{Case, CaseError};
 use towspread::geometry::BarGeometry;
-use towspread::io::measurements;
-use towspread::io::outputs::{self, HeightInfo, RunInfo};
-use towspread::io::table::NumTable;
-use towspread::io::{csvfiles, height_dir, report, write_atomic};
+use towspread::io::{csvfiles, write_atomic};
 use towspread::math::{MM, Real};
-use towspread::runner::{Outcome, RunError, Study};
+use towspread::runner::{Outcome, RunError, Study, rewrite_report};
 use towspread::simulation::{Simulation, SimulationError};
 use towspread::solver::StopFlag;
 use towspread::{bench, wilson};
@@ -398,61 +395,11 @@ fn run_study(study: Study, quiet: bool) -> Result<(), Failure> {
 /// `towspread report DIR`: redraw the pictures of a finished run from its
 /// files, optionally compare with measurements, write report.html.
 fn report_cmd(dir: &Path, measurements_path: Option<&Path>) -> Result<(), Failure> {
-    let sp = dir.join("summary.json");
-    let text = std::fs::read_to_string(&sp)
-        .map_err(|e| Failure::input(format!("cannot read {}: {e}", sp.display())))?;
-    let mut summary: serde_json::Value = serde_json::from_str(&text)
-        .map_err(|e| Failure::input(format!("{}: not a towspread summary: {e}", sp.display())))?;
-    let measured = measurements_path
-        .map(measurements::read)
-        .transpose()
-        .map_err(Failure::input)?;
-    let mut run = RunInfo::from_summary(&summary)
-        .map_err(|e| Failure::input(format!("{}: {e}", sp.display())))?;
-    run.vtk = false;
-    let mut infos = Vec::new();
-    for r in summary["results"].as_array().into_iter().flatten() {
-        let h = HeightInfo::from_json(r).map_err(Failure::input)?;
-        let hd = dir.join(height_dir(h.h_mm));
-        let table = match hd.join("particles.csv") {
-            p if p.exists() => Some(NumTable::read(&p).map_err(Failure::input)?),
-            _ => None,
-        };
-        let history = match hd.join("history.csv") {
-            p if p.exists() => {
-                let o = p.display().to_string();
-                let t = NumTable::read(&p).map_err(Failure::input)?;
-                Some(towspread::io::table::history_rows(&t, &o).map_err(Failure::input)?)
-            }
-            _ => None,
-        };
-        outputs::height_outputs(&hd, table.as_ref(), history.as_deref(), &run, &h)
-            .map_err(|e| Failure::runtime(format!("cannot write {e}")))?;
-        infos.push(h);
+    let done = rewrite_report(dir, measurements_path)?;
+    if let Some(c) = &done.comparison {
+        terminal::print_comparison(c);
     }
-    let points = match (&measured, measurements_path) {
-        (Some(m), Some(p)) => {
-            let model: Vec<(f64, f64)> = infos.iter().map(|h| (h.h_mm, h.spread_mm)).collect();
-            let c = measurements::compare(&model, m, &p.display().to_string());
-            terminal::print_comparison(&c);
-            summary["measurements"] = serde_json::to_value(&c).expect("comparison serialises");
-            let mut text = serde_json::to_string_pretty(&summary).expect("summary serialises");
-            text.push('\n');
-            write_atomic(&sp, text.as_bytes())
-                .map_err(|e| Failure::runtime(format!("cannot write {}: {e}", sp.display())))?;
-            Some((m.clone(), outputs::source_name(p)))
-        }
-        _ => outputs::measurements_from_summary(&summary),
-    };
-    outputs::run_outputs(
-        dir,
-        &infos,
-        &run,
-        points.as_ref().map(|(m, s)| (m.as_slice(), s.as_str())),
-    )
-    .map_err(|e| Failure::runtime(format!("cannot write {e}")))?;
-    let path = report::write_report(dir).map_err(Failure::runtime)?;
-    println!("wrote {}", path.display());
+    println!("wrote {}", done.report.display());
     Ok(())
 }
 

@@ -3,11 +3,13 @@
 //! [`Observer`]s; a [`Study`] is a case or its sweep, run in parallel over
 //! the values and continued where it stopped. Nothing here prints: the
 //! files are written by the [`OutputWriter`] and the [`CheckpointWriter`],
-//! what is said on a terminal is up to the caller's observers.
+//! what is said on a terminal is up to the caller's observers. A finished
+//! run's report can be rewritten from its files ([`rewrite_report`]).
 
 mod checkpoints;
 mod error;
 pub mod observer;
+mod report;
 mod study;
 mod writer;
 
@@ -16,6 +18,7 @@ use std::path::{Path, PathBuf};
 pub use checkpoints::CheckpointWriter;
 pub use error::RunError;
 pub use observer::{Observer, Stage, StageKind};
+pub use report::{Rewritten, rewrite_report};
 pub use study::{CASE_COPY, INITIAL_COPY, MEASUREMENTS_COPY, Outcome, Study, StudyObserver};
 pub use study::{SweepOutcome, is_complete};
 pub use writer::{Measured, OutputWriter, Outputs};
