@@ -310,6 +310,15 @@ pub enum CaseError {
         value: String,
         allowed: String,
     },
+    /// A quantity derived from several keys (stiffness, time step, masses,
+    /// loads) is out of range: the keys it comes from, with their values.
+    #[error("invalid {quantity} = {value} (from {from}): {allowed}")]
+    Derived {
+        quantity: String,
+        value: String,
+        from: String,
+        allowed: String,
+    },
 }
 
 fn invalid(key: &str, value: impl std::fmt::Display, allowed: &str) -> CaseError {
@@ -812,6 +821,332 @@ impl Case {
                 ));
             }
         }
+        self.validate_derived()
+    }
+
+    /// The checks on what follows from the keys together: the particle
+    /// radius and masses, the tension and the largest expected contact
+    /// force, the stiffness and time step derived from them
+    /// ([`crate::numerics::Numerics`], as [`crate::simulation::Simulation`]
+    /// derives them), the steps one period of the slow lateral tension mode
+    /// takes, the virtual damping's stability and the strain model's
+    /// strain. Each must be finite and inside a range far wider than any
+    /// physical tow but narrow enough that the solver's products and
+    /// squares stay finite; else the case is refused before anything runs.
+    fn validate_derived(&self) -> Result<(), CaseError> {
+        use rand::SeedableRng;
+        let spec = self.spec();
+        let s = &self.setup;
+        let t = &self.tow;
+        let v = &self.solver;
+        let n = spec.particles;
+        let keys = |pairs: &[(&str, String)]| -> String {
+            pairs
+                .iter()
+                .map(|(k, v)| format!("{k} = {v}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        let in_range = |x: Real| x.is_finite() && (SCALE_MIN..=SCALE_MAX).contains(&x);
+        let out_of_range =
+            |quantity: &str, value: Real, unit: &str, from: String| CaseError::Derived {
+                quantity: quantity.into(),
+                value: format!("{} {unit}", approx(value)),
+                from,
+                allowed: format!(
+                    "it must be finite and between {} and {} {unit}; change these keys",
+                    num(SCALE_MIN),
+                    num(SCALE_MAX)
+                ),
+            };
+        let size_keys = || {
+            keys(&[
+                ("tow.diameter_um", num(t.diameter_um)),
+                ("tow.filaments", t.filaments.to_string()),
+                ("model.particles", n.to_string()),
+            ])
+        };
+        let radius = spec.material.particle_radius(n);
+        if !in_range(radius) {
+            return Err(out_of_range("particle radius a", radius, "m", size_keys()));
+        }
+        // The radii and masses exactly as the simulation draws them.
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(spec.seed);
+        let radii = spec.distribution.draw(n, radius, &mut rng);
+        let masses: Vec<Real> = radii
+            .iter()
+            .map(|a| spec.material.density * std::f64::consts::PI * a * a * spec.solver.mass_scale)
+            .collect();
+        let min_mass = masses.iter().cloned().fold(Real::INFINITY, Real::min);
+        let max_mass = masses.iter().cloned().fold(0.0, Real::max);
+        let mass_keys = || {
+            keys(&[
+                ("tow.density_g_cm3", num(t.density_g_cm3)),
+                ("tow.diameter_um", num(t.diameter_um)),
+                ("tow.filaments", t.filaments.to_string()),
+                ("model.particles", n.to_string()),
+            ])
+        };
+        for m in [min_mass, max_mass] {
+            if !in_range(m) {
+                return Err(out_of_range("particle mass m", m, "kg/m", mass_keys()));
+            }
+        }
+        // The bundle must fit between the clamps.
+        let bundle = (radii.iter().map(|a| a * a).sum::<Real>() / 0.9069).sqrt();
+        if !(bundle < spec.clamp_distance) {
+            return Err(CaseError::Derived {
+                quantity: "radius of the tow's bundle".into(),
+                value: format!("{} mm", approx(bundle / MM)),
+                from: format!(
+                    "{}, {}",
+                    size_keys(),
+                    keys(&[("setup.clamp_distance_mm", num(s.clamp_distance_mm))])
+                ),
+                allowed: "it must be smaller than the clamp distance".into(),
+            });
+        }
+        let total_tension = spec.weight * crate::math::G;
+        if !in_range(total_tension) {
+            return Err(out_of_range(
+                "total tension T",
+                total_tension,
+                "N",
+                keys(&[("setup.weight_g", num(s.weight_g))]),
+            ));
+        }
+        // The largest expected contact force, as the simulation takes it.
+        let mean_radius = radii.iter().sum::<Real>() / n as Real;
+        let tow_area = radii
+            .iter()
+            .map(|a| std::f64::consts::PI * a * a)
+            .sum::<Real>()
+            / 0.9069;
+        let mut heights = spec.heights.clone();
+        heights.push(spec.solver.settle_height);
+        let mut load: Real = 0.0;
+        let mut free_lengths = Vec::with_capacity(heights.len());
+        for &h in &heights {
+            let g = BarGeometry::new(spec.clamp_distance, spec.bar_radius, h)
+                .map_err(|e| invalid("setup.heights_mm", h / MM, &format!("{e}")))?;
+            let normal_load = 2.0 * total_tension * h / g.free_length;
+            let width = crate::wilson::spread_width(tow_area, h);
+            load = load.max(crate::numerics::expected_contact_force(
+                normal_load,
+                width,
+                mean_radius,
+            ));
+            free_lengths.push((h, g.free_length));
+        }
+        let load_keys = || {
+            keys(&[
+                ("setup.weight_g", num(s.weight_g)),
+                ("setup.clamp_distance_mm", num(s.clamp_distance_mm)),
+                ("setup.heights_mm", format!("{:?}", s.heights_mm)),
+            ])
+        };
+        if !in_range(load) {
+            return Err(out_of_range(
+                "largest expected contact force",
+                load,
+                "N",
+                load_keys(),
+            ));
+        }
+        let numerics =
+            crate::numerics::Numerics::new(&spec.solver.numerics, mean_radius, &masses, load);
+        let stiffness_keys = || match v.stiffness_n_per_m {
+            Some(k) => keys(&[("solver.stiffness_n_per_m", num(k))]),
+            None => keys(&[
+                ("setup.weight_g", num(s.weight_g)),
+                ("solver.max_overlap", num(v.max_overlap)),
+                ("tow.diameter_um", num(t.diameter_um)),
+            ]),
+        };
+        if !in_range(numerics.stiffness) {
+            return Err(out_of_range(
+                "contact stiffness k",
+                numerics.stiffness,
+                "N/m",
+                stiffness_keys(),
+            ));
+        }
+        let step_keys = || {
+            format!(
+                "{}, {}",
+                stiffness_keys(),
+                keys(&[
+                    ("tow.density_g_cm3", num(t.density_g_cm3)),
+                    ("solver.time_step_fraction", num(v.time_step_fraction)),
+                ])
+            )
+        };
+        if numerics.contact_time.is_nan() {
+            // The dashpot is set for the mean pair: a pair much lighter is
+            // overdamped and has no contact time to take the step from.
+            return Err(CaseError::Derived {
+                quantity: "contact time of the lightest pair".into(),
+                value: format!(
+                    "NaN s (overdamped: its mass is {} of the mean)",
+                    approx(min_mass / numerics.mean_mass)
+                ),
+                from: keys(&[
+                    (
+                        "tow.distribution",
+                        format!("{:?}", t.distribution).to_lowercase(),
+                    ),
+                    if t.distribution == DistributionKind::Bidisperse {
+                        ("tow.size_ratio", num(t.size_ratio))
+                    } else {
+                        ("tow.diameter_sd_um", num(t.diameter_sd_um))
+                    },
+                    ("solver.restitution", num(v.restitution)),
+                ]),
+                allowed: format!(
+                    "the lightest particle must weigh more than ζ² = {} of the mean (ζ the damping ratio of solver.restitution): narrow the size distribution or raise solver.restitution",
+                    approx(
+                        crate::force::contact::damping_ratio_for_restitution(v.restitution).powi(2)
+                    )
+                ),
+            });
+        }
+        if !(in_range(numerics.contact_time) && in_range(numerics.time_step)) {
+            return Err(out_of_range(
+                "time step Δt",
+                numerics.time_step,
+                "s",
+                step_keys(),
+            ));
+        }
+        // The slow mode: a particle's lateral motion in the tension field,
+        // stiffness k_t = 2 T_i / d; its period in time steps.
+        let mean_tension = total_tension / n as Real;
+        let steps = |d: Real| {
+            let k_t = 2.0 * mean_tension / d;
+            2.0 * std::f64::consts::PI * (numerics.mean_mass / k_t).sqrt() / numerics.time_step
+        };
+        for &(_, d) in &free_lengths {
+            let period = steps(d);
+            let allowed = if !period.is_finite() || period > MAX_STEPS_PER_PERIOD {
+                Some(format!(
+                    "at most {} steps (the run could never settle); soften the contacts or raise the time step",
+                    num(MAX_STEPS_PER_PERIOD)
+                ))
+            } else if period < MIN_STEPS_PER_PERIOD {
+                Some(format!(
+                    "at least {} steps (the time step must resolve it); stiffen the contacts",
+                    num(MIN_STEPS_PER_PERIOD)
+                ))
+            } else {
+                None
+            };
+            if let Some(allowed) = allowed {
+                return Err(CaseError::Derived {
+                    quantity: "period of the lateral tension mode".into(),
+                    value: format!("{} time steps", approx(period)),
+                    from: format!(
+                        "{}, {}",
+                        step_keys(),
+                        keys(&[
+                            ("setup.weight_g", num(s.weight_g)),
+                            ("setup.clamp_distance_mm", num(s.clamp_distance_mm)),
+                        ])
+                    ),
+                    allowed,
+                });
+            }
+        }
+        // Explicit virtual damping is stable while b Δt / m stays below 1.
+        for (key, ratio, at) in [
+            (
+                "solver.virtual_damping",
+                v.virtual_damping,
+                &free_lengths[..free_lengths.len() - 1],
+            ),
+            (
+                "solver.settle_virtual_damping",
+                v.settle_virtual_damping,
+                &free_lengths[free_lengths.len() - 1..],
+            ),
+        ] {
+            for &(h, d) in at {
+                let b = numerics.virtual_damping(ratio, mean_tension, d);
+                let per_step = b * numerics.time_step / min_mass;
+                if !(per_step.is_finite() && per_step <= 1.0) {
+                    return Err(CaseError::Derived {
+                        quantity: "virtual damping per time step b Δt / m".into(),
+                        value: approx(per_step),
+                        from: format!("{key} = {} at h = {} mm", num(ratio), num(h / MM)),
+                        allowed: format!(
+                            "at most 1 (explicit damping beyond that is unstable): {key} at most {}",
+                            approx(ratio / per_step)
+                        ),
+                    });
+                }
+            }
+        }
+        // The strain model: the mean filament strain T / (E Σ A_i) stays
+        // below 100 % (the model is linear elastic about the straight tow).
+        if spec.tension == TensionKind::Strain {
+            let strain = total_tension
+                / (spec.material.modulus
+                    * radii
+                        .iter()
+                        .map(|a| std::f64::consts::PI * a * a)
+                        .sum::<Real>());
+            if !(strain.is_finite() && strain < 1.0) {
+                return Err(CaseError::Derived {
+                    quantity: "mean filament strain T / (E A)".into(),
+                    value: approx(strain),
+                    from: keys(&[
+                        ("setup.weight_g", num(s.weight_g)),
+                        ("tow.modulus_gpa", num(t.modulus_gpa)),
+                    ]),
+                    allowed:
+                        "below 1 (a filament stretched to twice its length is no carbon fibre)"
+                            .into(),
+                });
+            }
+            // The lateral stiffness of the stretched filaments, 4 β² E A_i /
+            // (L_0 + L_e) at the highest height, must not exceed the contact
+            // stiffness that the time step resolves.
+            let h = spec
+                .heights
+                .iter()
+                .cloned()
+                .fold(spec.solver.settle_height, Real::max);
+            let g = BarGeometry::new(spec.clamp_distance, spec.bar_radius, h)
+                .map_err(|e| invalid("setup.heights_mm", h / MM, &format!("{e}")))?;
+            let largest = radii.iter().cloned().fold(0.0, Real::max);
+            let reference = 2.0 * (g.free_length + g.beta * spec.bar_radius);
+            let k_strain = 4.0
+                * g.beta
+                * g.beta
+                * spec.material.modulus
+                * std::f64::consts::PI
+                * largest
+                * largest
+                / (reference + spec.extra_length);
+            if !(k_strain.is_finite() && k_strain <= numerics.stiffness) {
+                return Err(CaseError::Derived {
+                    quantity: "lateral stiffness of the stretched filaments".into(),
+                    value: format!("{} N/m", approx(k_strain)),
+                    from: format!(
+                        "{}, {}",
+                        keys(&[
+                            ("tow.modulus_gpa", num(t.modulus_gpa)),
+                            ("model.extra_length_mm", num(self.model.extra_length_mm)),
+                            ("setup.heights_mm", format!("{:?}", s.heights_mm)),
+                        ]),
+                        stiffness_keys()
+                    ),
+                    allowed: format!(
+                        "at most the contact stiffness k = {} N/m, which the time step resolves",
+                        approx(numerics.stiffness)
+                    ),
+                });
+            }
+        }
         Ok(())
     }
 
@@ -916,6 +1251,45 @@ impl Case {
                 guard_every: 256,
             },
         }
+    }
+}
+
+/// The range of every derived scale in SI units (radius, mass, tension,
+/// contact force, stiffness, time step): 10^±50, far beyond any tow, yet
+/// their squares and products stay well inside f64.
+const SCALE_MIN: Real = 1e-50;
+const SCALE_MAX: Real = 1e50;
+
+/// One period of the lateral tension mode takes at most this many time
+/// steps (the default case takes about 3e5; the default `max_steps` is 2e6).
+const MAX_STEPS_PER_PERIOD: Real = 1e9;
+
+/// ... and at least this many (the explicit integration must resolve it).
+const MIN_STEPS_PER_PERIOD: Real = 10.0;
+
+/// A derived number for a message: four significant digits.
+fn approx(v: Real) -> String {
+    if v.is_finite() && v != 0.0 && !(1e-3..1e6).contains(&v.abs()) {
+        format!("{v:.3e}")
+    } else if v.is_finite() {
+        let decimals = (3 - v.abs().log10().floor() as i32).max(0) as usize;
+        let t = format!("{v:.decimals$}");
+        if t.contains('.') {
+            t.trim_end_matches('0').trim_end_matches('.').to_string()
+        } else {
+            t
+        }
+    } else {
+        format!("{v}")
+    }
+}
+
+/// A number for a message: plain when moderate, else in exponent form.
+fn num(v: Real) -> String {
+    if v == 0.0 || (v.is_finite() && (1e-4..1e6).contains(&v.abs())) || !v.is_finite() {
+        format!("{v}")
+    } else {
+        format!("{v:e}")
     }
 }
 

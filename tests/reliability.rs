@@ -379,7 +379,7 @@ fn a_damaged_checkpoint_is_refused() {
     let o = towspread(&["run", "--resume", "part"], tmp.path(), &[]);
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
     assert!(
-        text(&o).contains("checkpoint.bin: not a towspread checkpoint (truncated)"),
+        text(&o).contains("checkpoint.bin: the checkpoint is truncated"),
         "{}",
         text(&o)
     );
