@@ -894,7 +894,7 @@ impl Case {
         }
         // The bundle must fit between the clamps.
         let bundle = (radii.iter().map(|a| a * a).sum::<Real>() / 0.9069).sqrt();
-        if !(bundle < spec.clamp_distance) {
+        if bundle.is_nan() || bundle >= spec.clamp_distance {
             return Err(CaseError::Derived {
                 quantity: "radius of the tow's bundle".into(),
                 value: format!("{} mm", approx(bundle / MM)),
