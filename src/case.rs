@@ -649,6 +649,13 @@ impl Case {
                 "at least 2 particles",
             ));
         }
+        if m.particles > MAX_PARTICLES {
+            return Err(invalid(
+                "model.particles",
+                m.particles,
+                &format!("at most {MAX_PARTICLES} particles (a larger run does not fit in memory)"),
+            ));
+        }
         if m.particles as u64 > t.filaments {
             return Err(invalid(
                 "model.particles",
@@ -1253,6 +1260,10 @@ impl Case {
         }
     }
 }
+
+/// The most particles a case may have (the derived checks draw every
+/// radius, and a run holds some 20 arrays per particle).
+const MAX_PARTICLES: usize = 10_000_000;
 
 /// The range of every derived scale in SI units (radius, mass, tension,
 /// contact force, stiffness, time step): 10^±50, far beyond any tow, yet

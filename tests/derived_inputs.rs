@@ -193,6 +193,21 @@ fn absurd_derived_quantities_are_refused_before_the_run_with_exit_2() {
     }
 }
 
+/// A particle count beyond memory is refused before anything is drawn.
+#[test]
+fn a_particle_count_beyond_memory_is_refused() {
+    let e = Case::default_case(&[
+        "tow.filaments=9223372036854775807".into(),
+        "model.particles=9223372036854775807".into(),
+    ])
+    .unwrap_err()
+    .to_string();
+    assert!(
+        e.contains("model.particles") && e.contains("at most 10000000 particles"),
+        "{e}"
+    );
+}
+
 #[test]
 fn derived_refusals_come_from_case_validate() {
     for (sets, needles) in BAD {
