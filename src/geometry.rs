@@ -1,4 +1,4 @@
-//! Setup geometry of one spreader bar (MODEL.md §2, thesis §4.2.1, fig. 4.8).
+//! Setup geometry of one spreader bar (docs/model.md §2, thesis §4.2.1, fig. 4.8).
 //!
 //! The bar axis is x; the modelled cross-section is the x–y plane at the top
 //! of the bar, y is the height above the bar surface (the line y = 0) and z
@@ -110,7 +110,7 @@ mod tests {
 
     #[test]
     fn beta_matches_thesis_values() {
-        // MODEL.md §2: 5.95° (fig. 4.5), 2.98° (fig. 4.14), 12.13° (fig. 3.3).
+        // docs/model.md §2: 5.95° (fig. 4.5), 2.98° (fig. 4.14), 12.13° (fig. 3.3).
         assert!(
             (beta_deg(96.2, 3.0, 10.0) - 5.95).abs() < 0.005,
             "{}",

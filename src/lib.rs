@@ -1,9 +1,11 @@
 //! towspread: the spreading of a fibre tow over a spreader bar, simulated
-//! with the Discrete Element Method (see `MODEL.md` of the project).
+//! with the Discrete Element Method (the model: `docs/model.md`).
 //!
-//! Physics modules (no I/O): [`geometry`], [`tow`], [`particles`],
-//! [`neighbor`], [`force`], [`numerics`], [`solver`], [`observables`],
-//! [`fields`], [`wilson`], [`simulation`]. Input and output: [`case`], [`io`].
+//! The engine: [`solver`] (relaxers over the [`solver::Model`] trait),
+//! [`neighbor`], [`parallel`], [`team`]. The 2D tow, a model of it
+//! ([`models::tow2d`]): [`geometry`], [`tow`], [`particles`], [`force`],
+//! [`numerics`], [`observables`], [`fields`], [`wilson`], [`simulation`]
+//! (the protocol as stages). No physics module does I/O. Input and output: [`case`], [`io`].
 //! Running a case or its sweep, resumable, reported to observers:
 //! [`runner`] (the command line is the `towspread-cli` crate).
 

@@ -1,4 +1,4 @@
-//! Numerical parameters (MODEL.md §5): stiffness from a target overlap,
+//! Numerical parameters (docs/model.md §5): stiffness from a target overlap,
 //! fictitious masses, damping as fractions of critical damping, and the
 //! time step as a fraction of the contact time. Only the static equilibrium
 //! is physical, so none of these may change the answer: scaling every mass

@@ -1,4 +1,4 @@
-//! What is measured on a configuration (MODEL.md §7): spread, robust
+//! What is measured on a configuration (docs/model.md §7): spread, robust
 //! spreads, thickness, layers, contacts, overlaps, tensions, force balance.
 
 use crate::force::pairs::{Pair, PairVisitor, visit_pairs};

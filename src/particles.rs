@@ -1,4 +1,4 @@
-//! Particle storage in structure-of-arrays form (MODEL.md §3).
+//! Particle storage in structure-of-arrays form (docs/model.md §3).
 //!
 //! Each particle is one disk of the cross-section standing for `n/N`
 //! filaments. Arrays are permuted together when the neighbour search sorts
@@ -71,14 +71,49 @@ impl Particles {
         self.x.is_empty()
     }
 
-    /// Reorder every array so that new index `k` holds old particle `order[k]`.
-    pub fn permute(&mut self, order: &[u32]) {
-        fn apply<T: Copy>(v: &mut Vec<T>, order: &[u32]) {
-            let old = std::mem::take(v);
-            *v = order.iter().map(|&k| old[k as usize]).collect();
-        }
-        apply(&mut self.id, order);
-        for v in [
+    /// The names of the float arrays, in the order of
+    /// [`Particles::float_arrays`].
+    pub const FLOAT_ARRAYS: [&'static str; 14] = [
+        "x",
+        "y",
+        "vx",
+        "vy",
+        "fx",
+        "fy",
+        "radius",
+        "mass",
+        "inv_mass",
+        "tension",
+        "clamp_left_x",
+        "clamp_left_y",
+        "clamp_right_x",
+        "clamp_right_y",
+    ];
+
+    /// Every float array (the one list of them: permutations, checks and
+    /// checkpoints go through it).
+    pub fn float_arrays(&self) -> [&Vec<Real>; 14] {
+        [
+            &self.x,
+            &self.y,
+            &self.vx,
+            &self.vy,
+            &self.fx,
+            &self.fy,
+            &self.radius,
+            &self.mass,
+            &self.inv_mass,
+            &self.tension,
+            &self.clamp_left_x,
+            &self.clamp_left_y,
+            &self.clamp_right_x,
+            &self.clamp_right_y,
+        ]
+    }
+
+    /// [`Particles::float_arrays`], to be changed.
+    pub fn float_arrays_mut(&mut self) -> [&mut Vec<Real>; 14] {
+        [
             &mut self.x,
             &mut self.y,
             &mut self.vx,
@@ -93,7 +128,17 @@ impl Particles {
             &mut self.clamp_left_y,
             &mut self.clamp_right_x,
             &mut self.clamp_right_y,
-        ] {
+        ]
+    }
+
+    /// Reorder every array so that new index `k` holds old particle `order[k]`.
+    pub fn permute(&mut self, order: &[u32]) {
+        fn apply<T: Copy>(v: &mut Vec<T>, order: &[u32]) {
+            let old = std::mem::take(v);
+            *v = order.iter().map(|&k| old[k as usize]).collect();
+        }
+        apply(&mut self.id, order);
+        for v in self.float_arrays_mut() {
             apply(v, order);
         }
     }

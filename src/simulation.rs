@@ -1,4 +1,4 @@
-//! The protocol (MODEL.md §6, thesis §4.2.5): a circular hexagonal bundle
+//! The protocol (docs/model.md §6, thesis §4.2.5): a circular hexagonal bundle
 //! resting on the bar is settled at a small height with large virtual
 //! damping, then the heights are run in order, each from the previous
 //! equilibrium. Physics only: no files, no printing.
@@ -72,7 +72,7 @@ pub struct SolverSpec {
     /// [`crate::solver::fire::matched_stage_by_default`].
     pub fire_matched_stage: Option<bool>,
     /// Gain of FIRE's coarse lateral preconditioner
-    /// ([`crate::solver::coarse`]; 0: off); None: chosen by
+    /// ([`crate::models::tow2d::coarse`]; 0: off); None: chosen by
     /// [`crate::models::tow2d::coarse::gain_by_default`].
     pub fire_coarse_gain: Option<Real>,
     /// Damped dynamics hands over to FIRE below this energy ratio
@@ -208,7 +208,7 @@ pub struct SimState {
     pub cohesion_reference: Real,
 }
 
-/// Everything reported for one height (MODEL.md §7).
+/// Everything reported for one height (docs/model.md §7).
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct HeightResult {
     pub h_mm: Real,
@@ -246,7 +246,7 @@ pub struct HeightResult {
     pub energy_peak: Real,
     #[serde(skip)]
     pub history: Vec<HistoryPoint>,
-    /// Continuum-field statistics (MODEL.md §7), when computed (see [`crate::fields`]).
+    /// Continuum-field statistics (docs/model.md §7), when computed (see [`crate::fields`]).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub fields: Option<crate::fields::FieldSummary>,
 }
@@ -580,23 +580,7 @@ impl Simulation {
     pub fn restore(&mut self, s: SimState) -> Result<(), String> {
         let n = self.particles.len();
         let p = &s.particles;
-        let arrays = [
-            p.x.len(),
-            p.y.len(),
-            p.vx.len(),
-            p.vy.len(),
-            p.fx.len(),
-            p.fy.len(),
-            p.radius.len(),
-            p.mass.len(),
-            p.inv_mass.len(),
-            p.tension.len(),
-            p.clamp_left_x.len(),
-            p.clamp_left_y.len(),
-            p.clamp_right_x.len(),
-            p.clamp_right_y.len(),
-        ];
-        if p.id.len() != n || arrays.iter().any(|&l| l != n) {
+        if p.id.len() != n || p.float_arrays().iter().any(|a| a.len() != n) {
             return Err(format!(
                 "the saved state has {} particles, the case {n}",
                 p.id.len()

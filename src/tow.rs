@@ -1,5 +1,5 @@
 //! The tow: filament material, the scaling of filaments to particles and the
-//! initial circular hexagonal bundle (MODEL.md §1, §3, thesis §4.2.5).
+//! initial circular hexagonal bundle (docs/model.md §1, §3, thesis §4.2.5).
 
 use crate::math::{Real, Vec2};
 
@@ -135,7 +135,7 @@ mod tests {
     }
 }
 
-/// Filament size distribution (MODEL.md §3, thesis §4.3.4). Radii are
+/// Filament size distribution (docs/model.md §3, thesis §4.3.4). Radii are
 /// relative to the mean radius; the scale factor √(n/N) multiplies all of
 /// them (and so the standard deviation too).
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
@@ -277,7 +277,7 @@ mod distribution_tests {
 
     #[test]
     fn equivalent_bidisperse_reproduces_the_moments() {
-        // T300 (MODEL.md §3): R_s = 0.973, n_1 = 0.5.
+        // T300 (docs/model.md §3): R_s = 0.973, n_1 = 0.5.
         let m = RadiusMoments::of_normal(3.495, 0.0478);
         let (rs, n1) = m.equivalent_bidisperse();
         assert!((rs - 0.973).abs() < 5e-4, "R_s = {rs}");

@@ -1,4 +1,4 @@
-//! Wilson's analytical spreading model (MODEL.md §7, thesis §2.1).
+//! Wilson's analytical spreading model (docs/model.md §7, thesis §2.1).
 
 use crate::math::Real;
 
@@ -14,7 +14,7 @@ mod tests {
 
     #[test]
     fn matches_thesis_table() {
-        // MODEL.md §7: 1.876, 2.363, 2.978, 3.409 mm at h = 5, 10, 20, 30 mm, A = 0.11 mm².
+        // docs/model.md §7: 1.876, 2.363, 2.978, 3.409 mm at h = 5, 10, 20, 30 mm, A = 0.11 mm².
         for (h, w) in [(5.0, 1.876), (10.0, 2.363), (20.0, 2.978), (30.0, 3.409)] {
             assert!(
                 (spread_width(0.11, h) - w).abs() < 6e-4,

@@ -1,4 +1,4 @@
-//! Physics checks against analytic results and invariants (MODEL.md §4–§6).
+//! Physics checks against analytic results and invariants (docs/model.md §4–§6).
 
 mod common;
 
@@ -123,7 +123,7 @@ fn equilibrium_balances_bar_reaction_and_tension() {
 
 /// The same case and seed give bit-identical states; scaling every mass by
 /// a power of two (which scales Δt exactly) changes no bit either: the
-/// answer does not depend on the fictitious masses (MODEL.md §5).
+/// answer does not depend on the fictitious masses (docs/model.md §5).
 #[test]
 fn same_seed_is_bit_identical_and_mass_does_not_matter() {
     let run = |mass_scale: f64, method: &str| {
@@ -432,7 +432,7 @@ fn bar_friction_holds_below_mu_n_and_slides_above() {
 /// Damped dynamics and FIRE only remove energy: the mechanical energy
 /// (kinetic + elastic + cohesion + the tension's potential, less the strain
 /// model's non-conservative wrap work) never rises above its lowest value
-/// by more than a few per cent of the vibrational energy (MODEL.md §6,
+/// by more than a few per cent of the vibrational energy (docs/model.md §6,
 /// [`towspread::solver::EnergyWatch`]; measured peaks 0 – 0.017). Checked
 /// every 16 iterations of every stage on each force model; the divergence
 /// guard stops a run at 0.5 (the unstable-step test in
@@ -609,7 +609,7 @@ fn the_soft_start_ends_at_the_real_stiffness_in_fewer_iterations() {
 }
 
 /// FIRE's coarse lateral preconditioner (`solver.fire_coarse_gain`,
-/// `solver::coarse`) changes FIRE's path, not its stop: the end state
+/// `models::tow2d::coarse`) changes FIRE's path, not its stop: the end state
 /// passes the real model's residual test with Σ T_i = T, its spread is
 /// within the path noise of plain FIRE's, and it takes far fewer
 /// iterations (measured for this case: 37.9 k → 13.8 k at h = 10 mm).
@@ -728,7 +728,7 @@ fn the_coarse_preconditioner_does_not_depend_on_the_thread_count() {
 
 /// A stretch of the pile cut off by a gap wider than the skin has only its
 /// trap in the coarse chain: without the step cap
-/// (`solver::coarse::MAX_STEP`) it crossed the gap in a few iterations:
+/// (`models::tow2d::coarse::MAX_STEP`) it crossed the gap in a few iterations:
 /// this case diverged at h = 10 mm (overlap 0.90 of a radius; the default
 /// case with all four heights at h = 20 mm). With it every height
 /// converges with the real overlaps.

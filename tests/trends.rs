@@ -1,4 +1,4 @@
-//! The thesis's trends (MODEL.md §8) on cheap versions of the shipped cases
+//! The thesis's trends (docs/model.md §8) on cheap versions of the shipped cases
 //! (200 particles, FIRE unless stated): each asserts a margin well inside
 //! the measured effect (the full-size numbers are in docs/validation.md).
 
@@ -32,7 +32,7 @@ fn constant_tension_ignores_the_clamp_distance_strain_tension_does_not() {
     let near = spreads(&[h, "setup.clamp_distance_mm=35"]);
     let far = spreads(&[h, "setup.clamp_distance_mm=96.2"]);
     // At 200 particles one column of the pile is 1.35 % of the spread, and
-    // the path to a metastable pile moves it by a column or two (MODEL.md
+    // the path to a metastable pile moves it by a column or two (docs/model.md
     // §6): 3 % allows two, far below the strain model's ≥ 10 %.
     assert!(
         (near[0] - far[0]).abs() / far[0] < 0.03,

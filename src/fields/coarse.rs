@@ -1,4 +1,4 @@
-//! Coarse graining on a regular grid (MODEL.md §7; Weinhart, Thornton &
+//! Coarse graining on a regular grid (docs/model.md §7; Weinhart, Thornton &
 //! Luding 2012, "From discrete particles to continuum fields near a
 //! boundary"; Goldhirsch 2010), with the kernel of [`super::kernel`].
 //!

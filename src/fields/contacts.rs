@@ -1,4 +1,4 @@
-//! Contact forces per unit length (MODEL.md §7, thesis §4.4): each 2D
+//! Contact forces per unit length (docs/model.md §7, thesis §4.4): each 2D
 //! particle stands for a cylinder of height `h_p = 2 R sin β` resting on the
 //! bar, so a contact's force per unit length is `f = F / h_p`, the quantity
 //! whose dyads with branch vectors give stresses in Pa.

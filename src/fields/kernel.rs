@@ -1,4 +1,4 @@
-//! The coarse-graining kernel (MODEL.md §7; Weinhart, Thornton & Luding
+//! The coarse-graining kernel (docs/model.md §7; Weinhart, Thornton & Luding
 //! 2012; Goldhirsch 2010): a 2D Gaussian of width (standard deviation) w,
 //! cut off at `c·w` and renormalised so that it integrates to one over the
 //! plane,

@@ -1,4 +1,4 @@
-//! Continuum fields inside the tow (MODEL.md §7, thesis §4.4–§4.5): volume
+//! Continuum fields inside the tow (docs/model.md §7, thesis §4.4–§4.5): volume
 //! fraction and stress per particle from Voronoi cells, and coarse-grained
 //! on a grid. Physics only, no files.
 //!

@@ -1,4 +1,4 @@
-//! The 2D stress tensor and what is derived from it (MODEL.md §7, thesis
+//! The 2D stress tensor and what is derived from it (docs/model.md §7, thesis
 //! eq. 4.23–4.24): principal stresses and direction, pressure, deviatoric
 //! stress.
 //!
@@ -7,7 +7,7 @@
 //! `σ = (1/A) Σ_c f_c ⊗ l_c` (f on the particle, l from its centre to the
 //! contact point), which is negative for a repulsive contact; the mean
 //! stress is `σ_m = (σ_1 + σ_2)/2 = tr σ / 2` and the pressure
-//! `P = −σ_m`. MODEL.md writes `P = (σ_1+σ_2)/2` and `s = σ − P`, i.e. with
+//! `P = −σ_m`. The thesis (and the specification the project follows) write `P = (σ_1+σ_2)/2` and `s = σ − P`, i.e. with
 //! the signed mean stress σ_m in the place of P; the deviatoric stress here
 //! is exactly that, `s = σ − σ_m I = σ + P I` (traceless), and the reported
 //! pressure is `P = −σ_m ≥ 0` under compression.

@@ -1,4 +1,4 @@
-//! Voronoi cells of the particles (MODEL.md §7, thesis §4.4), from the
+//! Voronoi cells of the particles (docs/model.md §7, thesis §4.4), from the
 //! Delaunay triangulation of the `spade` crate.
 //!
 //! The bar: every particle is mirrored across y = 0 before the tessellation.

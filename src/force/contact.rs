@@ -1,5 +1,5 @@
 //! Normal contact laws between two disks and between a disk and the bar
-//! (MODEL.md §4, thesis §4.1.1). Each law is a small value type chosen once
+//! (docs/model.md §4, thesis §4.1.1). Each law is a small value type chosen once
 //! per run; the pair loop is generic over [`NormalForce`], so a new law
 //! (Hertz, a cohesive variant) is a new type, never a branch in the loop.
 

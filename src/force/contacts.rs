@@ -1,5 +1,5 @@
 //! The contacts of a configuration one by one, with the force each carries
-//! (MODEL.md §4, for the continuum fields of §7).
+//! (docs/model.md §4, for the continuum fields of §7).
 //!
 //! The pair loop ([`super::add_contact_forces`]) only accumulates forces per
 //! particle; the fields need every contact's force vector, contact point and

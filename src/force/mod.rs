@@ -1,4 +1,4 @@
-//! All forces on the particles (MODEL.md §4):
+//! All forces on the particles (docs/model.md §4):
 //! `F_i = F_contact + F_wall + F_tension − b v_i` (cohesion and friction
 //! slot in beside these). This module holds the hot loop of the engine.
 
@@ -96,7 +96,7 @@ pub struct ForceTotals {
     pub potential: Real,
 }
 
-/// The mechanical energy of the conservative forces (MODEL.md §6), J.
+/// The mechanical energy of the conservative forces (docs/model.md §6), J.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Energy {
     /// Σ ½ k δ² of particle contacts and the bar.

@@ -1,5 +1,5 @@
 //! Tension in the filaments and the force it exerts on the cross-section
-//! (MODEL.md §4 "Tension", thesis §4.2.4, §4.3.1–§4.3.3).
+//! (docs/model.md §4 "Tension", thesis §4.2.4, §4.3.1–§4.3.3).
 //!
 //! Each particle is tied to one point on each clamp; the clamp bundle's
 //! centroid sits at (0, −h), a free length `z` away along the tow. The force

@@ -1,5 +1,5 @@
 //! The spreader bar's surface: the wall y = 0 of the cross-section
-//! (MODEL.md §4 "Bar surface"): overlap `δ = a_i − y_i`, the same normal law
+//! (docs/model.md §4 "Bar surface"): overlap `δ = a_i − y_i`, the same normal law
 //! as particle contacts with the particle's own mass as reduced mass.
 
 use super::contact::NormalForce;

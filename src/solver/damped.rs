@@ -1,6 +1,6 @@
 //! Damped dynamics (thesis §4.1.3): velocity Verlet with virtual damping,
 //! stopped when the kinetic/potential energy ratio averaged over the last
-//! `window` steps falls below `energy_tolerance` (MODEL.md §6).
+//! `window` steps falls below `energy_tolerance` (docs/model.md §6).
 
 use super::model::dot;
 use super::{

@@ -2,7 +2,7 @@
 //! 175, 109584, algorithm 2 with the semi-implicit Euler integrator):
 //! inertial descent on the conservative forces, stopped when the largest
 //! residual force is below `force_tolerance` × the mean external load per
-//! particle (MODEL.md §6).
+//! particle (docs/model.md §6).
 //!
 //! Stiffness continuation ([`Fire::soft_start`]): the slowest mode of a
 //! tow is its sideways flow, whose period in iterations grows as the

@@ -1,4 +1,4 @@
-//! Relaxers that bring a model to static equilibrium (MODEL.md §6): damped
+//! Relaxers that bring a model to static equilibrium (docs/model.md §6): damped
 //! dynamics (the thesis's protocol) and FIRE 2.0. Both share the
 //! divergence guard and the history they record, and know a model only
 //! through the [`Model`] trait.
@@ -22,7 +22,7 @@ pub enum Relaxer {
     /// Damped dynamics (the thesis's path, stopped at a looser energy
     /// ratio) handed over to FIRE, which relaxes the state it reached to
     /// the force tolerance (`solver.fire_finish`). The damped stage picks
-    /// the metastable state (MODEL.md §6: path dependence); FIRE only
+    /// the metastable state (docs/model.md §6: path dependence); FIRE only
     /// removes the ring-down and the creep left in it.
     DampedThenFire {
         damped: DampedDynamics,
@@ -213,7 +213,7 @@ pub struct Guard {
 }
 
 /// Watches the mechanical energy `H = E_kin + U − W` of a relaxation
-/// (MODEL.md §6; U the model's potential, W the work of its
+/// (docs/model.md §6; U the model's potential, W the work of its
 /// non-conservative forces, [`MechanicalEnergy`]). Damped dynamics and
 /// FIRE only ever remove energy from the conservative system, so `H` can
 /// rise above its lowest value only by the integrator's error, a small
