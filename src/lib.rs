@@ -9,6 +9,8 @@
 //! Running a case or its sweep, resumable, reported to observers:
 //! [`runner`] (the command line is the `towspread-cli` crate).
 
+#![warn(missing_docs)]
+
 pub mod math;
 pub mod models;
 
