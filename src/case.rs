@@ -14,18 +14,25 @@ use crate::tow::{RadiusMoments, SizeDistribution, TowMaterial};
 /// The built-in default case: the simplified model at z_c = 96.2 mm.
 pub const DEFAULT_CASE: &str = include_str!("../cases/default.toml");
 
+/// A case file (docs/case-file.md): the machine, the tow, the physics, the solver and the outputs, with an optional sweep.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Case {
+    /// A label, copied to `summary.json`.
     #[serde(default = "default_name")]
     pub name: String,
+    /// `[setup]`: the machine.
     pub setup: Setup,
+    /// `[tow]`: the filament material.
     #[serde(default)]
     pub tow: Tow,
+    /// `[model]`: which physics.
     #[serde(default)]
     pub model: Model,
+    /// `[solver]`: how equilibrium is found.
     #[serde(default)]
     pub solver: Solver,
+    /// `[output]`: which files are written.
     #[serde(default)]
     pub output: Output,
     /// `[sweep]`: one key (dotted path) with a list of values; each value
@@ -56,11 +63,17 @@ pub struct Setup {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Tow {
+    /// n: filaments in the tow.
     pub filaments: u64,
+    /// Mean filament diameter, µm.
     pub diameter_um: Real,
+    /// Young's modulus E, GPa.
     pub modulus_gpa: Real,
+    /// Tensile strength σ_T, MPa.
     pub strength_mpa: Real,
+    /// Tow cross-section A of Wilson's formula, mm².
     pub cross_section_mm2: Real,
+    /// Fibre density, g/cm³ (sets the fictitious masses only).
     pub density_g_cm3: Real,
     /// Filament size distribution (§4.3.4).
     pub distribution: DistributionKind,
@@ -76,8 +89,11 @@ pub struct Tow {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum DistributionKind {
+    /// All filaments of the mean diameter.
     Monodisperse,
+    /// Diameters drawn from N(`diameter_um`, `diameter_sd_um`).
     Normal,
+    /// Two sizes with `size_ratio` and `small_fraction`, mean radius kept.
     Bidisperse,
     /// The bidisperse system with the moments of the normal distribution
     /// (`diameter_um`, `diameter_sd_um`), Ogarko & Luding.
@@ -88,9 +104,13 @@ pub enum DistributionKind {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum ClampKind {
+    /// All filaments held at the clamp centroid (0, −h).
     Point,
+    /// Each filament held at its place in the initial circular bundle.
     Bundle,
+    /// The bundle with the correspondence shuffled independently at each clamp (seeded).
     Randomized,
+    /// The bundle rotated by −φ at the left clamp and +φ at the right.
     Twisted,
 }
 
@@ -115,10 +135,13 @@ impl Default for Tow {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Model {
+    /// N: particles (2 … `tow.filaments`).
     pub particles: usize,
+    /// How the tension is shared (docs/model.md §4.6, §4.7).
     pub tension: TensionKind,
     /// L_e of the strain model: 0 "high stiffness", 300 "low stiffness", mm.
     pub extra_length_mm: Real,
+    /// How filaments are held at the side bars (docs/model.md §4.8).
     pub clamp: ClampKind,
     /// Twist rate t of the twisted clamp, turns per metre (φ = 360° t z_c).
     pub twist_per_m: Option<Real>,
@@ -128,6 +151,7 @@ pub struct Model {
     pub cohesion: Real,
     /// Coulomb friction coefficient μ of the bar (§4.3.6).
     pub wall_friction: Real,
+    /// Seed of every random draw.
     pub seed: u64,
 }
 
@@ -151,18 +175,31 @@ impl Default for Model {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Solver {
+    /// The relaxer.
     pub method: Method,
+    /// Largest expected overlap as a fraction of the mean radius; sets the stiffness k (docs/model.md §5.3).
     pub max_overlap: Real,
+    /// Contact stiffness k set explicitly instead, N/m.
     pub stiffness_n_per_m: Option<Real>,
+    /// Restitution ε of a pair collision; sets the contact dashpot (docs/model.md §5.4).
     pub restitution: Real,
+    /// Time step Δt over the contact time t_c.
     pub time_step_fraction: Real,
+    /// Virtual damping b as a fraction of the critical damping of the lateral tension mode (damped dynamics only).
     pub virtual_damping: Real,
+    /// Height of the initial settling stage, mm.
     pub settle_height_mm: Real,
+    /// Virtual damping ratio while settling.
     pub settle_virtual_damping: Real,
+    /// Damped: stop when E_kin/E_pot averaged over the window is below this.
     pub energy_tolerance: Real,
+    /// Damped: averaging window, steps.
     pub energy_window: u64,
+    /// FIRE: stop when the largest residual force is below this × the mean external load per particle.
     pub force_tolerance: Real,
+    /// FIRE: Δt_max as a multiple of the MD time step.
     pub fire_max_time_step: Real,
+    /// FIRE: a first stage with the contacts this many times softer (1: one stage; docs/model.md §6.3).
     pub fire_soft_start: Real,
     /// None: on for strain tension with at least
     /// [`crate::solver::fire::MATCHED_STAGE_AUTO_PARTICLES`] particles.
@@ -175,7 +212,9 @@ pub struct Solver {
     /// below this ([`crate::solver::Relaxer::DampedThenFire`]); 0: off;
     /// None: [`crate::solver::damped::fire_finish_by_default`].
     pub fire_finish: Option<Real>,
+    /// Iterations per height before giving up.
     pub max_steps: u64,
+    /// Verlet-list skin as a fraction of the mean radius.
     pub skin: Real,
 }
 
@@ -246,7 +285,9 @@ pub struct Output {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum PlotFormat {
+    /// SVG.
     Svg,
+    /// PNG.
     Png,
 }
 
@@ -294,29 +335,52 @@ impl Output {
 /// A case file that cannot be used, with the key, the value and what is allowed.
 #[derive(Debug, thiserror::Error)]
 pub enum CaseError {
+    /// The case file cannot be read.
     #[error("cannot read case file {path}: {source}")]
     Read {
+        /// Path of the file.
         path: String,
+        /// The I/O error.
         #[source]
         source: std::io::Error,
     },
     #[error("{origin}: {message}")]
-    Parse { origin: String, message: String },
+    /// The text is not a valid case.
+    Parse {
+        /// Where the text came from (a file, a sweep member).
+        origin: String,
+        /// The parser's message.
+        message: String,
+    },
     #[error("bad --set `{arg}`: {why}")]
-    Set { arg: String, why: String },
+    /// A `--set` argument cannot be applied.
+    Set {
+        /// The argument as given.
+        arg: String,
+        /// Why it cannot be applied.
+        why: String,
+    },
+    /// A key's value is out of range.
     #[error("invalid `{key}` = {value}: {allowed}")]
     Invalid {
+        /// Dotted key.
         key: String,
+        /// The value given.
         value: String,
+        /// What is allowed.
         allowed: String,
     },
     /// A quantity derived from several keys (stiffness, time step, masses,
     /// loads) is out of range: the keys it comes from, with their values.
     #[error("invalid {quantity} = {value} (from {from}): {allowed}")]
     Derived {
+        /// The derived quantity.
         quantity: String,
+        /// Its value.
         value: String,
+        /// The keys it comes from, with their values.
         from: String,
+        /// The range allowed.
         allowed: String,
     },
 }
@@ -405,13 +469,16 @@ pub struct Variant {
     pub label: String,
     /// The swept value as text (empty for a plain case).
     pub value: String,
+    /// The case of this run.
     pub case: Case,
 }
 
 /// The sweep of a case: one key and one variant per value.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Sweep {
+    /// Dotted key swept.
     pub key: String,
+    /// One variant per value, in order.
     pub variants: Vec<Variant>,
 }
 

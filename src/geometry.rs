@@ -31,9 +31,17 @@ pub struct BarGeometry {
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum GeometryError {
     #[error("bar radius {radius} m must be smaller than the clamp distance {clamp} m")]
-    BarTooLarge { radius: Real, clamp: Real },
+    /// The bar radius is not smaller than the clamp distance.
+    BarTooLarge {
+        /// Bar radius R, m.
+        radius: Real,
+        /// Clamp distance, m.
+        clamp: Real,
+    },
+    /// The height is not positive and finite, m.
     #[error("height {0} m must be positive and finite")]
     BadHeight(Real),
+    /// The tangency fixed point (docs/model.md §2.2) did not converge at this height, m.
     #[error("the tangency fixed point did not converge for h = {0} m")]
     NoConvergence(Real),
 }

@@ -10,17 +10,24 @@ pub type Real = f64;
 /// The hot loop works on structure-of-arrays slices instead.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Vec2 {
+    /// x component.
     pub x: Real,
+    /// y component.
     pub y: Real,
 }
 
 impl Vec2 {
+    /// The vector (x, y).
     pub const fn new(x: Real, y: Real) -> Self {
         Self { x, y }
     }
+    /// Euclidean length
+    /// v
+    /// .
     pub fn norm(self) -> Real {
         self.x.hypot(self.y)
     }
+    /// Dot product v·o.
     pub fn dot(self, o: Self) -> Real {
         self.x * o.x + self.y * o.y
     }

@@ -53,6 +53,7 @@ pub fn thickness(p: &Particles) -> Real {
         .fold(0.0, Real::max)
 }
 
+/// Mean particle radius ⟨a⟩, m.
 pub fn mean_radius(p: &Particles) -> Real {
     p.radius.iter().sum::<Real>() / p.len() as Real
 }
@@ -170,12 +171,17 @@ pub fn balance(field: &ForceField, p: &Particles, list: &VerletList) -> (Balance
 /// Min / mean / max of the particle tensions and the slack count.
 #[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct TensionStats {
+    /// Smallest particle tension, N.
     pub min_n: Real,
+    /// Mean particle tension, N.
     pub mean_n: Real,
+    /// Largest particle tension, N.
     pub max_n: Real,
+    /// Number of slack particles (tension ≤ 0).
     pub slack: usize,
 }
 
+/// Tension statistics of the particles.
 pub fn tension_stats(p: &Particles) -> TensionStats {
     let n = p.len() as Real;
     TensionStats {

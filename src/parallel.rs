@@ -25,15 +25,20 @@ pub const MAX_CHUNKS: usize = 64;
 /// neighbour index of any pair whose first particle is in the chunk.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct Chunk {
+    /// First particle of the chunk.
     pub start: usize,
+    /// One past the last particle of the chunk.
     pub end: usize,
+    /// One past the largest neighbour index of the chunk's pairs.
     pub reach: usize,
 }
 
 impl Chunk {
+    /// Number of particles in the chunk.
     pub fn len(&self) -> usize {
         self.end - self.start
     }
+    /// Whether the chunk holds no particle.
     pub fn is_empty(&self) -> bool {
         self.end == self.start
     }
@@ -108,6 +113,7 @@ fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
 /// the last takes the maximum (e.g. Σ F·v, Σ v², Σ F², max |F|²).
 pub type Acc = [Real; 4];
 
+/// Combine two accumulators: the first three add, the last takes the maximum.
 pub fn combine(a: Acc, b: Acc) -> Acc {
     [a[0] + b[0], a[1] + b[1], a[2] + b[2], a[3].max(b[3])]
 }

@@ -12,25 +12,34 @@ use crate::math::Real;
 pub struct Particles {
     /// Filament identity, 0..N, stable under re-sorting.
     pub id: Vec<u32>,
+    /// Centre x (lateral), m.
     pub x: Vec<Real>,
+    /// Centre y (height above the bar surface), m.
     pub y: Vec<Real>,
+    /// Velocity x, m/s.
     pub vx: Vec<Real>,
+    /// Velocity y, m/s.
     pub vy: Vec<Real>,
     /// Net force of the last force evaluation, N.
     pub fx: Vec<Real>,
+    /// Net force y of the last force evaluation, N.
     pub fy: Vec<Real>,
     /// Disk radius a_i, m.
     pub radius: Vec<Real>,
     /// Fictitious mass m_i, kg (only the static equilibrium matters, §5).
     pub mass: Vec<Real>,
+    /// Inverse mass 1/m_i, 1/kg.
     pub inv_mass: Vec<Real>,
     /// Tension T_i carried by this particle's filaments, N.
     pub tension: Vec<Real>,
     /// Clamp offsets (relative to the clamp bundle's centroid) of the
     /// filament's two ends: left and right side bar (§4, clamp models).
     pub clamp_left_x: Vec<Real>,
+    /// Clamp offset y of the left end, m.
     pub clamp_left_y: Vec<Real>,
+    /// Clamp offset x of the right end, m.
     pub clamp_right_x: Vec<Real>,
+    /// Clamp offset y of the right end, m.
     pub clamp_right_y: Vec<Real>,
 }
 
@@ -63,10 +72,12 @@ impl Particles {
         }
     }
 
+    /// Number of particles.
     pub fn len(&self) -> usize {
         self.x.len()
     }
 
+    /// Whether there are no particles.
     pub fn is_empty(&self) -> bool {
         self.x.is_empty()
     }

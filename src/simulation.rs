@@ -25,6 +25,7 @@ use crate::wilson;
 /// [`ENERGY_CHECKS`] divergence checks in a row stops a run as diverged
 /// (see [`crate::solver::EnergyWatch`]).
 pub const ENERGY_LIMIT: Real = 0.5;
+/// Consecutive divergence checks over [`ENERGY_LIMIT`] that stop a run as diverged.
 pub const ENERGY_CHECKS: u32 = 3;
 
 /// Positions and radii `(x, y, radius)` of a given configuration, m.
@@ -34,7 +35,9 @@ pub type InitialState = (Vec<Real>, Vec<Real>, Vec<Real>);
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Method {
+    /// Damped dynamics (docs/model.md §6.1).
     Damped,
+    /// FIRE 2.0 (docs/model.md §6.2).
     Fire,
 }
 
@@ -51,7 +54,9 @@ pub enum TensionKind {
 /// Solver settings in SI / dimensionless form.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SolverSpec {
+    /// The relaxer.
     pub method: Method,
+    /// Stiffness, damping and time step inputs (docs/model.md §5).
     pub numerics: NumericsInput,
     /// Virtual damping b as a fraction of the critical damping of the lateral tension mode.
     pub virtual_damping: Real,
@@ -59,8 +64,11 @@ pub struct SolverSpec {
     pub settle_height: Real,
     /// Virtual damping ratio during settling.
     pub settle_virtual_damping: Real,
+    /// Damped dynamics stops when the mean kinetic/potential energy ratio over `energy_window` steps falls below this.
     pub energy_tolerance: Real,
+    /// Steps the damped energy ratio is averaged over.
     pub energy_window: u64,
+    /// FIRE stops when the residual force falls below this fraction of the mean external load per particle.
     pub force_tolerance: Real,
     /// FIRE's Δt_max as a multiple of the MD time step.
     pub fire_max_time_step: Real,
@@ -79,6 +87,7 @@ pub struct SolverSpec {
     /// ([`Relaxer::DampedThenFire`]); 0: off; None: chosen by
     /// [`crate::solver::damped::fire_finish_by_default`].
     pub fire_finish: Option<Real>,
+    /// Iteration limit of one stage.
     pub max_steps: u64,
     /// Verlet skin as a fraction of the mean radius.
     pub skin: Real,
@@ -94,6 +103,7 @@ pub struct SolverSpec {
 /// A complete run description in SI units (built from a case file by `case`).
 #[derive(Clone, Debug, PartialEq)]
 pub struct SimulationSpec {
+    /// Filament material and tow cross-section.
     pub material: TowMaterial,
     /// z_c, m.
     pub clamp_distance: Real,
@@ -103,34 +113,49 @@ pub struct SimulationSpec {
     pub heights: Vec<Real>,
     /// Dead weight per side, kg.
     pub weight: Real,
+    /// Number of particles N.
     pub particles: usize,
+    /// Seed of the random numbers (docs/model.md §3.4).
     pub seed: u64,
+    /// How the tension is shared.
     pub tension: TensionKind,
     /// L_e of the strain model, m.
     pub extra_length: Real,
+    /// Where the filament ends are clamped (docs/model.md §4.8).
     pub clamp: ClampModel,
+    /// Particle size distribution (docs/model.md §3.2).
     pub distribution: SizeDistribution,
     /// Cohesion factor s (§4.3.5).
     pub cohesion: Real,
     /// Bar friction coefficient μ (§4.3.6); 0 for none.
     pub wall_friction: Real,
+    /// Solver settings.
     pub solver: SolverSpec,
 }
 
 /// Why a simulation could not run or finish.
 #[derive(Debug, thiserror::Error)]
 pub enum SimulationError {
+    /// The bar geometry cannot be built.
     #[error("geometry: {0}")]
     Geometry(#[from] GeometryError),
+    /// A stage diverged (docs/model.md §6.7).
     #[error("{stage}: {source}")]
     Diverged {
+        /// Label of the stage.
         stage: String,
+        /// What the divergence guard saw.
         #[source]
         source: Divergence,
     },
     /// [`Simulation::stop`] was set during this stage (Ctrl-C).
     #[error("{stage}: interrupted at iteration {iteration}")]
-    Interrupted { stage: String, iteration: u64 },
+    Interrupted {
+        /// Label of the stage.
+        stage: String,
+        /// Iteration at which the stop was seen.
+        iteration: u64,
+    },
 }
 
 /// One stage of a protocol (docs/model.md §6.8): relax the tow from the
@@ -199,40 +224,68 @@ impl Protocol {
 /// [`Simulation`] of the same spec continues bit for bit.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SimState {
+    /// Particle arrays, in their current order.
     pub particles: Particles,
+    /// Start of each particle's pairs in `list_nbr` (CSR offsets).
     pub list_start: Vec<u32>,
+    /// Neighbour indices of the pairs.
     pub list_nbr: Vec<u32>,
+    /// x positions at the last list rebuild, m.
     pub list_x_ref: Vec<Real>,
+    /// y positions at the last list rebuild, m.
     pub list_y_ref: Vec<Real>,
+    /// Neighbour-list rebuilds so far.
     pub list_rebuilds: u64,
+    /// F_a of the cohesion model (docs/model.md §4.9), N.
     pub cohesion_reference: Real,
 }
 
 /// Everything reported for one height (docs/model.md §7).
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct HeightResult {
+    /// Height h, mm.
     pub h_mm: Real,
+    /// Wrap angle β, degrees (docs/model.md §2.2).
     pub beta_deg: Real,
+    /// Free length of the tow, mm.
     pub free_length_mm: Real,
+    /// Contact length h_p on the bar, mm (docs/model.md §2.3).
     pub contact_length_mm: Real,
+    /// Spread w = max(x+a) − min(x−a), mm (docs/model.md §7.1).
     pub spread_mm: Real,
+    /// Narrowest lateral window holding 95 % of the disks, mm.
     pub spread95_mm: Real,
+    /// Narrowest lateral window holding 99 % of the disks, mm.
     pub spread99_mm: Real,
+    /// Thickness t = max(y+a), mm.
     pub thickness_mm: Real,
+    /// Equivalent number of hexagonal layers, 1 + (t − 2ā)/(√3 ā).
     pub layers: Real,
+    /// Particle–particle contacts.
     pub contacts: usize,
+    /// Particles touching the bar.
     pub bar_contacts: usize,
+    /// Relaxer iterations of the stage.
     pub iterations: u64,
+    /// Whether the relaxer met its tolerance within the step limit.
     pub converged: bool,
     /// Energy ratio (damped) or residual (FIRE) when the relaxer stopped.
     pub stop_measure: Real,
+    /// Largest
+    /// F_i
+    /// over the mean external load per particle.
     pub max_residual: Real,
+    /// Largest overlap δ/ā_ij (pairs) or δ/a_i (bar).
     pub max_overlap: Real,
+    /// Wall time of the stage, s.
     pub seconds: Real,
+    /// Wilson's spread (12 A h)^(1/3), mm (docs/model.md §7.5).
     pub wilson_mm: Real,
+    /// Particle tension statistics (docs/model.md §7.2).
     pub tension: TensionStats,
     /// Largest filament tension over its strength σ_T · (filament area).
     pub max_tension_over_strength: Real,
+    /// Force balance of the final state (docs/model.md §7.3).
     pub balance: Balance,
     /// Virtual damping used, kg/s.
     pub virtual_damping: Real,
@@ -244,6 +297,7 @@ pub struct HeightResult {
     /// [`ENERGY_LIMIT`] for [`ENERGY_CHECKS`] checks in a row the run stops.
     #[serde(default)]
     pub energy_peak: Real,
+    /// Relaxer history, one point every `history_every` iterations (not serialised).
     #[serde(skip)]
     pub history: Vec<HistoryPoint>,
     /// Continuum-field statistics (docs/model.md §7), when computed (see [`crate::fields`]).
@@ -254,20 +308,31 @@ pub struct HeightResult {
 /// One particle of an equilibrium, in filament order (for `particles.csv`).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ParticleRecord {
+    /// Centre x, m.
     pub x: Real,
+    /// Centre y, m.
     pub y: Real,
+    /// Radius a, m.
     pub radius: Real,
+    /// Net static force x, N.
     pub fx: Real,
+    /// Net static force y, N.
     pub fy: Real,
+    /// Tension T_i, N.
     pub tension: Real,
+    /// Contacts of the particle (pairs and bar).
     pub contacts: u32,
 }
 
 /// A running simulation: state plus the numerics derived once per case.
 pub struct Simulation {
+    /// The run description.
     pub spec: SimulationSpec,
+    /// Numerics derived from the spec (docs/model.md §5).
     pub numerics: Numerics,
+    /// The particle state.
     pub particles: Particles,
+    /// The neighbour list.
     pub list: VerletList,
     relaxer: Relaxer,
     /// F_a of the cohesion model, carried from height to height (zero at start).
@@ -429,6 +494,7 @@ impl Simulation {
         })
     }
 
+    /// The relaxer the stages run.
     pub fn relaxer(&self) -> &Relaxer {
         &self.relaxer
     }

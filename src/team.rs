@@ -65,6 +65,7 @@ pub struct Timing {
     pub regions: u64,
     /// Items the leader ran, and its time in them, s.
     pub leader_items: u64,
+    /// The leader's time in its items, s.
     pub leader_seconds: f64,
     /// The leader's wait, after its last item, for the helpers to finish
     /// theirs, s: what a region loses to its slowest thread.
@@ -73,6 +74,7 @@ pub struct Timing {
     pub region_seconds: f64,
     /// Items the helpers ran, and their time in them, s.
     pub helper_items: u64,
+    /// The helpers' time in their items, s.
     pub helper_seconds: f64,
 }
 

@@ -141,15 +141,19 @@ mod tests {
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 #[serde(tag = "distribution", rename_all = "snake_case")]
 pub enum SizeDistribution {
+    /// All radii equal to the mean.
     Monodisperse,
     /// Normal with standard deviation `sd` × the mean.
     Normal {
+        /// Standard deviation as a fraction of the mean radius.
         sd: Real,
     },
     /// Two sizes: `size_ratio` R_s = a_1/a_2 ≤ 1, number fraction
     /// `small_fraction` n_1 of the small ones, mean radius kept.
     Bidisperse {
+        /// Size ratio R_s = a_1/a_2 ≤ 1 of small to large radius.
         size_ratio: Real,
+        /// Number fraction n_1 of small particles.
         small_fraction: Real,
     },
 }
@@ -196,15 +200,22 @@ impl SizeDistribution {
 /// Luding: A = ⟨a⟩²/⟨a²⟩, O_1 = ⟨a⟩⟨a²⟩/⟨a³⟩, O_2 = ⟨a²⟩³/⟨a³⟩².
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct RadiusMoments {
+    /// First moment ⟨a⟩, m.
     pub mean: Real,
+    /// Second moment ⟨a²⟩, m².
     pub second: Real,
+    /// Third moment ⟨a³⟩, m³.
     pub third: Real,
+    /// A = ⟨a⟩²/⟨a²⟩.
     pub a: Real,
+    /// O_1 = ⟨a⟩⟨a²⟩/⟨a³⟩.
     pub o1: Real,
+    /// O_2 = ⟨a²⟩³/⟨a³⟩².
     pub o2: Real,
 }
 
 impl RadiusMoments {
+    /// Moments and ratios from the moments ⟨a⟩, ⟨a²⟩, ⟨a³⟩.
     pub fn from_moments(m1: Real, m2: Real, m3: Real) -> Self {
         Self {
             mean: m1,
@@ -216,6 +227,7 @@ impl RadiusMoments {
         }
     }
 
+    /// Moments and ratios of the radii `radii`, m.
     pub fn of(radii: &[Real]) -> Self {
         let n = radii.len() as Real;
         let m = |k: i32| radii.iter().map(|a| a.powi(k)).sum::<Real>() / n;
