@@ -26,18 +26,24 @@ use crate::math::{Real, Vec2};
 /// A regular grid: point (ix, iy) at `(x0 + ix Δ, y0 + iy Δ)`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Grid {
+    /// x of point (0, 0), m.
     pub x0: Real,
+    /// y of point (0, 0), m.
     pub y0: Real,
     /// Δ, m.
     pub spacing: Real,
+    /// Points along x.
     pub nx: usize,
+    /// Points along y.
     pub ny: usize,
 }
 
 impl Grid {
+    /// Number of points, nx · ny.
     pub fn len(&self) -> usize {
         self.nx * self.ny
     }
+    /// Whether the grid has no point.
     pub fn is_empty(&self) -> bool {
         self.len() == 0
     }
@@ -59,6 +65,7 @@ impl Grid {
 /// A disk's area at its centre (for the volume fraction).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Disk {
+    /// Disk centre, m.
     pub centre: Vec2,
     /// A_i, m².
     pub area: Real,
@@ -67,7 +74,9 @@ pub struct Disk {
 /// One contact's stress contribution spread along its branch line.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Branch {
+    /// Start of the branch line, m.
     pub from: Vec2,
+    /// End of the branch line, m.
     pub to: Vec2,
     /// `f ⊗ (to − from)`, N (force per unit length times length).
     pub dyad: Tensor2,
@@ -76,7 +85,9 @@ pub struct Branch {
 /// Coarse-grained fields on a grid.
 #[derive(Clone, Debug, PartialEq)]
 pub struct CgFields {
+    /// The grid.
     pub grid: Grid,
+    /// The coarse-graining kernel.
     pub kernel: Gaussian,
     /// ν at each grid point.
     pub volume_fraction: Vec<Real>,

@@ -9,6 +9,7 @@ use crate::math::{Real, Vec2};
 /// One contact, forces per unit length. Indices are storage indices.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct LineContact {
+    /// The particle the force acts on.
     pub i: usize,
     /// The other particle, `None` for the bar.
     pub j: Option<usize>,
@@ -55,6 +56,7 @@ pub struct ForceHistogram {
     pub mean_n_per_m: Real,
     /// Bin width in units of ⟨|f|⟩; bin k holds `[k w, (k+1) w)`.
     pub bin_width: Real,
+    /// Contacts per bin.
     pub counts: Vec<usize>,
     /// Contacts at or beyond the last bin's upper edge.
     pub above: usize,

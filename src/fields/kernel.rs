@@ -21,6 +21,7 @@ pub struct Gaussian {
 }
 
 impl Gaussian {
+    /// A kernel of width `width` (m) cut off at `cutoff` widths; panics unless both are positive.
     pub fn new(width: Real, cutoff: Real) -> Self {
         assert!(
             width > 0.0 && cutoff > 0.0,

@@ -67,9 +67,13 @@ impl Default for FieldSettings {
 /// particles whose cell is not [`CellStatus::Ok`].
 #[derive(Clone, Debug, PartialEq)]
 pub struct ParticleField {
+    /// Filament identity.
     pub id: u32,
+    /// Centre x, m.
     pub x: Real,
+    /// Centre y, m.
     pub y: Real,
+    /// Radius a_i, m.
     pub radius: Real,
     /// Filament tension T_i, N.
     pub tension: Real,
@@ -77,6 +81,7 @@ pub struct ParticleField {
     pub contacts: u32,
     /// Touches the bar (y_i < a_i).
     pub on_bar: bool,
+    /// Whether the particle's Voronoi cell is used.
     pub cell: CellStatus,
     /// A_cell, m².
     pub cell_area: Option<Real>,
@@ -93,11 +98,17 @@ pub struct ParticleField {
 /// [`CellStatus::Ok`] cells ("interior" particles).
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct FieldSummary {
+    /// Particles with a [`CellStatus::Ok`] cell.
     pub cells_ok: usize,
+    /// Particles whose cell is unbounded.
     pub cells_unbounded: usize,
+    /// Particles whose cell is open (reaches too far).
     pub cells_open: usize,
+    /// Mean volume fraction ν of the interior particles.
     pub volume_fraction_mean: Option<Real>,
+    /// Mean pressure P = −σ_m, MPa.
     pub pressure_mean_mpa: Option<Real>,
+    /// Largest pressure P, MPa.
     pub pressure_max_mpa: Option<Real>,
     /// Coefficient of variation (population standard deviation / mean) of P.
     pub pressure_cv: Option<Real>,
@@ -105,12 +116,16 @@ pub struct FieldSummary {
     pub max_pressure_at: Option<Hotspot>,
     /// Mean and largest |τ_xy|.
     pub shear_mean_abs_mpa: Option<Real>,
+    /// Largest
+    /// τ_xy
+    /// , MPa.
     pub shear_max_abs_mpa: Option<Real>,
     /// The thesis's check (§4.5): bar force / (contact width × h_p) against
     /// the Voronoi-averaged σ_yy of the bottom layer.
     pub bar_check: BarCheck,
     /// P(f/⟨f⟩) of particle–particle contacts.
     pub force_distribution: Option<ForceHistogram>,
+    /// The coarse-graining grid.
     pub cg: CgSummary,
     /// Time to compute the fields, s.
     pub seconds: Real,
@@ -119,9 +134,13 @@ pub struct FieldSummary {
 /// The particle with the largest pressure.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Hotspot {
+    /// Filament identity.
     pub id: u32,
+    /// Centre x, mm.
     pub x_mm: Real,
+    /// Centre y, mm.
     pub y_mm: Real,
+    /// Pressure P there, MPa.
     pub pressure_mpa: Real,
 }
 
@@ -138,6 +157,7 @@ pub struct BarCheck {
     pub bar_pressure_mpa: Real,
     /// Σ σ_yy A / Σ A over the bottom layer's (on-bar) particles with Ok cells, MPa (negative).
     pub bottom_syy_mpa: Option<Real>,
+    /// Bottom-layer particles with Ok cells.
     pub bottom_cells: usize,
     /// −bottom σ_yy / bar pressure (1 when they agree).
     pub ratio: Option<Real>,
@@ -146,10 +166,15 @@ pub struct BarCheck {
 /// The coarse-graining grid.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct CgSummary {
+    /// Kernel width w, µm.
     pub width_um: Real,
+    /// Kernel cut-off in widths.
     pub cutoff_widths: Real,
+    /// Grid spacing Δ, µm.
     pub spacing_um: Real,
+    /// Grid points along x.
     pub nx: usize,
+    /// Grid points along y.
     pub ny: usize,
     /// Largest correction of the kernel's grid normalisation (see [`coarse`]).
     pub quadrature_error: Real,
@@ -166,17 +191,22 @@ pub struct Fields {
     pub particles: Vec<ParticleField>,
     /// Every contact; `i`, `j` are filament ids (rows of `particles`).
     pub contacts: Vec<LineContact>,
+    /// Coarse-grained fields on the grid.
     pub cg: CgFields,
+    /// Statistics for `summary.json`.
     pub summary: FieldSummary,
 }
 
 /// Why the fields could not be computed.
 #[derive(Debug, thiserror::Error)]
 pub enum FieldsError {
+    /// The bar geometry cannot be built.
     #[error("geometry: {0}")]
     Geometry(#[from] GeometryError),
+    /// The static forces could not be evaluated.
     #[error("{0}")]
     Simulation(#[from] SimulationError),
+    /// The Voronoi tessellation failed.
     #[error("Voronoi tessellation: {0}")]
     Voronoi(#[from] voronoi::VoronoiError),
 }

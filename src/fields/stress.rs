@@ -18,16 +18,22 @@ use crate::math::{Real, Vec2};
 /// column = branch component), Pa or any unit.
 #[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
 pub struct Tensor2 {
+    /// Entry (x, x).
     pub xx: Real,
+    /// Entry (x, y): x force component, y branch component.
     pub xy: Real,
+    /// Entry (y, x): y force component, x branch component.
     pub yx: Real,
+    /// Entry (y, y).
     pub yy: Real,
 }
 
 /// Principal stresses `σ_1 ≥ σ_2` and the direction of σ_1.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Principal {
+    /// Larger principal stress σ_1.
     pub s1: Real,
+    /// Smaller principal stress σ_2.
     pub s2: Real,
     /// Angle of the σ_1 axis from the x axis, rad, in (−π/2, π/2].
     pub angle: Real,
@@ -44,6 +50,7 @@ impl Tensor2 {
         }
     }
 
+    /// Every entry times `s`.
     pub fn scaled(self, s: Real) -> Self {
         Self {
             xx: self.xx * s,
@@ -53,6 +60,7 @@ impl Tensor2 {
         }
     }
 
+    /// Trace xx + yy.
     pub fn trace(&self) -> Real {
         self.xx + self.yy
     }

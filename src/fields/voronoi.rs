@@ -36,6 +36,7 @@ pub enum CellStatus {
 }
 
 impl CellStatus {
+    /// The status as written in the outputs.
     pub fn name(self) -> &'static str {
         match self {
             CellStatus::Ok => "ok",
@@ -48,6 +49,7 @@ impl CellStatus {
 /// One particle's Voronoi cell.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Cell {
+    /// Whether the cell is used.
     pub status: CellStatus,
     /// Cell area, m² (`None` unless the status is [`CellStatus::Ok`]).
     pub area: Option<Real>,
@@ -71,6 +73,7 @@ impl HasPosition for Site {
 /// Why no tessellation could be built.
 #[derive(Debug, thiserror::Error)]
 pub enum VoronoiError {
+    /// A site could not be inserted into the Delaunay triangulation.
     #[error("Delaunay triangulation failed: {0:?}")]
     Insertion(spade::InsertionError),
 }

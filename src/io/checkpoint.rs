@@ -26,6 +26,7 @@ use crate::math::Real;
 use crate::particles::Particles;
 use crate::simulation::{HeightResult, SimState};
 
+/// Name of the checkpoint file in the run folder.
 pub const FILE_NAME: &str = "checkpoint.bin";
 
 /// The format this version writes and the only one it reads.
@@ -44,9 +45,11 @@ pub const FLOAT_ARRAYS: [&str; 14] = Particles::FLOAT_ARRAYS;
 /// A run's progress: the stages done and the state after the last one.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Checkpoint {
+    /// The settling stage's result.
     pub settled: HeightResult,
     /// One per finished height, in order.
     pub results: Vec<HeightResult>,
+    /// The state after the last finished stage.
     pub state: SimState,
 }
 

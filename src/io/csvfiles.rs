@@ -105,21 +105,42 @@ pub fn history_csv(history: &[HistoryPoint]) -> String {
 /// Why a positions file cannot be used.
 #[derive(Debug, thiserror::Error)]
 pub enum PositionsError {
+    /// The file cannot be read.
     #[error("cannot read positions file {path}: {message}")]
-    Read { path: String, message: String },
+    Read {
+        /// The file as given.
+        path: String,
+        /// Why.
+        message: String,
+    },
+    /// A required column is missing.
     #[error("positions file {path}: missing column `{column}` (needs x_mm, y_mm, radius_um)")]
-    MissingColumn { path: String, column: String },
+    MissingColumn {
+        /// The file as given.
+        path: String,
+        /// The column missing.
+        column: String,
+    },
+    /// A cell is not a positive finite number.
     #[error(
         "positions file {path}, row {row}: `{column}` = {value:?} is not a positive finite number"
     )]
     BadValue {
+        /// The file as given.
         path: String,
+        /// Data row, from 1.
         row: usize,
+        /// Column name.
         column: String,
+        /// The cell's text.
         value: String,
     },
+    /// The file has no data rows.
     #[error("positions file {path} has no rows")]
-    Empty { path: String },
+    Empty {
+        /// The file as given.
+        path: String,
+    },
 }
 
 /// Read `x_mm, y_mm, radius_um` (other columns ignored) in SI units.

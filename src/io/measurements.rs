@@ -20,32 +20,57 @@ use serde::Serialize;
 /// One measured point.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Measurement {
+    /// Height h, mm.
     pub h_mm: f64,
+    /// Measured spread, mm.
     pub spread_mm: f64,
     /// Standard deviation, mm (None: unknown).
     pub sd_mm: Option<f64>,
+    /// Optional label of the point.
     pub label: Option<String>,
 }
 
 /// Why a measurements file cannot be used.
 #[derive(Debug, thiserror::Error)]
 pub enum MeasurementsError {
+    /// The file cannot be read.
     #[error("cannot read measurements file {path}: {message}")]
-    Read { path: String, message: String },
+    Read {
+        /// The file as given.
+        path: String,
+        /// Why.
+        message: String,
+    },
+    /// A required column is missing.
     #[error(
         "measurements file {path}: missing column `{column}` (needs h_mm, spread_mm, sd_mm; label optional)"
     )]
-    MissingColumn { path: String, column: String },
+    MissingColumn {
+        /// The file as given.
+        path: String,
+        /// The column missing.
+        column: String,
+    },
+    /// A cell does not hold an allowed value.
     #[error("measurements file {path}, row {row}: `{column}` = {value:?}: {allowed}")]
     BadValue {
+        /// The file as given.
         path: String,
+        /// Data row, from 1.
         row: usize,
+        /// Column name.
         column: String,
+        /// The cell's text.
         value: String,
+        /// What is allowed.
         allowed: String,
     },
+    /// The file has no data rows.
     #[error("measurements file {path} has no rows")]
-    Empty { path: String },
+    Empty {
+        /// The file as given.
+        path: String,
+    },
 }
 
 /// Parse measurements from CSV text (`origin` names it in messages).
@@ -147,10 +172,15 @@ pub enum Matched {
 /// One row of the deviation table.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Deviation {
+    /// Height h, mm.
     pub h_mm: f64,
+    /// Measured spread, mm.
     pub measured_mm: f64,
+    /// Standard deviation of the measurement, mm (None: unknown).
     pub sd_mm: Option<f64>,
+    /// The measurement's label.
     pub label: Option<String>,
+    /// How the model's spread at h was found.
     pub matched: Matched,
     /// The model's spread at h (None when not compared).
     pub model_mm: Option<f64>,
@@ -169,10 +199,13 @@ pub struct Comparison {
     pub source: String,
     /// Which spread of the model is compared.
     pub model_quantity: &'static str,
+    /// One row per measurement, in file order.
     pub rows: Vec<Deviation>,
     /// Mean of |deviation_percent| over the compared rows (None: none compared).
     pub mean_absolute_percent_error: Option<f64>,
+    /// Rows compared with the model.
     pub compared: usize,
+    /// How measured heights are matched to the model's, in words.
     pub matching: &'static str,
 }
 

@@ -22,18 +22,24 @@ use rayon::prelude::*;
 pub const CROSS_SECTION: &str = "cross_section";
 /// Principal-stress crosses over the pressure map (thesis fig. 4.42–4.45).
 pub const PRINCIPAL: &str = "field_principal";
+/// The relaxer history picture.
 pub const HISTORY: &str = "history";
+/// Spread against height, with Wilson's formula and any measurements.
 pub const SPREAD: &str = "spread_vs_h";
 /// ParaView files.
 pub const PARTICLES_VTP: &str = "particles.vtp";
+/// The spreader bar.
 pub const BAR_VTP: &str = "bar.vtp";
+/// The ParaView collection of the heights.
 pub const PVD: &str = "tow.pvd";
 
 /// A file that could not be made or written.
 #[derive(Debug, thiserror::Error)]
 #[error("{path}: {message}")]
 pub struct OutputError {
+    /// The file.
     pub path: String,
+    /// What went wrong.
     pub message: String,
 }
 
@@ -53,16 +59,21 @@ fn write(path: &Path, bytes: &[u8], written: &mut Vec<PathBuf>) -> Result<(), Ou
 /// What every picture of a run needs to know.
 #[derive(Clone, Debug, PartialEq)]
 pub struct RunInfo {
+    /// The case's name.
     pub case_name: String,
     /// "fire" or "damped".
     pub solver: String,
+    /// Number of particles N.
     pub particles: usize,
     /// The solver's stopping tolerance and what it bounds.
     pub tolerance: Option<(f64, &'static str)>,
     /// Tow cross-section A for Wilson, mm².
     pub area_mm2: f64,
+    /// Which picture formats are written.
     pub formats: Formats,
+    /// Whether pictures are drawn.
     pub plots: bool,
+    /// Whether the ParaView files are written.
     pub vtk: bool,
     /// The scalar that colours the cross-section.
     pub colour_by: String,
@@ -83,12 +94,19 @@ pub const FIELD_MAPS: [(&str, &str); 5] = [
 /// What the pictures of one height show besides the particles.
 #[derive(Clone, Debug, PartialEq)]
 pub struct HeightInfo {
+    /// Height h, mm.
     pub h_mm: f64,
+    /// Wrap angle β, degrees.
     pub beta_deg: f64,
+    /// Contact length h_p, mm.
     pub contact_length_mm: f64,
+    /// Spread w, mm.
     pub spread_mm: f64,
+    /// Narrowest window holding 95 % of the disks, mm.
     pub spread95_mm: f64,
+    /// Thickness t, mm.
     pub thickness_mm: f64,
+    /// Equivalent number of hexagonal layers.
     pub layers: f64,
 }
 

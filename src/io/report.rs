@@ -73,7 +73,9 @@ pub fn inline_svg(svg: &str) -> String {
 pub struct Figure {
     /// An id unique in the page ("spread_vs_h", "h_5mm-cross_section").
     pub id: String,
+    /// The picture file.
     pub path: PathBuf,
+    /// Its caption.
     pub caption: String,
 }
 

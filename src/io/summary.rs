@@ -9,6 +9,7 @@ use crate::simulation::{HeightResult, Simulation};
 use crate::solver::Relaxer;
 use crate::tow::{RadiusMoments, SizeDistribution};
 
+/// The `protocol` section of `summary.json`: how the run was made.
 #[derive(Clone, Debug, Serialize)]
 pub struct Protocol {
     /// "damped" or "fire".
@@ -17,9 +18,13 @@ pub struct Protocol {
     pub parameters: Relaxer,
     /// Stiffness, damping, time step, restitution.
     pub numerics: Numerics,
+    /// Particle radius a = a_f √(n/N), µm.
     pub particle_radius_um: f64,
+    /// Filaments per particle n/N.
     pub filaments_per_particle: f64,
+    /// Height of the settling stage, mm.
     pub settle_height_mm: f64,
+    /// Worker threads.
     pub threads: usize,
     /// Moments of the particle radii actually drawn, µm (⟨a⟩, ⟨a²⟩, ⟨a³⟩)
     /// and the dimensionless A, O_1, O_2 (thesis table 4.2).
@@ -30,14 +35,20 @@ pub struct Protocol {
     pub distribution: SizeDistribution,
 }
 
+/// The contents of `summary.json`.
 #[derive(Clone, Debug, Serialize)]
 pub struct Summary<'a> {
+    /// Program name.
     pub program: &'static str,
+    /// Program version.
     pub version: &'static str,
+    /// The case as run.
     pub case: &'a Case,
+    /// How the run was made.
     pub protocol: Protocol,
     /// The settling stage's result (not one of the requested heights).
     pub settled: Option<&'a HeightResult>,
+    /// One result per finished height, in order.
     pub results: &'a [HeightResult],
     /// True once every height has finished.
     pub complete: bool,
@@ -59,6 +70,7 @@ pub struct Timing {
 }
 
 impl Protocol {
+    /// The protocol of a simulation.
     pub fn of(sim: &Simulation) -> Self {
         let spec = &sim.spec;
         Self {
@@ -76,6 +88,7 @@ impl Protocol {
     }
 }
 
+/// The summary as pretty JSON with a final newline.
 pub fn to_json(s: &Summary) -> String {
     let mut text = serde_json::to_string_pretty(s).expect("summary serialises");
     text.push('\n');

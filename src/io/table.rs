@@ -9,15 +9,32 @@ use std::path::Path;
 /// Why a table cannot be read.
 #[derive(Debug, thiserror::Error)]
 pub enum TableError {
+    /// The table cannot be read.
     #[error("cannot read {origin}: {message}")]
-    Read { origin: String, message: String },
+    Read {
+        /// Where the table came from.
+        origin: String,
+        /// Why.
+        message: String,
+    },
+    /// A required column is missing.
     #[error("{origin}: missing column `{column}`")]
-    MissingColumn { origin: String, column: String },
+    MissingColumn {
+        /// Where the table came from.
+        origin: String,
+        /// The column missing.
+        column: String,
+    },
+    /// A cell is not a number.
     #[error("{origin}, row {row}: `{column}` = {value:?} is not a number")]
     BadValue {
+        /// Where the table came from.
         origin: String,
+        /// Data row, from 1.
         row: usize,
+        /// Column name.
         column: String,
+        /// The cell's text.
         value: String,
     },
 }
@@ -25,7 +42,9 @@ pub enum TableError {
 /// A CSV of numbers: named columns of equal length (empty cells are NaN).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct NumTable {
+    /// Column names, in file order.
     pub names: Vec<String>,
+    /// Columns, one per name, of equal length.
     pub columns: Vec<Vec<f64>>,
 }
 
@@ -77,10 +96,12 @@ impl NumTable {
         Self::parse(&text, &origin)
     }
 
+    /// Number of rows.
     pub fn rows(&self) -> usize {
         self.columns.first().map_or(0, Vec::len)
     }
 
+    /// The column named `name`, if any.
     pub fn get(&self, name: &str) -> Option<&[f64]> {
         self.names
             .iter()
@@ -138,10 +159,13 @@ pub fn scalar_names(names: &[String]) -> Vec<String> {
 /// One row of `history.csv`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct HistoryRow {
+    /// Iteration.
     pub iteration: f64,
+    /// Spread, mm.
     pub spread_mm: f64,
     /// NaN under FIRE.
     pub energy_ratio: f64,
+    /// Residual force over the mean external load per particle.
     pub residual: f64,
 }
 
