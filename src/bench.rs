@@ -61,8 +61,10 @@ pub fn synthetic_pile(n: usize) -> (Simulation, crate::force::ForceField, Damped
     (sim, field, stepper)
 }
 
+/// Throughput of the damped-dynamics loop on the synthetic pile of one size ([`synthetic_pile`]).
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct Throughput {
+    /// Number of particles N.
     pub particles: usize,
     /// Timed steps of each repeat.
     pub steps: u64,
@@ -70,13 +72,16 @@ pub struct Throughput {
     pub seconds: Real,
     /// The median over the repeats (the one run without `--repeat`).
     pub particle_steps_per_second: Real,
+    /// The fastest repeat, particle-steps per second.
     pub best_particle_steps_per_second: Real,
     /// Particle-steps per second of each repeat, in order.
     pub repeats: Vec<Real>,
+    /// Neighbour-list rebuilds during the timed steps.
     pub neighbour_rebuilds: u64,
     /// The rebuilds' wall time, s (serial but for the permutation and the
     /// rows, which go to the chunks).
     pub rebuild_seconds: Real,
+    /// Mean number of neighbour pairs per particle.
     pub pairs_per_particle: Real,
     /// Where the two-or-more-thread time goes, when the helper team ran
     /// the steps' regions (several chunks, the team on).
@@ -88,7 +93,9 @@ pub struct Throughput {
 /// a little, so the throughput is timed without them).
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct TeamProfile {
+    /// Steps of the profiling run.
     pub steps: u64,
+    /// Wall time of the profiling run, s.
     pub seconds: Real,
     /// Of the wall time, the part the leader spent waiting for a helper to
     /// finish its items after finishing its own.
@@ -99,6 +106,7 @@ pub struct TeamProfile {
     /// A helper's mean time per item over the leader's: the chunks hold
     /// equal work, so above 1 the helper's core ran slower.
     pub helper_slowdown: Real,
+    /// The team's clocks over the profiling run.
     pub timing: crate::team::Timing,
 }
 
@@ -183,12 +191,18 @@ pub fn throughput(n: usize, steps: u64, repeat: usize) -> Throughput {
     }
 }
 
+/// The time to equilibrium of one built-in case.
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct CaseTiming {
+    /// The case's name.
     pub case: String,
+    /// The relaxer's name.
     pub solver: String,
+    /// Wall time of the whole run, s.
     pub seconds: Real,
+    /// Iterations of settling and every height.
     pub iterations: u64,
+    /// Spread w of each height, mm.
     pub spreads_mm: Vec<Real>,
 }
 
@@ -309,8 +323,11 @@ fn time_case(name: &str, sets: &[String]) -> CaseTiming {
 /// the helper team when it is on). Wall time of the whole.
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct StudyTiming {
+    /// Particles of each case.
     pub particles: usize,
+    /// Wall time of the whole study, s.
     pub seconds: Real,
+    /// Each case's timing.
     pub cases: Vec<CaseTiming>,
 }
 
@@ -360,12 +377,16 @@ pub fn vector_extensions() -> Vec<&'static str> {
     v
 }
 
+/// Everything `towspread bench` measured.
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct BenchReport {
+    /// Worker threads.
     pub threads: usize,
     /// [`vector_extensions`].
     pub vector_extensions: Vec<&'static str>,
+    /// One throughput per pile size.
     pub throughput: Vec<Throughput>,
+    /// Time to equilibrium of the built-in cases.
     pub cases: Vec<CaseTiming>,
     /// The final-model study, when asked for.
     pub final_model_study: Option<StudyTiming>,

@@ -42,11 +42,15 @@ use crate::solver::DampedDynamics;
 /// Why the state cannot be exported.
 #[derive(Debug, thiserror::Error)]
 pub enum ExportError {
+    /// The state or its model is outside what the LAMMPS input models.
     #[error("the LAMMPS input models only the simplified case: {0}")]
     Unsupported(String),
+    /// A file cannot be written.
     #[error("cannot write {path}: {source}")]
     Io {
+        /// The file.
         path: String,
+        /// The I/O error.
         #[source]
         source: std::io::Error,
     },
@@ -55,6 +59,7 @@ pub enum ExportError {
 /// The model's parameters in the form `in.tow2d` needs, SI units.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct ModelParameters {
+    /// Number of particles N.
     pub particles: usize,
     /// Particle mass m (all equal), kg.
     pub mass: Real,
@@ -87,10 +92,15 @@ pub struct ModelParameters {
 /// Everything one export wrote.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ExportedFiles {
+    /// `tow_N.data`: the pile at the start of the benchmark.
     pub data: PathBuf,
+    /// `tow_N.params`: the parameters as LAMMPS string variables.
     pub params: PathBuf,
+    /// `check_N.data`: the pile after a short damped run, at rest.
     pub check_data: PathBuf,
+    /// `check_N_positions.csv`: the same state as positions for `towspread forces`.
     pub check_positions: PathBuf,
+    /// `check_N.toml`: the case behind the pile.
     pub check_case: PathBuf,
     /// Particle–particle and particle–bar contacts in the check state.
     pub check_contacts: (usize, usize),
@@ -237,10 +247,15 @@ pub fn params_file(m: &ModelParameters) -> String {
 /// One atom of a data file.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct DataAtom {
+    /// Atom ID (filament id + 1).
     pub id: u64,
+    /// Diameter 2a, m.
     pub diameter: Real,
+    /// Density ρ = m / (4/3 π a³), kg/m³ (LAMMPS sets the mass from it).
     pub density: Real,
+    /// Centre x, m.
     pub x: Real,
+    /// Centre y, m.
     pub y: Real,
 }
 

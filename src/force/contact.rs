@@ -9,7 +9,9 @@ use crate::math::Real;
 /// (positive = repulsive) from the overlap δ and the approach speed
 /// `−v_ij·n`, and the elastic energy stored at overlap δ.
 pub trait NormalForce: Copy + Send + Sync {
+    /// Force along the normal, N (positive = repulsive), at overlap δ (m) and approach speed −v_ij·n (m/s).
     fn force(&self, overlap: Real, approach_speed: Real) -> Real;
+    /// Elastic energy stored at overlap δ (m), J.
     fn energy(&self, overlap: Real) -> Real;
 }
 
@@ -93,10 +95,12 @@ pub fn damping_ratio_for_restitution(restitution: Real) -> Real {
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 #[serde(tag = "law", rename_all = "snake_case")]
 pub enum NormalLaw {
+    /// Linear spring–dashpot (docs/model.md §4.2).
     LinearSpringDashpot(LinearSpringDashpot),
 }
 
 impl NormalLaw {
+    /// The same law without its dashpot.
     pub fn without_damping(self) -> Self {
         match self {
             NormalLaw::LinearSpringDashpot(l) => {
@@ -104,6 +108,7 @@ impl NormalLaw {
             }
         }
     }
+    /// Spring stiffness k, N/m.
     pub fn stiffness(&self) -> Real {
         match self {
             NormalLaw::LinearSpringDashpot(l) => l.stiffness,

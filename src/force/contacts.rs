@@ -22,7 +22,12 @@ use crate::particles::Particles;
 pub enum Partner {
     /// Another particle (storage index `j`); `branch` runs from its centre to
     /// the contact point.
-    Particle { j: usize, branch: Vec2 },
+    Particle {
+        /// Storage index of the other particle.
+        j: usize,
+        /// From its centre to the contact point, m.
+        branch: Vec2,
+    },
     /// The bar surface y = 0.
     Bar,
 }
@@ -30,7 +35,9 @@ pub enum Partner {
 /// One contact, seen from particle `i` (storage index).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Contact {
+    /// Storage index of the particle.
     pub i: usize,
+    /// What it touches.
     pub partner: Partner,
     /// Force on `i` from the partner, N (the partner receives `−force`).
     pub force: Vec2,

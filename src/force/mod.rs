@@ -108,6 +108,7 @@ pub struct Energy {
 }
 
 impl Energy {
+    /// Total potential energy: elastic + cohesion + tension, J (docs/model.md §4.11).
     pub fn potential(&self) -> Real {
         self.elastic + self.cohesion + self.tension
     }
@@ -133,6 +134,7 @@ impl<L: NormalForce> NormalForce for Cohesive<L> {
 }
 
 impl ForceField {
+    /// A force field of particle contact law `contact`, bar law `wall`, tension model `tension` and clamp placement `clamp`.
     pub fn new(
         contact: NormalLaw,
         wall: NormalLaw,
@@ -705,18 +707,28 @@ fn pair_pass<L: NormalForce>(
 /// Per-particle forces by origin, N. `contacts` counts particle and bar contacts.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ForceBreakdown {
+    /// Particle contact forces x.
     pub contact_x: Vec<Real>,
+    /// Particle contact forces y.
     pub contact_y: Vec<Real>,
+    /// Bar forces x (friction).
     pub wall_x: Vec<Real>,
+    /// Bar forces y (normal reaction).
     pub wall_y: Vec<Real>,
+    /// Tension forces x.
     pub tension_x: Vec<Real>,
+    /// Tension forces y.
     pub tension_y: Vec<Real>,
+    /// Damping forces x.
     pub damping_x: Vec<Real>,
+    /// Damping forces y.
     pub damping_y: Vec<Real>,
+    /// Particle and bar contacts of each particle.
     pub contacts: Vec<u32>,
 }
 
 impl ForceBreakdown {
+    /// Net force on particle `i`, summed over the origins, N.
     pub fn total(&self, i: usize) -> (Real, Real) {
         (
             self.contact_x[i] + self.wall_x[i] + self.tension_x[i] + self.damping_x[i],

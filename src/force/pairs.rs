@@ -22,6 +22,7 @@ pub struct Pair {
     pub slot: usize,
     /// `x_i − x_j`, `y_i − y_j`, m.
     pub dx: Real,
+    /// `y_i − y_j`, m.
     pub dy: Real,
     /// `|r_i − r_j|²`, m².
     pub r2: Real,
@@ -64,6 +65,7 @@ pub struct Touch {
     pub r: Real,
     /// n = (r_i − r_j)/r.
     pub nx: Real,
+    /// n_y of the normal n.
     pub ny: Real,
     /// δ = a_i + a_j − r > 0, m.
     pub overlap: Real,

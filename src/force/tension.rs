@@ -16,7 +16,10 @@ use crate::particles::Particles;
 #[serde(tag = "model", rename_all = "snake_case")]
 pub enum TensionModel {
     /// `T_i = T/N` for every particle (§4.2.2).
-    Constant { total: Real },
+    Constant {
+        /// Total tension T (one side), N.
+        total: Real,
+    },
     /// Strain-dependent (§4.3.1, eq. 4.15–4.16).
     Strain(StrainTension),
 }
@@ -456,7 +459,10 @@ pub enum ClampModel {
     /// at each clamp.
     Randomized,
     /// The bundle rotated by −angle at the left clamp and +angle at the right.
-    Twisted { angle: Real },
+    Twisted {
+        /// Twist angle φ, rad.
+        angle: Real,
+    },
 }
 
 impl ClampModel {

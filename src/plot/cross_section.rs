@@ -12,8 +12,11 @@ use super::{DrawResult, Picture, Target, font, tick};
 /// The data of one cross-section, in mm.
 #[derive(Clone, Debug, PartialEq)]
 pub struct CrossSection {
+    /// Centres x, mm.
     pub x_mm: Vec<f64>,
+    /// Centres y, mm.
     pub y_mm: Vec<f64>,
+    /// Radii, mm.
     pub radius_mm: Vec<f64>,
     /// The colouring scalar, per particle, in the column's SI unit.
     pub values: Vec<f64>,
@@ -39,13 +42,17 @@ const BAR_PANEL: u32 = 150;
 /// Geometry of the picture: data ranges and the (equal) scale of both axes.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Layout {
+    /// Shown x range, mm.
     pub x_range: (f64, f64),
+    /// Shown y range, mm.
     pub y_range: (f64, f64),
     /// Pixels per mm on both axes.
     pub scale: f64,
+    /// Size of the plot area, px.
     pub plot_px: (u32, u32),
     /// Spread edges min(x − a), max(x + a), mm.
     pub edges: (f64, f64),
+    /// Top of the tow, max(y + a), mm.
     pub top_mm: f64,
 }
 

@@ -11,9 +11,12 @@ use crate::io::table::HistoryRow;
 /// A stopping measure of the history: how to read it, its legend, its colour.
 type Measure = (fn(&HistoryRow) -> f64, &'static str, RGBColor);
 
+/// The history picture of one height: spread and stopping measure against iteration.
 #[derive(Clone, Debug, PartialEq)]
 pub struct HistoryPlot {
+    /// The rows of `history.csv`.
     pub rows: Vec<HistoryRow>,
+    /// Height h, mm.
     pub h_mm: f64,
     /// "fire" or "damped".
     pub solver: String,
@@ -23,8 +26,11 @@ pub struct HistoryPlot {
 
 const W: u32 = 900;
 const H: u32 = 680;
+/// Colour of the spread curve.
 pub const SPREAD_COLOUR: RGBColor = RGBColor(31, 90, 180);
+/// Colour of the residual curve.
 pub const RESIDUAL_COLOUR: RGBColor = RGBColor(200, 80, 20);
+/// Colour of the energy-ratio curve.
 pub const ENERGY_COLOUR: RGBColor = RGBColor(40, 140, 70);
 
 fn positive(v: f64) -> bool {

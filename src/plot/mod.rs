@@ -36,11 +36,14 @@ pub fn register_font() {
 /// Which picture formats to write.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub struct Formats {
+    /// Write SVG.
     pub svg: bool,
+    /// Write PNG.
     pub png: bool,
 }
 
 impl Formats {
+    /// Whether any format is asked for.
     pub fn any(&self) -> bool {
         self.svg || self.png
     }
@@ -49,7 +52,9 @@ impl Formats {
 /// A picture rendered in the requested formats.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Rendered {
+    /// The SVG text, when asked for.
     pub svg: Option<String>,
+    /// The PNG bytes, when asked for.
     pub png: Option<Vec<u8>>,
 }
 
@@ -57,7 +62,9 @@ pub struct Rendered {
 #[derive(Debug, thiserror::Error)]
 #[error("drawing {what}: {message}")]
 pub struct PlotError {
+    /// The picture.
     pub what: String,
+    /// What went wrong.
     pub message: String,
 }
 
@@ -68,7 +75,9 @@ pub type DrawResult<DB> = Result<(), DrawingAreaErrorKind<<DB as DrawingBackend>
 /// after drawing, bitmaps cannot).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Target {
+    /// An SVG picture.
     Svg,
+    /// A PNG bitmap.
     Png,
 }
 
@@ -152,6 +161,7 @@ where
         .bold_line_style(RGBColor(215, 215, 215))
 }
 
+/// The pictures' text style at `size` px.
 pub fn font(size: f64) -> TextStyle<'static> {
     TextStyle::from((FAMILY, size).into_font())
 }

@@ -10,11 +10,15 @@ use crate::wilson;
 /// A measured point: h, mean spread and standard deviation (NaN: unknown), mm.
 #[derive(Clone, Debug, PartialEq)]
 pub struct MeasuredPoint {
+    /// Height h, mm.
     pub h_mm: f64,
+    /// Mean measured spread, mm.
     pub spread_mm: f64,
+    /// Standard deviation, mm (NaN: unknown).
     pub sd_mm: f64,
 }
 
+/// The spread-against-height picture: the model, Wilson's formula and any measurements.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SpreadPlot {
     /// (h, w, w95) of the run, mm.
@@ -23,8 +27,11 @@ pub struct SpreadPlot {
     pub model_label: String,
     /// Tow cross-section A for Wilson's curve, mm².
     pub area_mm2: f64,
+    /// Measured points.
     pub measured: Vec<MeasuredPoint>,
+    /// Legend text of the measured series.
     pub measured_label: String,
+    /// Picture title.
     pub title: String,
 }
 
@@ -33,7 +40,9 @@ const H: u32 = 600;
 
 /// Colours of the three series.
 pub const MODEL_COLOUR: RGBColor = RGBColor(31, 90, 180);
+/// Colour of Wilson's curve.
 pub const WILSON_COLOUR: RGBColor = RGBColor(110, 110, 110);
+/// Colour of the measured points.
 pub const MEASURED_COLOUR: RGBColor = RGBColor(200, 40, 30);
 
 impl SpreadPlot {

@@ -15,6 +15,7 @@ pub struct CheckpointWriter {
 }
 
 impl CheckpointWriter {
+    /// A writer for the output folder `out`.
     pub fn new(out: &Path) -> Self {
         Self {
             out: out.to_path_buf(),

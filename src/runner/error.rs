@@ -21,10 +21,12 @@ pub enum RunError {
 }
 
 impl RunError {
+    /// An [`RunError::Input`] with the message of `e`.
     pub fn input(e: impl std::fmt::Display) -> Self {
         Self::Input(e.to_string())
     }
 
+    /// A [`RunError::Runtime`] with the message of `e`.
     pub fn runtime(e: impl std::fmt::Display) -> Self {
         Self::Runtime(e.to_string())
     }

@@ -146,10 +146,12 @@ impl Runner {
         self.restored.as_ref().map(|c| c.results.as_slice())
     }
 
+    /// The case being run.
     pub fn case(&self) -> &Case {
         &self.case
     }
 
+    /// The run's output folder.
     pub fn out(&self) -> &Path {
         &self.out
     }

@@ -65,8 +65,11 @@ pub trait Observer: Send {
 
 /// The start of a run.
 pub struct RunStarted<'a> {
+    /// The case as run.
     pub case: &'a Case,
+    /// The simulation, before settling.
     pub sim: &'a Simulation,
+    /// How the run is made.
     pub protocol: &'a Protocol,
     /// The run's output folder.
     pub out: &'a Path,
@@ -78,6 +81,7 @@ pub struct RunStarted<'a> {
 /// Which stage of a run.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum StageKind {
+    /// The initial settling stage.
     Settling,
     /// The k-th height of the case (from 0).
     Height(usize),
@@ -86,6 +90,7 @@ pub enum StageKind {
 /// One stage of a run: settling, or one height.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Stage {
+    /// Settling or which height.
     pub kind: StageKind,
     /// "settling h = 1 mm", "h = 5 mm".
     pub label: String,
@@ -95,14 +100,19 @@ pub struct Stage {
 
 /// Settling has finished.
 pub struct Settled<'a> {
+    /// The case as run.
     pub case: &'a Case,
+    /// The simulation after settling.
     pub sim: &'a Simulation,
+    /// The settling stage's result.
     pub settled: &'a HeightResult,
 }
 
 /// A height has finished.
 pub struct HeightFinished<'a> {
+    /// The case as run.
     pub case: &'a Case,
+    /// The simulation at the height's equilibrium.
     pub sim: &'a Simulation,
     /// The height's index in the case.
     pub k: usize,
@@ -110,6 +120,7 @@ pub struct HeightFinished<'a> {
     pub result: &'a HeightResult,
     /// Its continuum fields, when the case asks for them.
     pub fields: Option<&'a Fields>,
+    /// The settling stage's result.
     pub settled: &'a HeightResult,
     /// Every height finished so far, this one included.
     pub results: &'a [HeightResult],
@@ -117,9 +128,13 @@ pub struct HeightFinished<'a> {
 
 /// A height has failed.
 pub struct HeightFailed<'a> {
+    /// The case as run.
     pub case: &'a Case,
+    /// The failed height's index in the case.
     pub k: usize,
+    /// Why it failed.
     pub error: &'a SimulationError,
+    /// The settling stage's result.
     pub settled: &'a HeightResult,
     /// The heights finished before.
     pub results: &'a [HeightResult],
@@ -127,8 +142,11 @@ pub struct HeightFailed<'a> {
 
 /// Every height has finished.
 pub struct RunFinished<'a> {
+    /// The case as run.
     pub case: &'a Case,
+    /// The settling stage's result.
     pub settled: &'a HeightResult,
+    /// Every height's result, in order.
     pub results: &'a [HeightResult],
     /// What the run's output writer wrote at the end (for the observers
     /// after it; `None` to the writer itself, or without one).

@@ -47,12 +47,14 @@ pub enum Outcome {
     AlreadyComplete,
     /// The case's results, one per height.
     Case(Vec<HeightResult>),
+    /// A sweep's outcome, value by value.
     Sweep(SweepOutcome),
 }
 
 /// The values of a sweep that finished and the ones that failed.
 #[derive(Debug, PartialEq)]
 pub struct SweepOutcome {
+    /// Dotted key swept.
     pub key: String,
     /// How many values the sweep has.
     pub values: usize,
@@ -167,10 +169,12 @@ impl Study {
         self
     }
 
+    /// The case (with its sweep, if any).
     pub fn case(&self) -> &Case {
         &self.case
     }
 
+    /// The output folder.
     pub fn out(&self) -> &Path {
         &self.out
     }

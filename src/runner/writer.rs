@@ -21,7 +21,9 @@ use super::observer::{HeightFailed, HeightFinished, Observer, RunFinished, RunSt
 /// Measured spreads to compare a run with, and the file they came from.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Measured {
+    /// The measured points.
     pub points: Vec<Measurement>,
+    /// The file they came from.
     pub path: PathBuf,
 }
 
@@ -59,6 +61,7 @@ pub struct OutputWriter {
 }
 
 impl OutputWriter {
+    /// A writer of the outputs `outputs` into the run folder `out`.
     pub fn new(out: &Path, outputs: Outputs) -> Self {
         Self {
             out: out.to_path_buf(),

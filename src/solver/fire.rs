@@ -75,6 +75,7 @@ pub fn matched_stage_by_default(strain_tension: bool, particles: usize) -> bool 
     strain_tension && particles >= MATCHED_STAGE_AUTO_PARTICLES
 }
 
+/// FIRE 2.0 (docs/model.md §6.2): stopped when the residual force is below `force_tolerance` × the reference load.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct Fire {
     /// Initial Δt (the MD time step), s.
@@ -87,9 +88,11 @@ pub struct Fire {
     pub delay: u64,
     /// Δt growth and shrink factors (f_inc, f_dec).
     pub grow: Real,
+    /// Δt shrink factor f_dec.
     pub shrink: Real,
     /// Mixing α_start and its decay f_α.
     pub alpha_start: Real,
+    /// Decay f_α of the mixing.
     pub alpha_decay: Real,
     /// Give up after this many consecutive uphill steps (N_neg,max).
     pub max_uphill: u64,

@@ -17,7 +17,9 @@ pub use model::{Dofs, Finish, MechanicalEnergy, Model};
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 #[serde(tag = "method", rename_all = "snake_case")]
 pub enum Relaxer {
+    /// Damped dynamics (docs/model.md §6.1).
     Damped(DampedDynamics),
+    /// FIRE 2.0 (docs/model.md §6.2).
     Fire(Fire),
     /// Damped dynamics (the thesis's path, stopped at a looser energy
     /// ratio) handed over to FIRE, which relaxes the state it reached to
@@ -25,12 +27,15 @@ pub enum Relaxer {
     /// the metastable state (docs/model.md §6: path dependence); FIRE only
     /// removes the ring-down and the creep left in it.
     DampedThenFire {
+        /// The first, damped stage.
         damped: DampedDynamics,
+        /// The FIRE stage that finishes it.
         fire: Fire,
     },
 }
 
 impl Relaxer {
+    /// The relaxer's name in the outputs ("damped", "fire", "damped_then_fire").
     pub fn name(&self) -> &'static str {
         match self {
             Relaxer::Damped(_) => "damped",
@@ -139,10 +144,12 @@ impl RelaxContext {
 pub struct StopFlag(pub std::sync::Arc<std::sync::atomic::AtomicBool>);
 
 impl StopFlag {
+    /// Ask for a stop.
     pub fn set(&self) {
         self.0.store(true, std::sync::atomic::Ordering::SeqCst);
     }
 
+    /// Whether a stop was asked for.
     pub fn is_set(&self) -> bool {
         self.0.load(std::sync::atomic::Ordering::Relaxed)
     }
@@ -160,11 +167,14 @@ impl PartialEq for StopFlag {
 /// residual max |F_i| / reference load (FIRE).
 #[derive(Clone)]
 pub struct ProgressHook {
+    /// Call every this many iterations (≥ 1).
     pub every: u64,
+    /// Called with the iteration and the stopping measure.
     pub callback: std::sync::Arc<dyn Fn(u64, Real) + Send + Sync>,
 }
 
 impl ProgressHook {
+    /// A hook calling `callback` every `every` iterations (at least 1).
     pub fn new(every: u64, callback: impl Fn(u64, Real) + Send + Sync + 'static) -> Self {
         Self {
             every: every.max(1),
@@ -209,6 +219,7 @@ pub struct Guard {
     /// ([`EnergyWatch`]) at `energy_checks` checks in a row means the
     /// integrator is creating energy.
     pub energy_limit: Real,
+    /// Consecutive checks over `energy_limit` that stop the run.
     pub energy_checks: u32,
 }
 
@@ -286,8 +297,11 @@ pub fn kinetic_energy<const D: usize>(d: &Dofs<'_, D>) -> Real {
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 #[error("diverged at iteration {iteration}: {quantity}; {hint}")]
 pub struct Divergence {
+    /// Iteration at which it was seen.
     pub iteration: u64,
+    /// What went out of range, with its value.
     pub quantity: String,
+    /// What to do about it.
     pub hint: String,
 }
 
@@ -347,7 +361,9 @@ impl Guard {
 /// One point of a relaxation's history (thesis fig. 4.7).
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct HistoryPoint {
+    /// Iteration.
     pub iteration: u64,
+    /// Spread w, m.
     pub spread: Real,
     /// Kinetic/potential energy ratio (damped) or NaN.
     pub energy_ratio: Real,
@@ -358,10 +374,13 @@ pub struct HistoryPoint {
 /// How a relaxation ended.
 #[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
 pub struct RelaxOutcome {
+    /// Iterations run.
     pub iterations: u64,
+    /// Whether the stopping rule was met.
     pub converged: bool,
     /// Final value of the stopping measure (energy ratio or residual).
     pub stop_measure: Real,
+    /// History points, when recorded.
     pub history: Vec<HistoryPoint>,
     /// Stopped early because [`RelaxContext::stop`] was set.
     pub interrupted: bool,

@@ -199,6 +199,7 @@ pub struct LateralCoarse {
 }
 
 impl LateralCoarse {
+    /// A preconditioner of gain `gain` (0 … 1; docs/model.md §6.5).
     pub fn new(gain: Real) -> Self {
         Self {
             gain,
