@@ -226,7 +226,7 @@ impl Protocol {
 pub struct SimState {
     /// Particle arrays, in their current order.
     pub particles: Particles,
-    /// Start of each particle's pairs in `list_nbr` (CSR offsets).
+    /// Row offsets of the neighbour list: the neighbours of i are `list_nbr[list_start[i]..list_start[i + 1]]`.
     pub list_start: Vec<u32>,
     /// Neighbour indices of the pairs.
     pub list_nbr: Vec<u32>,

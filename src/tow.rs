@@ -200,11 +200,11 @@ impl SizeDistribution {
 /// Luding: A = ⟨a⟩²/⟨a²⟩, O_1 = ⟨a⟩⟨a²⟩/⟨a³⟩, O_2 = ⟨a²⟩³/⟨a³⟩².
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct RadiusMoments {
-    /// First moment ⟨a⟩, m.
+    /// First moment ⟨a⟩, in the radii's unit (m; µm once scaled).
     pub mean: Real,
-    /// Second moment ⟨a²⟩, m².
+    /// Second moment ⟨a²⟩, in that unit squared.
     pub second: Real,
-    /// Third moment ⟨a³⟩, m³.
+    /// Third moment ⟨a³⟩, in that unit cubed.
     pub third: Real,
     /// A = ⟨a⟩²/⟨a²⟩.
     pub a: Real,
@@ -227,7 +227,7 @@ impl RadiusMoments {
         }
     }
 
-    /// Moments and ratios of the radii `radii`, m.
+    /// Moments and ratios of the radii `radii`.
     pub fn of(radii: &[Real]) -> Self {
         let n = radii.len() as Real;
         let m = |k: i32| radii.iter().map(|a| a.powi(k)).sum::<Real>() / n;

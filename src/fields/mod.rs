@@ -203,7 +203,7 @@ pub enum FieldsError {
     /// The bar geometry cannot be built.
     #[error("geometry: {0}")]
     Geometry(#[from] GeometryError),
-    /// The static forces could not be evaluated.
+    /// The force field could not be built at this height.
     #[error("{0}")]
     Simulation(#[from] SimulationError),
     /// The Voronoi tessellation failed.

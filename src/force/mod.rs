@@ -134,7 +134,7 @@ impl<L: NormalForce> NormalForce for Cohesive<L> {
 }
 
 impl ForceField {
-    /// A force field of particle contact law `contact`, bar law `wall`, tension model `tension` and clamp placement `clamp`.
+    /// A force field of particle contact law `contact`, bar law `wall`, tension model `tension`, clamp placement `clamp` and virtual damping b = `virtual_damping`, kg/s.
     pub fn new(
         contact: NormalLaw,
         wall: NormalLaw,
@@ -719,9 +719,9 @@ pub struct ForceBreakdown {
     pub tension_x: Vec<Real>,
     /// Tension forces y.
     pub tension_y: Vec<Real>,
-    /// Damping forces x.
+    /// Virtual damping forces −b v_x.
     pub damping_x: Vec<Real>,
-    /// Damping forces y.
+    /// Virtual damping forces −b v_y.
     pub damping_y: Vec<Real>,
     /// Particle and bar contacts of each particle.
     pub contacts: Vec<u32>,

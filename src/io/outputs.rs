@@ -22,15 +22,15 @@ use rayon::prelude::*;
 pub const CROSS_SECTION: &str = "cross_section";
 /// Principal-stress crosses over the pressure map (thesis fig. 4.42–4.45).
 pub const PRINCIPAL: &str = "field_principal";
-/// The relaxer history picture.
+/// The relaxer's history (spread and stopping measure against iteration).
 pub const HISTORY: &str = "history";
 /// Spread against height, with Wilson's formula and any measurements.
 pub const SPREAD: &str = "spread_vs_h";
 /// ParaView files.
 pub const PARTICLES_VTP: &str = "particles.vtp";
-/// The spreader bar.
+/// ParaView file of the spreader bar.
 pub const BAR_VTP: &str = "bar.vtp";
-/// The ParaView collection of the heights.
+/// ParaView collection of the heights' files.
 pub const PVD: &str = "tow.pvd";
 
 /// A file that could not be made or written.

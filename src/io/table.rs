@@ -165,7 +165,7 @@ pub struct HistoryRow {
     pub spread_mm: f64,
     /// NaN under FIRE.
     pub energy_ratio: f64,
-    /// Residual force over the mean external load per particle.
+    /// Largest residual force over the reference load.
     pub residual: f64,
 }
 
