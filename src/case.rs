@@ -14,7 +14,8 @@ use crate::tow::{RadiusMoments, SizeDistribution, TowMaterial};
 /// The built-in default case: the simplified model at z_c = 96.2 mm.
 pub const DEFAULT_CASE: &str = include_str!("../cases/default.toml");
 
-/// A case file (docs/case-file.md): the machine, the tow, the physics, the solver and the outputs, with an optional sweep.
+/// A case file (docs/case-file.md): the machine, the tow, the physics, the
+/// solver and the outputs, with an optional sweep.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Case {
@@ -177,7 +178,8 @@ impl Default for Model {
 pub struct Solver {
     /// The relaxer.
     pub method: Method,
-    /// Largest expected overlap as a fraction of the mean radius; sets the stiffness k (docs/model.md §5.3).
+    /// Largest expected overlap as a fraction of the mean radius; sets the
+    /// stiffness k (docs/model.md §5.3).
     pub max_overlap: Real,
     /// Contact stiffness k set explicitly instead, N/m.
     pub stiffness_n_per_m: Option<Real>,
@@ -185,7 +187,8 @@ pub struct Solver {
     pub restitution: Real,
     /// Time step Δt over the contact time t_c.
     pub time_step_fraction: Real,
-    /// Virtual damping b as a fraction of the critical damping of the lateral tension mode (damped dynamics only).
+    /// Virtual damping b as a fraction of the critical damping of the lateral
+    /// tension mode (damped dynamics only).
     pub virtual_damping: Real,
     /// Height of the initial settling stage, mm.
     pub settle_height_mm: Real,
@@ -195,11 +198,13 @@ pub struct Solver {
     pub energy_tolerance: Real,
     /// Damped: averaging window, steps.
     pub energy_window: u64,
-    /// FIRE: stop when the largest residual force is below this × the mean external load per particle.
+    /// FIRE: stop when the largest residual force is below this × the mean
+    /// external load per particle.
     pub force_tolerance: Real,
     /// FIRE: Δt_max as a multiple of the MD time step.
     pub fire_max_time_step: Real,
-    /// FIRE: a first stage with the contacts this many times softer (1: one stage; docs/model.md §6.3).
+    /// FIRE: a first stage with the contacts this many times softer (1: one
+    /// stage; docs/model.md §6.3).
     pub fire_soft_start: Real,
     /// None: on for strain tension with at least
     /// [`crate::solver::fire::MATCHED_STAGE_AUTO_PARTICLES`] particles.

@@ -31,7 +31,8 @@ pub struct VerletList {
 }
 
 impl VerletList {
-    /// An empty list with Verlet skin `skin`, m: pairs are rebuilt once a particle has moved half of it.
+    /// An empty list with Verlet skin `skin`, m: pairs are rebuilt once a
+    /// particle has moved half of it.
     pub fn new(skin: Real) -> Self {
         Self {
             skin,

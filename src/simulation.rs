@@ -64,11 +64,13 @@ pub struct SolverSpec {
     pub settle_height: Real,
     /// Virtual damping ratio during settling.
     pub settle_virtual_damping: Real,
-    /// Damped dynamics stops when the mean kinetic/potential energy ratio over `energy_window` steps falls below this.
+    /// Damped dynamics stops when the mean kinetic/potential energy ratio over
+    /// `energy_window` steps falls below this.
     pub energy_tolerance: Real,
     /// Steps the damped energy ratio is averaged over.
     pub energy_window: u64,
-    /// FIRE stops when the residual force falls below this fraction of the mean external load per particle.
+    /// FIRE stops when the residual force falls below this fraction of the mean
+    /// external load per particle.
     pub force_tolerance: Real,
     /// FIRE's Δt_max as a multiple of the MD time step.
     pub fire_max_time_step: Real,
@@ -226,7 +228,8 @@ impl Protocol {
 pub struct SimState {
     /// Particle arrays, in their current order.
     pub particles: Particles,
-    /// Row offsets of the neighbour list: the neighbours of i are `list_nbr[list_start[i]..list_start[i + 1]]`.
+    /// Row offsets of the neighbour list: the neighbours of i are
+    /// `list_nbr[list_start[i]..list_start[i + 1]]`.
     pub list_start: Vec<u32>,
     /// Neighbour indices of the pairs.
     pub list_nbr: Vec<u32>,

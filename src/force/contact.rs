@@ -9,7 +9,8 @@ use crate::math::Real;
 /// (positive = repulsive) from the overlap δ and the approach speed
 /// `−v_ij·n`, and the elastic energy stored at overlap δ.
 pub trait NormalForce: Copy + Send + Sync {
-    /// Force along the normal, N (positive = repulsive), at overlap δ (m) and approach speed −v_ij·n (m/s).
+    /// Force along the normal, N (positive = repulsive), at overlap δ (m) and
+    /// approach speed −v_ij·n (m/s).
     fn force(&self, overlap: Real, approach_speed: Real) -> Real;
     /// Elastic energy stored at overlap δ (m), J.
     fn energy(&self, overlap: Real) -> Real;

@@ -134,7 +134,9 @@ impl<L: NormalForce> NormalForce for Cohesive<L> {
 }
 
 impl ForceField {
-    /// A force field of particle contact law `contact`, bar law `wall`, tension model `tension`, clamp placement `clamp` and virtual damping b = `virtual_damping`, kg/s.
+    /// A force field of particle contact law `contact`, bar law `wall`, tension
+    /// model `tension`, clamp placement `clamp` and virtual damping b =
+    /// `virtual_damping`, kg/s.
     pub fn new(
         contact: NormalLaw,
         wall: NormalLaw,

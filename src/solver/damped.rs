@@ -36,7 +36,8 @@ pub fn fire_finish_by_default(particles: usize, wall_friction: Real) -> Real {
     }
 }
 
-/// Damped dynamics (docs/model.md §6.1): velocity Verlet with virtual damping, stopped on the windowed energy ratio.
+/// Damped dynamics (docs/model.md §6.1): velocity Verlet with virtual damping,
+/// stopped on the windowed energy ratio.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct DampedDynamics {
     /// Δt, s.

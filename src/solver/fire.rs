@@ -75,7 +75,8 @@ pub fn matched_stage_by_default(strain_tension: bool, particles: usize) -> bool 
     strain_tension && particles >= MATCHED_STAGE_AUTO_PARTICLES
 }
 
-/// FIRE 2.0 (docs/model.md §6.2): stopped when the residual force is below `force_tolerance` × the reference load.
+/// FIRE 2.0 (docs/model.md §6.2): stopped when the residual force is below
+/// `force_tolerance` × the reference load.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct Fire {
     /// Initial Δt (the MD time step), s.
