@@ -67,7 +67,8 @@ pub trait Observer: Send {
 pub struct RunStarted<'a> {
     /// The case as run.
     pub case: &'a Case,
-    /// The simulation, before settling.
+    /// The simulation the run starts from (fresh, or restored from a
+    /// checkpoint).
     pub sim: &'a Simulation,
     /// How the run is made.
     pub protocol: &'a Protocol,
