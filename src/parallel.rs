@@ -126,9 +126,9 @@ pub fn combine_all(parts: &[Acc]) -> Acc {
 /// Run `f` on every chunk with that chunk's slices of the `arrays` (index
 /// `k − chunk.start`), in parallel when there are several chunks; results
 /// in chunk order. Read-only data is captured by `f` and indexed globally.
-pub fn for_chunks<'a, const M: usize, R: Send>(
+pub fn for_chunks<const M: usize, R: Send>(
     chunks: &[Chunk],
-    arrays: [&'a mut [Real]; M],
+    arrays: [&mut [Real]; M],
     f: impl Fn(&Chunk, [&mut [Real]; M]) -> R + Sync + Send,
 ) -> Parts<R> {
     let mut cut = Cut::new(arrays);

@@ -2,25 +2,8 @@
 //! version, with exit code 2 and a message naming the file, and changes
 //! nothing in the folder.
 
-use std::path::Path;
-use std::process::{Command, Output};
-
-fn towspread(args: &[&str], dir: &Path, env: &[(&str, &str)]) -> Output {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_towspread"));
-    c.args(args).current_dir(dir);
-    for (k, v) in env {
-        c.env(k, v);
-    }
-    c.output().expect("runs towspread")
-}
-
-fn text(o: &Output) -> String {
-    format!(
-        "{}\n{}",
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    )
-}
+mod bin;
+use bin::{text, towspread_with as towspread};
 
 #[test]
 fn resume_refuses_a_damaged_or_foreign_checkpoint_with_exit_2() {

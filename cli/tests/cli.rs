@@ -2,16 +2,11 @@
 //! files; bad input exits non-zero with a message naming the key, the value
 //! and what is allowed, and writes nothing.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+mod bin;
+use bin::towspread;
 
-fn towspread(args: &[&str], dir: &Path) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_towspread"))
-        .args(args)
-        .current_dir(dir)
-        .output()
-        .expect("runs towspread")
-}
+use std::path::{Path, PathBuf};
+use std::process::Command;
 
 const GOOD: &str = r#"
 name = "cli test"

@@ -5,18 +5,10 @@
 //! derived quantity, the keys it comes from with their values, and what
 //! is allowed.
 
-use std::path::Path;
-use std::process::{Command, Output};
+mod bin;
+use bin::towspread;
 
 use towspread::case::{Case, CaseError};
-
-fn towspread(args: &[&str], dir: &Path) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_towspread"))
-        .args(args)
-        .current_dir(dir)
-        .output()
-        .expect("runs towspread")
-}
 
 /// `--set` overrides and the parts the message must hold.
 const BAD: &[(&[&str], &[&str])] = &[
@@ -263,7 +255,7 @@ fn sound_cases_near_the_edges_are_accepted() {
             panic!("{sets:?}: {e}");
         }
     }
-    for f in std::fs::read_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/cases")).unwrap() {
+    for f in std::fs::read_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/../cases")).unwrap() {
         let path = f.unwrap().path();
         if path.extension().is_some_and(|e| e == "toml") {
             Case::from_file(&path, &[]).unwrap_or_else(|e| panic!("{}: {e}", path.display()));

@@ -2,16 +2,11 @@
 //! files read back by an independent XML parser, the comparison with
 //! measurements, and a self-contained report.html.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+mod bin;
+use bin::towspread;
 
-fn towspread(args: &[&str], dir: &Path) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_towspread"))
-        .args(args)
-        .current_dir(dir)
-        .output()
-        .expect("runs towspread")
-}
+use std::path::{Path, PathBuf};
+use std::process::Output;
 
 fn ok(o: &Output) -> String {
     let stdout = String::from_utf8_lossy(&o.stdout).into_owned();
