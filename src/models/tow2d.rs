@@ -143,12 +143,10 @@ impl Model<2> for TowModel<'_> {
             }
         } else if self.dissipative.is_none() {
             self.dissipative = Some((f.contact, f.wall, f.virtual_damping, f.wall_friction));
-            let conservative = f.without_dissipation();
-            (f.contact, f.wall, f.virtual_damping) = (
-                conservative.contact,
-                conservative.wall,
-                conservative.virtual_damping,
-            );
+            // What `ForceField::without_dissipation` does, without its copy
+            // of the whole field.
+            (f.contact, f.wall, f.virtual_damping) =
+                (f.contact.without_damping(), f.wall.without_damping(), 0.0);
         }
     }
 
