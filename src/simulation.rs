@@ -7,9 +7,10 @@ use std::time::Instant;
 
 use rand::SeedableRng;
 
-use crate::force::contact::NormalLaw;
+use crate::force::history::PairHistory;
+use crate::force::law::{Adhesion, Tangential};
 use crate::force::tension::{ClampModel, ClampPlacement, StrainTension, TensionModel};
-use crate::force::{ForceField, WallFriction};
+use crate::force::{Cohesion, ContactLaw, ForceField, WallFriction};
 use crate::geometry::{BarGeometry, GeometryError};
 use crate::math::{G, Real};
 use crate::models::tow2d::TowModel;
@@ -158,6 +159,9 @@ pub enum SimulationError {
         /// Iteration at which the stop was seen.
         iteration: u64,
     },
+    /// A stage of the protocol cannot run ([`Protocol::check`]).
+    #[error("protocol: {0}")]
+    Protocol(String),
 }
 
 /// One stage of a protocol (docs/model.md §6.8): relax the tow from the
@@ -172,8 +176,10 @@ pub struct Stage {
     /// Virtual damping as a fraction of the critical damping of the
     /// lateral tension mode (damped dynamics; FIRE relaxes without it).
     pub damping: Real,
-    /// The dead weight on both sides as a multiple of the case's weight.
-    pub weight_factor: Real,
+    /// The dead weight on the left and on the right as multiples of the
+    /// case's weight (docs/model.md §6.8): their mean sets the tension T,
+    /// their ratio how hard each side pulls ([`ClampPlacement::sides`]).
+    pub weights: [Real; 2],
     /// The relaxer's stopping tolerance for this stage (energy ratio or
     /// residual); None: the relaxer's own.
     pub tolerance: Option<Real>,
@@ -197,7 +203,7 @@ impl Protocol {
             label: "settling".into(),
             height: s.settle_height,
             damping: s.settle_virtual_damping,
-            weight_factor: 1.0,
+            weights: [1.0; 2],
             tolerance: None,
             reported: false,
         };
@@ -205,13 +211,27 @@ impl Protocol {
             label: format!("height {} mm", h * 1e3),
             height: h,
             damping: s.virtual_damping,
-            weight_factor: 1.0,
+            weights: [1.0; 2],
             tolerance: None,
             reported: true,
         });
         Self {
             stages: std::iter::once(settle).chain(heights).collect(),
         }
+    }
+
+    /// Why a stage cannot run, if one cannot: a weight that is not
+    /// positive and finite.
+    pub fn check(&self) -> Result<(), String> {
+        for s in &self.stages {
+            if let Some(w) = s.weights.iter().find(|w| !(w.is_finite() && **w > 0.0)) {
+                return Err(format!(
+                    "{}: weight {w} (a multiple of the case's weight): must be positive and finite",
+                    s.label
+                ));
+            }
+        }
+        Ok(())
     }
 
     /// The reported stages (the heights of the results), in order.
@@ -352,9 +372,11 @@ pub struct Simulation {
     /// The stages of the run ([`Protocol::settle_then_heights`] unless
     /// replaced before the first stage runs).
     pub protocol: Protocol,
-    /// The weight factor of the last stage run (the loads of
+    /// The weights (left, right) of the last stage run (the loads of
     /// [`Simulation::field`]).
-    weight_factor: Real,
+    weights: [Real; 2],
+    /// What the contacts remember, carried from stage to stage.
+    history: PairHistory,
 }
 
 impl Simulation {
@@ -483,7 +505,8 @@ impl Simulation {
         let protocol = Protocol::settle_then_heights(&spec);
         Ok(Self {
             protocol,
-            weight_factor: 1.0,
+            weights: [1.0; 2],
+            history: PairHistory::default(),
             spec,
             numerics,
             particles,
@@ -502,9 +525,16 @@ impl Simulation {
         &self.relaxer
     }
 
-    /// Total tension T (one side) of the current stage's weight, N.
+    /// Total tension T (one side; the mean of the two sides) of the
+    /// current stage's weights, N.
     pub fn total_tension(&self) -> Real {
-        self.spec.weight * self.weight_factor * G
+        self.spec.weight * self.mean_weight() * G
+    }
+
+    /// The mean of the current stage's two weights (multiples of the case's).
+    fn mean_weight(&self) -> Real {
+        let [l, r] = self.weights;
+        if l == r { l } else { 0.5 * (l + r) }
     }
 
     /// The force field at height `h` with virtual damping ratio `damping`
@@ -525,33 +555,44 @@ impl Simulation {
             }),
         };
         let mean_tension = total / self.particles.len() as Real;
+        let mut contact = ContactLaw::spring_dashpot(self.numerics.contact);
+        if spec.cohesion != 0.0 {
+            contact.adhesion = Adhesion::Constant(Cohesion {
+                factor: spec.cohesion,
+                reference_force: self.cohesion_reference,
+            });
+        }
+        let mut wall = ContactLaw::spring_dashpot(self.numerics.wall);
+        if spec.wall_friction > 0.0 {
+            wall.tangential = Tangential::ThesisClip(WallFriction {
+                coefficient: spec.wall_friction,
+                time_step: self.numerics.time_step,
+            });
+        }
         let mut field = ForceField::new(
-            NormalLaw::LinearSpringDashpot(self.numerics.contact),
-            NormalLaw::LinearSpringDashpot(self.numerics.wall),
+            contact,
+            wall,
             tension,
             ClampPlacement {
-                centroid_y: -h,
-                z: g.z,
+                sides: self.weights.map(|w| w / self.mean_weight()),
+                ..ClampPlacement::new(-h, g.z)
             },
             self.numerics
                 .virtual_damping(damping, mean_tension, g.free_length),
         );
         field.symmetric_clamps = crate::force::tension::clamps_symmetric(&self.particles);
-        field.cohesion.factor = spec.cohesion;
-        field.cohesion.reference_force = self.cohesion_reference;
-        if spec.wall_friction > 0.0 {
-            field.wall_friction = Some(WallFriction {
-                coefficient: spec.wall_friction,
-                time_step: self.numerics.time_step,
-            });
-        }
         Ok(field)
     }
 
     /// Run one stage from the current state and measure its result.
     pub fn run_stage(&mut self, stage: &Stage) -> Result<HeightResult, SimulationError> {
         let (h, damping) = (stage.height, stage.damping);
-        self.weight_factor = stage.weight_factor;
+        (Protocol {
+            stages: vec![stage.clone()],
+        })
+        .check()
+        .map_err(SimulationError::Protocol)?;
+        self.weights = stage.weights;
         let relaxer = match stage.tolerance {
             Some(t) => self.relaxer.with_tolerance(t),
             None => self.relaxer.clone(),
@@ -576,21 +617,21 @@ impl Simulation {
             progress: self.progress.clone(),
             stop: self.stop.clone(),
         };
+        field.history = std::mem::take(&mut self.history);
         let mut tow = TowModel::new(&mut field, &mut self.particles, &mut self.list);
-        let outcome =
-            relaxer
-                .relax(&mut tow, &ctx)
-                .map_err(|source| SimulationError::Diverged {
-                    stage: stage.to_string(),
-                    source,
-                })?;
+        let outcome = relaxer.relax(&mut tow, &ctx);
+        self.history = std::mem::take(&mut field.history);
+        let outcome = outcome.map_err(|source| SimulationError::Diverged {
+            stage: stage.to_string(),
+            source,
+        })?;
         if outcome.interrupted {
             return Err(SimulationError::Interrupted {
                 stage: stage.to_string(),
                 iteration: outcome.iterations,
             });
         }
-        self.cohesion_reference = field.cohesion.reference_force;
+        self.cohesion_reference = field.contact.cohesion().map_or(0.0, |c| c.reference_force);
         self.list.update(&mut self.particles);
         let (balance, _) = observables::balance(&field, &self.particles, &self.list);
         let p = &self.particles;
@@ -623,7 +664,7 @@ impl Simulation {
             tension,
             balance,
             virtual_damping: field.virtual_damping,
-            cohesion_reference_n: field.cohesion.reference_force,
+            cohesion_reference_n: self.cohesion_reference,
             energy_peak: outcome.energy_peak,
             history: outcome.history,
             fields: None,

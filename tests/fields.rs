@@ -8,8 +8,9 @@ use towspread::case::Case;
 use towspread::fields::stress::Tensor2;
 use towspread::fields::voronoi::CellStatus;
 use towspread::fields::{self, FieldSettings, Fields};
+use towspread::force::ContactLaw;
 use towspread::force::ForceField;
-use towspread::force::contact::{LinearSpringDashpot, NormalLaw};
+use towspread::force::contact::LinearSpringDashpot;
 use towspread::force::tension::{ClampPlacement, TensionModel};
 use towspread::math::{MM, Real};
 use towspread::neighbor::VerletList;
@@ -40,13 +41,10 @@ fn quiet_field() -> ForceField {
         damping: 0.0,
     };
     ForceField::new(
-        NormalLaw::LinearSpringDashpot(law),
-        NormalLaw::LinearSpringDashpot(law),
+        ContactLaw::spring_dashpot(law),
+        ContactLaw::spring_dashpot(law),
         TensionModel::Constant { total: 0.0 },
-        ClampPlacement {
-            centroid_y: -1.0,
-            z: 1.0,
-        },
+        ClampPlacement::new(-1.0, 1.0),
         0.0,
     )
 }

@@ -4,8 +4,10 @@ mod common;
 
 use common::{on_threads, small_case};
 use towspread::case::Case;
+use towspread::force::ContactLaw;
 use towspread::force::ForceField;
-use towspread::force::contact::{LinearSpringDashpot, NormalLaw};
+use towspread::force::contact::LinearSpringDashpot;
+use towspread::force::law::Tangential;
 use towspread::force::tension::{ClampPlacement, TensionModel};
 use towspread::models::tow2d::TowModel;
 use towspread::neighbor::VerletList;
@@ -29,13 +31,10 @@ fn two_disk_impact_matches_contact_time_and_restitution() {
         let t_c = law.contact_time(reduced);
         let eps = law.restitution(reduced);
         let mut field = ForceField::new(
-            NormalLaw::LinearSpringDashpot(law),
-            NormalLaw::LinearSpringDashpot(law),
+            ContactLaw::spring_dashpot(law),
+            ContactLaw::spring_dashpot(law),
             TensionModel::Constant { total: 0.0 },
-            ClampPlacement {
-                centroid_y: -1.0,
-                z: 1.0,
-            },
+            ClampPlacement::new(-1.0, 1.0),
             0.0,
         );
         let v0 = 0.1;
@@ -284,10 +283,7 @@ fn strain_tensions_do_not_depend_on_the_thread_count() {
         reference_length: 2.0 * (0.0962 + 0.1 * 3e-3),
     };
     let model = TensionModel::Strain(strain);
-    let clamp = ClampPlacement {
-        centroid_y: -10e-3,
-        z: 0.0962,
-    };
+    let clamp = ClampPlacement::new(-10e-3, 0.0962);
     let run = |threads: usize| {
         let mut q = p.clone();
         let ext = on_threads(threads, || {
@@ -369,15 +365,15 @@ fn bar_friction_holds_below_mu_n_and_slides_above() {
         let h = 10e-3;
         let z = 96e-3;
         let mut field = ForceField::new(
-            NormalLaw::LinearSpringDashpot(law),
-            NormalLaw::LinearSpringDashpot(law),
+            ContactLaw::spring_dashpot(law),
+            ContactLaw::spring_dashpot(law),
             TensionModel::Constant { total: 2e-3 },
-            ClampPlacement { centroid_y: -h, z },
+            ClampPlacement::new(-h, z),
             0.0,
         );
         let t_c = law.contact_time(m);
         let dt = t_c / 50.0;
-        field.wall_friction = Some(WallFriction {
+        field.wall.tangential = Tangential::ThesisClip(WallFriction {
             coefficient: 0.1,
             time_step: dt,
         });
@@ -803,7 +799,7 @@ fn fire_holds_a_settled_cohesion_reference_and_checks_it_at_the_stop() {
         let residual = observables::balance(&field, &sim.particles, &sim.list)
             .0
             .max_residual;
-        let held = field.cohesion.reference_force;
+        let held = field.contact.cohesion().unwrap().reference_force;
         assert!(held > 0.0);
         let change = field.refresh(&sim.particles, &sim.list);
         (residual, change, observables::spread(&sim.particles))

@@ -23,7 +23,7 @@ fn the_default_protocol_settles_then_runs_every_height_in_order() {
     for (stage, &h) in protocol.reported().zip(&spec.heights) {
         assert_eq!(stage.height, h);
         assert_eq!(stage.damping, spec.solver.virtual_damping);
-        assert_eq!((stage.weight_factor, stage.tolerance), (1.0, None));
+        assert_eq!((stage.weights, stage.tolerance), ([1.0; 2], None));
     }
     assert_eq!(protocol.reported().count(), 3);
     // Simulation::run is that protocol, stage by stage.
@@ -52,7 +52,7 @@ fn a_stage_stops_at_its_own_tolerance() {
         label: "h = 10 mm".into(),
         height: 10e-3,
         damping: 1.0,
-        weight_factor: 1.0,
+        weights: [1.0; 2],
         tolerance,
         reported: true,
     };
@@ -88,7 +88,7 @@ fn a_heavier_stage_presses_harder_and_spreads_alike() {
                 label: format!("{weight_factor} x weight"),
                 height: 10e-3,
                 damping: 1.0,
-                weight_factor,
+                weights: [weight_factor; 2],
                 tolerance: None,
                 reported: true,
             })
@@ -105,4 +105,74 @@ fn a_heavier_stage_presses_harder_and_spreads_alike() {
     assert!((pressed - 3.0).abs() < 0.03, "bar reaction ratio {pressed}");
     let spread = heavy.spread_mm / light.spread_mm;
     assert!((spread - 1.0).abs() < 0.05, "spread ratio {spread}");
+}
+
+/// Unequal weights (docs/model.md §6.8): the mean sets the tension, and
+/// each side pulls with its share. With twisted clamps (a filament held at
+/// different points on the two sides) the stage ends in force balance as
+/// the breakdown counts it, which holds only if the force pass and the
+/// breakdown pull each side alike (the unequal share of the lateral pull
+/// is a few per cent of the load per particle, above the 2·10⁻³ bound);
+/// the bar carries the vertical pull of the mean weight.
+#[test]
+fn unequal_weights_pull_each_side_with_its_share() {
+    let case = small_case(&[
+        "model.particles=200",
+        "model.clamp=\"twisted\"",
+        "model.twist_deg=20",
+    ]);
+    let run = |weights: [f64; 2]| {
+        let mut sim = Simulation::new(case.spec()).unwrap();
+        sim.settle().unwrap();
+        let r = sim
+            .run_stage(&Stage {
+                label: format!("{weights:?}"),
+                height: 10e-3,
+                damping: 1.0,
+                weights,
+                tolerance: None,
+                reported: true,
+            })
+            .unwrap();
+        let mean = 0.5 * (weights[0] + weights[1]);
+        assert!((sim.total_tension() - mean * 0.2 * 9.81).abs() < 1e-12);
+        r
+    };
+    let equal = run([1.0, 1.0]);
+    for weights in [[1.6, 0.4], [0.4, 1.6], [3.0, 1.0]] {
+        let r = run(weights);
+        assert!(
+            r.converged && r.balance.max_residual < 2e-3,
+            "{weights:?}: {:?}",
+            r.balance
+        );
+        let mean = 0.5 * (weights[0] + weights[1]);
+        let pressed = r.balance.bar_reaction_n / equal.balance.bar_reaction_n / mean;
+        assert!(
+            (pressed - 1.0).abs() < 0.02,
+            "{weights:?}: bar reaction ratio {pressed}"
+        );
+    }
+}
+
+/// A stage whose weight is not positive and finite is refused before it runs.
+#[test]
+fn a_stage_without_weight_is_refused() {
+    let case = small_case(&[]);
+    let mut sim = Simulation::new(case.spec()).unwrap();
+    let err = sim
+        .run_stage(&Stage {
+            label: "pulled off".into(),
+            height: 10e-3,
+            damping: 1.0,
+            weights: [0.0, 1.0],
+            tolerance: None,
+            reported: true,
+        })
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("pulled off") && err.contains("weight 0"),
+        "{err}"
+    );
 }

@@ -31,7 +31,6 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use crate::force::ForceField;
-use crate::force::contact::NormalLaw;
 use crate::force::tension::TensionModel;
 use crate::math::Real;
 use crate::models::tow2d::TowModel;
@@ -133,7 +132,7 @@ pub fn parameters(
     if clamps.iter().any(|c| c.iter().any(|&o| o != 0.0)) {
         return unsupported("point clamps only");
     }
-    if field.cohesion.factor != 0.0 || field.wall_friction.is_some() {
+    if field.contact.cohesion().is_some() || field.wall.wall_friction().is_some() {
         return unsupported("no cohesion, no bar friction");
     }
     if relative_spread(&p.mass) > 1e-12 {
@@ -144,8 +143,7 @@ pub fn parameters(
     if relative_spread(&p.tension) > 1e-12 {
         return unsupported("equal tensions only");
     }
-    let (NormalLaw::LinearSpringDashpot(contact), NormalLaw::LinearSpringDashpot(wall)) =
-        (field.contact, field.wall);
+    let (contact, wall) = (field.contact.normal_law(), field.wall.normal_law());
     if contact.stiffness != wall.stiffness {
         return unsupported("the same stiffness for pairs and bar");
     }

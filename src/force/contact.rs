@@ -1,7 +1,8 @@
 //! Normal contact laws between two disks and between a disk and the bar
 //! (docs/model.md §4, thesis §4.1.1). Each law is a small value type chosen once
-//! per run; the pair loop is generic over [`NormalForce`], so a new law
-//! (Hertz, a cohesive variant) is a new type, never a branch in the loop.
+//! per run (the slots of [`super::law::ContactLaw`]); the pair loop is
+//! generic over [`NormalForce`], so a new law (Hertz, a cohesive variant)
+//! is a new type, never a branch in the loop.
 
 use crate::math::Real;
 
@@ -92,38 +93,6 @@ pub fn damping_ratio_for_restitution(restitution: Real) -> Real {
     -l / (std::f64::consts::PI.powi(2) + l * l).sqrt()
 }
 
-/// The family of normal laws (one slot, like LAMMPS's granular sub-models).
-#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
-#[serde(tag = "law", rename_all = "snake_case")]
-pub enum NormalLaw {
-    /// Linear spring–dashpot (docs/model.md §4.2).
-    LinearSpringDashpot(LinearSpringDashpot),
-}
-
-impl NormalLaw {
-    /// The same law without its dashpot.
-    pub fn without_damping(self) -> Self {
-        match self {
-            NormalLaw::LinearSpringDashpot(l) => {
-                NormalLaw::LinearSpringDashpot(l.without_damping())
-            }
-        }
-    }
-    /// Spring stiffness k, N/m.
-    pub fn stiffness(&self) -> Real {
-        match self {
-            NormalLaw::LinearSpringDashpot(l) => l.stiffness,
-        }
-    }
-    /// The law `factor` times softer, restitution kept (see
-    /// [`LinearSpringDashpot::softer`]).
-    pub fn softer(self, factor: Real) -> Self {
-        match self {
-            NormalLaw::LinearSpringDashpot(l) => NormalLaw::LinearSpringDashpot(l.softer(factor)),
-        }
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -161,9 +130,6 @@ mod tests {
         assert!((soft.restitution(m) - 0.5).abs() < 1e-12);
         let stretch = soft.contact_time(m) / law.contact_time(m);
         assert!((stretch - 8f64.sqrt()).abs() < 1e-12, "{stretch}");
-        let NormalLaw::LinearSpringDashpot(via_enum) =
-            NormalLaw::LinearSpringDashpot(law).softer(8.0);
-        assert_eq!(via_enum, soft);
     }
 
     #[test]

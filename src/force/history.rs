@@ -18,20 +18,51 @@ use crate::neighbor::VerletList;
 use crate::particles::Particles;
 
 /// What one contact remembers.
-pub trait ContactState: Copy + Default + PartialEq + std::fmt::Debug {
+pub trait ContactState: Copy + Default + PartialEq + std::fmt::Debug + Send + Sync {
     /// The state seen from the other particle (the pair's order in the
     /// list flipped by a re-sort): e.g. a tangential displacement changes
     /// sign.
     fn reversed(self) -> Self;
+
+    /// This state's store in `history`.
+    fn store_in(history: &mut PairHistory) -> &mut ContactStore<Self>;
 }
 
 /// The frictionless laws remember nothing.
 impl ContactState for () {
     fn reversed(self) -> Self {}
+
+    fn store_in(history: &mut PairHistory) -> &mut ContactStore<Self> {
+        &mut history.stateless
+    }
+}
+
+/// The per-contact history of a run: one store per kind of state a law
+/// can keep, the law's own picked by [`ContactState::store_in`]. It lives
+/// with the force field and follows the particles from stage to stage.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct PairHistory {
+    stateless: ContactStore<()>,
+    /// The store of the force loop's wiring test (a law that counts the
+    /// evaluations each contact has been touching).
+    #[cfg(test)]
+    pub(crate) age: ContactStore<u32>,
+}
+
+/// A contact's age in force evaluations while touching (the wiring test's
+/// state: it does not change with the pair's orientation).
+#[cfg(test)]
+impl ContactState for u32 {
+    fn reversed(self) -> Self {
+        self
+    }
+    fn store_in(history: &mut PairHistory) -> &mut ContactStore<Self> {
+        &mut history.age
+    }
 }
 
 /// The states of every listed pair, aligned with the list's pairs.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct ContactStore<S> {
     states: Vec<S>,
     /// The (id_i, id_j) of every slot, in the list's order (only for a
@@ -50,6 +81,26 @@ impl<S: ContactState> ContactStore<S> {
     /// The same, to be written by the pair loop.
     pub fn states_mut(&mut self) -> &mut [S] {
         &mut self.states
+    }
+
+    /// The states cut by the rows of `list`'s chunks (the slots of the
+    /// pairs whose first particle lies in each chunk), for the parallel
+    /// pair loop. The store must be synced to `list`.
+    pub fn chunk_states_mut(&mut self, list: &VerletList) -> Vec<&mut [S]> {
+        assert_eq!(self.states.len(), list.pairs(), "store synced to the list");
+        let start = list.start();
+        let mut rest = &mut self.states[..];
+        let mut taken = 0;
+        list.chunks()
+            .iter()
+            .map(|c| {
+                let (head, tail) =
+                    std::mem::take(&mut rest).split_at_mut(start[c.end] as usize - taken);
+                taken = start[c.end] as usize;
+                rest = tail;
+                head
+            })
+            .collect()
     }
 
     /// Match the slots to `list` (built for `p`) after a rebuild: every
@@ -102,6 +153,9 @@ mod tests {
     impl ContactState for Stretch {
         fn reversed(self) -> Self {
             Stretch(-self.0, -self.1)
+        }
+        fn store_in(_: &mut PairHistory) -> &mut ContactStore<Self> {
+            unreachable!("a test state without a store of the history")
         }
     }
 
@@ -182,6 +236,36 @@ mod tests {
                 }
                 slot += 1;
             }
+        }
+    }
+
+    /// Each chunk's slice holds the slots of its rows' pairs.
+    #[test]
+    fn chunk_slices_are_the_rows_slots() {
+        let n = 4000;
+        let x = (0..n).map(|k| (k % 80) as Real * 1.9).collect();
+        let y = (0..n).map(|k| (k / 80) as Real * 1.9).collect();
+        let mut p = Particles::new(x, y, vec![1.0; n], vec![1.0; n]);
+        let mut list = VerletList::new(0.5);
+        list.rebuild(&mut p);
+        assert!(list.chunks().len() > 1);
+        let mut store = ContactStore::<Stretch>::default();
+        store.sync(&p, &list);
+        for (k, s) in store.states_mut().iter_mut().enumerate() {
+            s.0 = k as Real;
+        }
+        let chunks = list.chunks().to_vec();
+        let start = list.start().to_vec();
+        let slices = store.chunk_states_mut(&list);
+        assert_eq!(slices.len(), chunks.len());
+        for (c, s) in chunks.iter().zip(slices) {
+            let first = start[c.start] as usize;
+            assert_eq!(s.len(), start[c.end] as usize - first);
+            assert!(
+                s.iter()
+                    .enumerate()
+                    .all(|(k, st)| st.0 == (first + k) as Real)
+            );
         }
     }
 

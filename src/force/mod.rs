@@ -5,6 +5,7 @@
 pub mod contact;
 pub mod contacts;
 pub mod history;
+pub mod law;
 pub mod pairs;
 pub mod tension;
 pub mod wall;
@@ -14,26 +15,32 @@ use crate::neighbor::VerletList;
 use crate::parallel::{self, Acc};
 use crate::particles::Particles;
 use crate::solver::Finish;
-use contact::{NormalForce, NormalLaw};
+use contact::NormalForce;
+use history::{ContactState, PairHistory};
+pub use law::{Cohesion, ContactLaw, WallFriction};
+use law::{PairLaw, WithPairLaw};
 use tension::{ClampPlacement, TensionModel};
 
 /// Everything that produces a force, for one height.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct ForceField {
-    /// Particle–particle normal law.
-    pub contact: NormalLaw,
-    /// Particle–bar normal law.
-    pub wall: NormalLaw,
+    /// Particle–particle contact law (its adhesion slot holds the
+    /// cohesion, §4.9).
+    pub contact: ContactLaw,
+    /// Particle–bar contact law (its tangential slot holds the bar
+    /// friction, §4.10).
+    pub wall: ContactLaw,
     /// Tension sharing between filaments.
     pub tension: TensionModel,
     /// Clamp position for this height.
     pub clamp: ClampPlacement,
     /// Virtual damping b (force −b v), kg/s.
     pub virtual_damping: Real,
-    /// Cohesion between touching particles (§4.3.5).
-    pub cohesion: Cohesion,
-    /// Coulomb friction on bar contacts (§4.3.6), if any.
-    pub wall_friction: Option<WallFriction>,
+    /// What the contacts remember, kept by particle ids
+    /// ([`history::ContactStore`]); carried from stage to stage by whoever
+    /// builds the fields.
+    #[serde(skip)]
+    pub history: PairHistory,
     /// ΔL of the strain model, carried between evaluations (warm start).
     #[serde(skip)]
     pub extension: Real,
@@ -57,37 +64,6 @@ pub struct ForceField {
 const PULL_TWO_POINTS: u8 = 0;
 const PULL_ONE_POINT: u8 = 1;
 const PULL_STORED: u8 = 2;
-
-/// Cohesion (eq. 4.21): touching particles attract with `s · F_a` along −n,
-/// F_a the mean contact force near the packing's bottom centre, refreshed
-/// periodically and zero at the start.
-#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
-pub struct Cohesion {
-    /// s.
-    pub factor: Real,
-    /// F_a, N (the last refresh).
-    pub reference_force: Real,
-}
-
-impl Cohesion {
-    /// The attraction s · F_a, N.
-    pub fn attraction(&self) -> Real {
-        self.factor * self.reference_force
-    }
-}
-
-/// Coulomb friction of the bar on touching particles: opposes the lateral
-/// motion and force, at most μ N. The friction force is
-/// `−clip(F_x + (m/Δt) v_x, ±μ N)`: it cancels the other lateral forces and
-/// stops the particle within one step when it can, and slides it with μ N
-/// when it cannot (so it holds a resting particle and stops a sliding one).
-#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
-pub struct WallFriction {
-    /// μ.
-    pub coefficient: Real,
-    /// Δt of the integrator, s.
-    pub time_step: Real,
-}
 
 /// Scalar results of one force evaluation.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -114,32 +90,13 @@ impl Energy {
     }
 }
 
-/// A normal law with a constant attraction while in contact (cohesion).
-#[derive(Clone, Copy, Debug)]
-struct Cohesive<L> {
-    law: L,
-    attraction: Real,
-}
-
-impl<L: NormalForce> NormalForce for Cohesive<L> {
-    #[inline(always)]
-    fn force(&self, overlap: Real, approach_speed: Real) -> Real {
-        self.law.force(overlap, approach_speed) - self.attraction
-    }
-    /// The elastic energy only (the stopping ratio stays positive).
-    #[inline(always)]
-    fn energy(&self, overlap: Real) -> Real {
-        self.law.energy(overlap)
-    }
-}
-
 impl ForceField {
     /// A force field of particle contact law `contact`, bar law `wall`, tension
     /// model `tension`, clamp placement `clamp` and virtual damping b =
     /// `virtual_damping`, kg/s.
     pub fn new(
-        contact: NormalLaw,
-        wall: NormalLaw,
+        contact: ContactLaw,
+        wall: ContactLaw,
         tension: TensionModel,
         clamp: ClampPlacement,
         virtual_damping: Real,
@@ -150,8 +107,7 @@ impl ForceField {
             tension,
             clamp,
             virtual_damping,
-            cohesion: Cohesion::default(),
-            wall_friction: None,
+            history: PairHistory::default(),
             extension: Real::NAN,
             symmetric_clamps: false,
             strain_scratch: Default::default(),
@@ -258,22 +214,15 @@ impl ForceField {
                 &mut self.strain_scratch,
             );
         }
-        let chunks = list.chunks();
-        self.local.resize_with(chunks.len(), Default::default);
-        let attraction = self.cohesion.attraction();
-        let local = &mut self.local;
-        let pair_energy = match self.contact {
-            // Without a dashpot the loop need not compute approach speeds.
-            NormalLaw::LinearSpringDashpot(law) if law.damping == 0.0 => {
-                let spring = contact::LinearSpring {
-                    stiffness: law.stiffness,
-                };
-                pair_pass_with(&spring, attraction, p, list, local, energy)
-            }
-            NormalLaw::LinearSpringDashpot(law) => {
-                pair_pass_with(&law, attraction, p, list, local, energy)
-            }
-        };
+        self.local
+            .resize_with(list.chunks().len(), Default::default);
+        let pair_energy = self.contact.with_pair_law(PairPass {
+            p,
+            list,
+            local: &mut self.local,
+            history: &mut self.history,
+            energy,
+        });
         let (mut fx, mut fy) = (std::mem::take(&mut p.fx), std::mem::take(&mut p.fy));
         let (mut vx, mut vy) = (std::mem::take(&mut p.vx), std::mem::take(&mut p.vy));
         let mut tension = std::mem::take(&mut p.tension);
@@ -293,8 +242,8 @@ impl ForceField {
         } else {
             PULL_TWO_POINTS
         };
-        let NormalLaw::LinearSpringDashpot(w) = self.wall;
-        let parts = if self.wall_friction.is_some() {
+        let w = self.wall.normal_law();
+        let parts = if self.wall.wall_friction().is_some() {
             self.particle_pass_pulling::<_, _, true>(pull, &w, p, list, arrays, &finish)
         } else {
             self.particle_pass_pulling::<_, _, false>(pull, &w, p, list, arrays, &finish)
@@ -360,7 +309,7 @@ impl ForceField {
         let parts = self.strain_scratch.taut_parts();
         let extension = self.extension;
         let b = self.virtual_damping;
-        let friction = self.wall_friction.unwrap_or(WallFriction {
+        let friction = self.wall.wall_friction().unwrap_or(WallFriction {
             coefficient: 0.0,
             time_step: 1.0,
         });
@@ -438,7 +387,7 @@ impl ForceField {
                 fxk += tx - b * vx[l];
                 fyk += ty - b * vy[l];
                 if FRICTION {
-                    fxk -= friction_force(friction, fxk, vx[l], mass[l], normal);
+                    fxk -= friction.force(fxk, vx[l], mass[l], normal);
                 }
                 fx[l] = fxk;
                 fy[l] = fyk;
@@ -459,21 +408,30 @@ impl ForceField {
         fy: &mut [Real],
         contacts: Option<&mut Vec<u32>>,
     ) -> Real {
-        let attraction = self.cohesion.attraction();
-        match self.contact {
-            NormalLaw::LinearSpringDashpot(law) if attraction == 0.0 => {
-                add_contact_forces(&law, p, list, fx, fy, contacts)
-            }
-            NormalLaw::LinearSpringDashpot(law) => {
-                add_contact_forces(&Cohesive { law, attraction }, p, list, fx, fy, contacts)
+        struct Add<'a> {
+            p: &'a Particles,
+            list: &'a VerletList,
+            fx: &'a mut [Real],
+            fy: &'a mut [Real],
+            contacts: Option<&'a mut Vec<u32>>,
+        }
+        impl WithPairLaw for Add<'_> {
+            type Output = Real;
+            fn run<L: PairLaw>(self, law: &L) -> Real {
+                add_contact_forces(law, self.p, self.list, self.fx, self.fy, self.contacts)
             }
         }
+        self.contact.with_pair_law(Add {
+            p,
+            list,
+            fx,
+            fy,
+            contacts,
+        })
     }
 
     fn add_wall(&self, p: &Particles, fy: &mut [Real]) -> Real {
-        match self.wall {
-            NormalLaw::LinearSpringDashpot(l) => wall::add_wall_forces(&l, p, fy),
-        }
+        wall::add_wall_forces(&self.wall.normal_law(), p, fy)
     }
 
     fn add_damping(&self, p: &Particles, fx: &mut [Real], fy: &mut [Real]) {
@@ -488,9 +446,11 @@ impl ForceField {
 
     /// Add the bar's friction to `fx`, which holds every other lateral force.
     fn add_friction(&self, p: &Particles, normal: &[Real], fx: &mut [Real]) {
-        let Some(fr) = self.wall_friction else { return };
+        let Some(fr) = self.wall.wall_friction() else {
+            return;
+        };
         for i in 0..p.len() {
-            fx[i] -= friction_force(fr, fx[i], p.vx[i], p.mass[i], normal[i]);
+            fx[i] -= fr.force(fx[i], p.vx[i], p.mass[i], normal[i]);
         }
     }
 
@@ -498,10 +458,8 @@ impl ForceField {
     /// pass; the divergence guard calls it every few hundred steps).
     /// `list` must be up to date.
     pub fn energy(&self, p: &Particles, list: &VerletList) -> Energy {
-        let (contact, wall) = match (self.contact, self.wall) {
-            (NormalLaw::LinearSpringDashpot(c), NormalLaw::LinearSpringDashpot(w)) => (c, w),
-        };
-        let attraction = self.cohesion.attraction();
+        let (contact, wall) = (self.contact.normal_law(), self.wall.normal_law());
+        let attraction = self.contact.attraction();
         let mut e = Energy::default();
         pairs::for_each_listed(p, list, |pair| {
             let overlap = pair.overlap_hypot();
@@ -536,16 +494,16 @@ impl ForceField {
     /// oscillates and grows for s > 1 before the packing can follow; at
     /// equilibrium both read the same mean net force.)
     pub fn refresh(&mut self, p: &Particles, list: &VerletList) -> Real {
-        if self.cohesion.factor == 0.0 {
+        let law = self.contact.normal_law();
+        let Some(cohesion) = self.contact.cohesion_mut() else {
             return 0.0;
-        }
+        };
         let mut xs = p.x.clone();
         xs.sort_by(Real::total_cmp);
         let centre_x = xs[xs.len() / 2];
         let mean_a = p.radius.iter().sum::<Real>() / p.len() as Real;
         let reach2 = (6.0 * mean_a).powi(2);
         let (mut sum, mut count) = (0.0, 0usize);
-        let NormalLaw::LinearSpringDashpot(law) = self.contact;
         pairs::for_each_listed(p, list, |pair| {
             let i = pair.i;
             let r = pair.dx.hypot(pair.dy);
@@ -561,13 +519,13 @@ impl ForceField {
                 count += 1;
             }
         });
-        let old = self.cohesion.reference_force;
+        let old = cohesion.reference_force;
         let new = if count > 0 {
-            (sum / count as Real / (1.0 + self.cohesion.factor)).max(0.0)
+            (sum / count as Real / (1.0 + cohesion.factor)).max(0.0)
         } else {
             0.0
         };
-        self.cohesion.reference_force = new;
+        cohesion.reference_force = new;
         if new == old {
             0.0
         } else {
@@ -582,18 +540,23 @@ impl ForceField {
     /// Cohesion is part of each pair's force; bar friction is the bar
     /// contact's tangential force.
     pub fn contacts(&self, p: &Particles, list: &VerletList) -> Vec<contacts::Contact> {
-        let attraction = self.cohesion.attraction();
-        let mut out = match (self.contact, self.wall) {
-            (NormalLaw::LinearSpringDashpot(c), NormalLaw::LinearSpringDashpot(w))
-                if attraction == 0.0 =>
-            {
-                contacts::enumerate(&c, &w, p, list)
+        struct Enumerate<'a> {
+            wall: contact::LinearSpringDashpot,
+            p: &'a Particles,
+            list: &'a VerletList,
+        }
+        impl WithPairLaw for Enumerate<'_> {
+            type Output = Vec<contacts::Contact>;
+            fn run<L: PairLaw>(self, law: &L) -> Self::Output {
+                contacts::enumerate(law, &self.wall, self.p, self.list)
             }
-            (NormalLaw::LinearSpringDashpot(law), NormalLaw::LinearSpringDashpot(w)) => {
-                contacts::enumerate(&Cohesive { law, attraction }, &w, p, list)
-            }
-        };
-        if self.wall_friction.is_some() {
+        }
+        let mut out = self.contact.with_pair_law(Enumerate {
+            wall: self.wall.normal_law(),
+            p,
+            list,
+        });
+        if self.wall.wall_friction().is_some() {
             let b = self.breakdown(p, list);
             for c in out
                 .iter_mut()
@@ -629,7 +592,7 @@ impl ForceField {
         self.add_wall(p, &mut b.wall_y);
         tension::add_tension_forces(p, &self.clamp, &mut b.tension_x, &mut b.tension_y);
         self.add_damping(p, &mut b.damping_x, &mut b.damping_y);
-        if self.wall_friction.is_some() {
+        if self.wall.wall_friction().is_some() {
             let mut lateral: Vec<Real> = (0..n)
                 .map(|i| b.contact_x[i] + b.tension_x[i] + b.damping_x[i])
                 .collect();
@@ -648,62 +611,58 @@ impl ForceField {
     }
 }
 
-/// The friction the bar exerts (to be subtracted from the lateral force
-/// `lateral`): `clip(F_x + (m/Δt) v_x, ±μ N)`, zero off the bar.
-#[inline(always)]
-fn friction_force(fr: WallFriction, lateral: Real, vx: Real, mass: Real, normal: Real) -> Real {
-    if normal > 0.0 {
-        let limit = fr.coefficient * normal;
-        (lateral + mass / fr.time_step * vx).clamp(-limit, limit)
-    } else {
-        0.0
-    }
+/// One chunk's pair-force buffers (x, y).
+type Buffers = (Vec<Real>, Vec<Real>);
+
+/// The pair loop over every chunk into its buffer, each chunk with its
+/// slice of the contacts' states; returns the elastic energy (0 unless
+/// `energy`).
+struct PairPass<'a> {
+    p: &'a Particles,
+    list: &'a VerletList,
+    local: &'a mut [Buffers],
+    history: &'a mut PairHistory,
+    energy: bool,
 }
 
-/// [`pair_pass`] with the law, wrapped in [`Cohesive`] when there is an
-/// attraction.
-fn pair_pass_with<L: NormalForce>(
-    law: &L,
-    attraction: Real,
-    p: &Particles,
-    list: &VerletList,
-    local: &mut [(Vec<Real>, Vec<Real>)],
-    energy: bool,
-) -> Real {
-    if attraction == 0.0 {
-        pair_pass(law, p, list, local, energy)
-    } else {
-        let law = Cohesive {
-            law: *law,
-            attraction,
-        };
-        pair_pass(&law, p, list, local, energy)
-    }
-}
+impl WithPairLaw for PairPass<'_> {
+    type Output = Real;
 
-/// The pair loop over every chunk into its buffer; returns the elastic
-/// energy (0 unless `energy`).
-fn pair_pass<L: NormalForce>(
-    law: &L,
-    p: &Particles,
-    list: &VerletList,
-    local: &mut [(Vec<Real>, Vec<Real>)],
-    energy: bool,
-) -> Real {
-    let chunks = list.chunks();
-    let run = |(c, (bx, by)): (&crate::parallel::Chunk, &mut (Vec<Real>, Vec<Real>))| {
-        bx.clear();
-        bx.resize(c.reach - c.start, 0.0);
-        by.clear();
-        by.resize(c.reach - c.start, 0.0);
-        if energy {
-            pair_rows::<L, true>(law, p, list, Some(c), bx, by, None)
-        } else {
-            pair_rows::<L, false>(law, p, list, Some(c), bx, by, None)
-        }
-    };
-    let energies = crate::parallel::map_items(chunks.iter().zip(local.iter_mut()), run);
-    energies.iter().sum()
+    fn run<L: PairLaw>(self, law: &L) -> Real {
+        let Self {
+            p,
+            list,
+            local,
+            history,
+            energy,
+        } = self;
+        let store = L::State::store_in(history);
+        store.sync(p, list);
+        let states = store.chunk_states_mut(list);
+        let chunks = list.chunks();
+        let start = list.start();
+        let run =
+            |((c, buffers), states): ((&crate::parallel::Chunk, &mut Buffers), &mut [L::State])| {
+                let (bx, by) = buffers;
+                bx.clear();
+                bx.resize(c.reach - c.start, 0.0);
+                by.clear();
+                by.resize(c.reach - c.start, 0.0);
+                let rows = Rows {
+                    chunk: Some(c),
+                    states,
+                    first_slot: start[c.start] as usize,
+                };
+                if energy {
+                    pair_rows::<L, true>(law, p, list, rows, bx, by, None)
+                } else {
+                    pair_rows::<L, false>(law, p, list, rows, bx, by, None)
+                }
+            };
+        let energies =
+            crate::parallel::map_items(chunks.iter().zip(local.iter_mut()).zip(states), run);
+        energies.iter().sum()
+    }
 }
 
 /// Per-particle forces by origin, N. `contacts` counts particle and bar contacts.
@@ -742,7 +701,9 @@ impl ForceBreakdown {
 /// The pair loop over the half Verlet list: normal contact forces, applied
 /// equal and opposite (Newton's third law holds exactly). Returns the
 /// elastic energy. `contacts`, when given, counts contacts per particle.
-pub fn add_contact_forces<L: NormalForce>(
+/// Every contact starts from its law's default state (a law with memory
+/// sees each contact as new; the force loop keeps the real ones).
+pub fn add_contact_forces<L: PairLaw>(
     law: &L,
     p: &Particles,
     list: &VerletList,
@@ -752,15 +713,30 @@ pub fn add_contact_forces<L: NormalForce>(
 ) -> Real {
     let n = p.len();
     assert_eq!(list.start().len(), n + 1, "neighbour list is out of date");
+    let mut states = vec![L::State::default(); list.pairs()];
+    let rows = Rows {
+        chunk: None,
+        states: &mut states,
+        first_slot: 0,
+    };
     pair_rows::<L, true>(
         law,
         p,
         list,
-        None,
+        rows,
         fx,
         fy,
         contacts.map(|c| c.as_mut_slice()),
     )
+}
+
+/// The rows a pair loop walks: one of the list's chunks, or every
+/// particle (`None`), with the states of their pairs' slots (`states[k]`
+/// is slot `first_slot + k`).
+struct Rows<'a, 'c, S> {
+    chunk: Option<&'c crate::parallel::Chunk>,
+    states: &'a mut [S],
+    first_slot: usize,
 }
 
 /// The pair kernel over the rows of `chunk` (one of `list`'s chunks;
@@ -768,16 +744,21 @@ pub fn add_contact_forces<L: NormalForce>(
 /// chunk.start`) or of every particle (`None`: the whole arrays); the
 /// elastic energy summed when `ENERGY` (else 0).
 #[inline(always)]
-fn pair_rows<L: NormalForce, const ENERGY: bool>(
+fn pair_rows<L: PairLaw, const ENERGY: bool>(
     law: &L,
     p: &Particles,
     list: &VerletList,
-    chunk: Option<&crate::parallel::Chunk>,
+    rows: Rows<'_, '_, L::State>,
     fx: &mut [Real],
     fy: &mut [Real],
     contacts: Option<&mut [u32]>,
 ) -> Real {
     let n = p.len();
+    let Rows {
+        chunk,
+        states,
+        first_slot,
+    } = rows;
     // Rows, buffer offset, and one past the largest neighbour they list.
     let (rows, offset, reach) = match chunk {
         Some(c) => {
@@ -789,53 +770,69 @@ fn pair_rows<L: NormalForce, const ENERGY: bool>(
         }
         None => (0..n, 0, n),
     };
-    match contacts {
-        Some(c) => pair_kernel::<L, true, ENERGY>(law, p, list, rows, offset, reach, fx, fy, c),
-        None => pair_kernel::<L, false, ENERGY>(law, p, list, rows, offset, reach, fx, fy, &mut []),
-    }
-}
-
-/// The kernel itself, a [`pairs::PairVisitor`] without bounds checks on
-/// the buffers: every neighbour of `rows` is below `reach` (a chunk's
-/// reach, computed from its rows when the list was built, or N), which
-/// the buffers must cover: checked once here instead of at every access.
-#[allow(clippy::too_many_arguments)]
-#[inline(always)]
-fn pair_kernel<L: NormalForce, const COUNT: bool, const ENERGY: bool>(
-    law: &L,
-    p: &Particles,
-    list: &VerletList,
-    rows: std::ops::Range<usize>,
-    offset: usize,
-    reach: usize,
-    fx: &mut [Real],
-    fy: &mut [Real],
-    contacts: &mut [u32],
-) -> Real {
-    let n = p.len();
-    assert!(list.start().len() == n + 1 && rows.end <= n && rows.start >= offset);
-    assert!(reach >= rows.end);
-    assert!(reach <= n && reach - offset <= fx.len() && reach - offset <= fy.len());
-    assert!(!COUNT || reach - offset <= contacts.len());
-    let mut kernel = PairKernel::<L, COUNT, ENERGY> {
+    let start = list.start();
+    assert!(
+        first_slot == start[rows.start] as usize
+            && states.len() == (start[rows.end] - start[rows.start]) as usize,
+        "the states of the rows' slots"
+    );
+    let kernel = PairKernel::<L, true, ENERGY> {
         law,
         vx: &p.vx[..n],
         vy: &p.vy[..n],
         offset,
         fx,
         fy,
-        contacts,
+        contacts: &mut [],
+        states,
+        first_slot,
         vi: (0.0, 0.0),
         fi: (0.0, 0.0),
         energy: 0.0,
     };
+    match contacts {
+        Some(c) => pair_kernel(
+            PairKernel {
+                contacts: c,
+                ..kernel
+            },
+            p,
+            list,
+            rows,
+            reach,
+        ),
+        None => pair_kernel(kernel.counting::<false>(), p, list, rows, reach),
+    }
+}
+
+/// The kernel itself, a [`pairs::PairVisitor`] without bounds checks on
+/// the buffers: every neighbour of `rows` is below `reach` (a chunk's
+/// reach, computed from its rows when the list was built, or N), which
+/// the buffers must cover, and every slot of the rows has its state:
+/// checked once here instead of at every access.
+#[inline(always)]
+fn pair_kernel<L: PairLaw, const COUNT: bool, const ENERGY: bool>(
+    mut kernel: PairKernel<'_, L, COUNT, ENERGY>,
+    p: &Particles,
+    list: &VerletList,
+    rows: std::ops::Range<usize>,
+    reach: usize,
+) -> Real {
+    let n = p.len();
+    let offset = kernel.offset;
+    assert!(list.start().len() == n + 1 && rows.end <= n && rows.start >= offset);
+    assert!(reach >= rows.end);
+    assert!(reach <= n && reach - offset <= kernel.fx.len() && reach - offset <= kernel.fy.len());
+    assert!(!COUNT || reach - offset <= kernel.contacts.len());
+    let slots = list.start()[rows.start] as usize..list.start()[rows.end] as usize;
+    assert!(slots.start == kernel.first_slot && slots.len() == kernel.states.len());
     pairs::visit_pairs(p, list, rows, 0.0, &mut kernel);
     kernel.energy
 }
 
 /// The pair forces of [`pair_kernel`]: per row the velocity of i and the
 /// force on it accumulated, each pair's force added equal and opposite.
-struct PairKernel<'a, L, const COUNT: bool, const ENERGY: bool> {
+struct PairKernel<'a, L: PairLaw, const COUNT: bool, const ENERGY: bool> {
     law: &'a L,
     vx: &'a [Real],
     vy: &'a [Real],
@@ -843,6 +840,9 @@ struct PairKernel<'a, L, const COUNT: bool, const ENERGY: bool> {
     fx: &'a mut [Real],
     fy: &'a mut [Real],
     contacts: &'a mut [u32],
+    /// The states of the rows' slots, from slot `first_slot` on.
+    states: &'a mut [L::State],
+    first_slot: usize,
     /// Velocity of the row's particle.
     vi: (Real, Real),
     /// Force on the row's particle so far.
@@ -850,7 +850,27 @@ struct PairKernel<'a, L, const COUNT: bool, const ENERGY: bool> {
     energy: Real,
 }
 
-impl<L: NormalForce, const COUNT: bool, const ENERGY: bool> pairs::PairVisitor
+impl<'a, L: PairLaw, const COUNT: bool, const ENERGY: bool> PairKernel<'a, L, COUNT, ENERGY> {
+    /// The same kernel with contact counting `C`.
+    fn counting<const C: bool>(self) -> PairKernel<'a, L, C, ENERGY> {
+        PairKernel {
+            law: self.law,
+            vx: self.vx,
+            vy: self.vy,
+            offset: self.offset,
+            fx: self.fx,
+            fy: self.fy,
+            contacts: self.contacts,
+            states: self.states,
+            first_slot: self.first_slot,
+            vi: self.vi,
+            fi: self.fi,
+            energy: self.energy,
+        }
+    }
+}
+
+impl<L: PairLaw, const COUNT: bool, const ENERGY: bool> pairs::PairVisitor
     for PairKernel<'_, L, COUNT, ENERGY>
 {
     #[inline(always)]
@@ -870,11 +890,13 @@ impl<L: NormalForce, const COUNT: bool, const ENERGY: bool> pairs::PairVisitor
         let (i, j) = (pair.i, pair.j);
         let t = pair.touch();
         // SAFETY: j < reach ≤ n and j − offset, i − offset < reach − offset
-        // ≤ the buffer lengths (asserted in `pair_kernel`).
+        // ≤ the buffer lengths; slot − first_slot < the states' length
+        // (asserted in `pair_kernel`).
         unsafe {
             let approach = -((self.vi.0 - *self.vx.get_unchecked(j)) * t.nx
                 + (self.vi.1 - *self.vy.get_unchecked(j)) * t.ny);
-            let f = self.law.force(t.overlap, approach);
+            let state = self.states.get_unchecked_mut(pair.slot - self.first_slot);
+            let f = self.law.pair_force(t.overlap, approach, state);
             let (cx, cy) = (f * t.nx, f * t.ny);
             self.fi.0 += cx;
             self.fi.1 += cy;
@@ -918,6 +940,92 @@ mod tests {
             p.vy[i] = rng.random_range(-1.0..1.0);
         }
         p
+    }
+
+    /// A law that remembers: a spring that counts, per contact, the
+    /// evaluations it has been touching (and forgets when it opens).
+    #[derive(Clone, Copy)]
+    struct Aging(LinearSpringDashpot);
+
+    impl NormalForce for Aging {
+        fn force(&self, overlap: Real, approach_speed: Real) -> Real {
+            self.0.force(overlap, approach_speed)
+        }
+        fn energy(&self, overlap: Real) -> Real {
+            self.0.energy(overlap)
+        }
+    }
+
+    impl PairLaw for Aging {
+        type State = u32;
+        fn pair_force(&self, overlap: Real, approach: Real, age: &mut u32) -> Real {
+            *age += 1;
+            self.force(overlap, approach)
+        }
+    }
+
+    /// The force loop keeps every contact's state by particle ids: through
+    /// the parallel chunks, through re-sorting rebuilds and for any thread
+    /// count; a pair that never touches keeps the default.
+    #[test]
+    fn the_force_loop_keeps_each_contacts_state() {
+        let law = Aging(LinearSpringDashpot {
+            stiffness: 1e4,
+            damping: 0.0,
+        });
+        let ages = |threads: usize, rebuild_every: usize| {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            pool.install(|| {
+                let mut p = jammed(5000);
+                let mut list = VerletList::new(0.2);
+                list.rebuild(&mut p);
+                assert!(list.chunks().len() > 1, "several chunks");
+                let mut history = PairHistory::default();
+                let mut local = Vec::new();
+                for step in 0..7 {
+                    if step % rebuild_every == 0 {
+                        // Shift the pile so that the cell sort permutes it.
+                        for x in &mut p.x {
+                            *x = -*x;
+                        }
+                        list.rebuild(&mut p);
+                    }
+                    local.resize_with(list.chunks().len(), Default::default);
+                    PairPass {
+                        p: &p,
+                        list: &list,
+                        local: &mut local,
+                        history: &mut history,
+                        energy: false,
+                    }
+                    .run(&law);
+                }
+                // Each touching pair's age by ids.
+                let mut by_ids = std::collections::BTreeMap::new();
+                let mut slot = 0;
+                for i in 0..p.len() {
+                    for &j in list.row(i) {
+                        let (a, b) = (p.id[i], p.id[j as usize]);
+                        by_ids.insert((a.min(b), a.max(b)), history.age.states()[slot]);
+                        slot += 1;
+                    }
+                }
+                by_ids
+            })
+        };
+        let reference = ages(1, 100);
+        let touching = reference.values().filter(|&&a| a == 7).count();
+        assert!(
+            touching > 1000,
+            "{touching} contacts touched at all 7 evaluations"
+        );
+        assert!(reference.values().all(|&a| a == 7 || a == 0));
+        assert_eq!(ages(2, 100), reference);
+        assert_eq!(ages(1, 1), reference, "rebuilt before every evaluation");
+        assert_eq!(ages(2, 3), reference);
     }
 
     #[test]

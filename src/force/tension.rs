@@ -107,12 +107,15 @@ impl TensionModel {
         filament_radii: Option<&[Real]>,
     ) -> Real {
         match self {
-            TensionModel::Constant { .. } => (0..p.len())
-                .map(|i| {
-                    let (dl, dr) = free_lengths(p, clamp, i);
-                    p.tension[i] * (dl + dr)
-                })
-                .sum(),
+            TensionModel::Constant { .. } => {
+                let [sl, sr] = clamp.sides;
+                (0..p.len())
+                    .map(|i| {
+                        let (dl, dr) = free_lengths(p, clamp, i);
+                        p.tension[i] * (sl * dl + sr * dr)
+                    })
+                    .sum()
+            }
             TensionModel::Strain(s) => {
                 let dl = if extension.is_finite() {
                     extension
@@ -130,7 +133,7 @@ impl TensionModel {
                         0.5 * s.stiffness(radius(i)) * e * e
                     })
                     .sum();
-                stored - s.total * dl
+                stored - s.total * dl + unequal_sides_potential(p, clamp)
             }
         }
     }
@@ -216,6 +219,7 @@ impl StrainTension {
             v.resize(n, 0.0);
         }
         let z2 = clamp.z * clamp.z;
+        let [sl, sr] = clamp.sides;
         let held = filament_radii.as_deref();
         let guess = *extension;
         // Per particle, so in parallel over the engine's fixed chunks
@@ -256,8 +260,8 @@ impl StrainTension {
                     let dl = (dxl * dxl + dyl * dyl + z2).sqrt();
                     let dr = (dxr * dxr + dyr * dyr + z2).sqrt();
                     let (inv_l, inv_r) = (1.0 / dl, 1.0 / dr);
-                    pull_x[i] = dxl * inv_l + dxr * inv_r;
-                    pull_y[i] = dyl * inv_l + dyr * inv_r;
+                    pull_x[i] = sl * dxl * inv_l + sr * dxr * inv_r;
+                    pull_y[i] = sl * dyl * inv_l + sr * dyr * inv_r;
                     strain[i] = (dl + dr) + 2.0 * self.beta * (self.bar_radius + y[i])
                         - self.reference_length;
                 }
@@ -283,6 +287,24 @@ impl StrainTension {
         *extension = extension_from_parts(&parts, guess, self.total)
             .unwrap_or_else(|start| solve_extension(strain, stiffness, self.total, start));
     }
+}
+
+/// The part of the strain model's force that unequal sides add,
+/// `−T_i Σ_s (σ_s − 1) Δ_s/d_s`, as a potential at the current tensions:
+/// `Σ T_i Σ_s (σ_s − 1) d_s` (its gradient at fixed T_i; T_i moves slowly
+/// near an equilibrium, so the energy watch sees it to first order). Zero
+/// under equal weights.
+fn unequal_sides_potential(p: &Particles, clamp: &ClampPlacement) -> Real {
+    if clamp.sides == EQUAL_SIDES {
+        return 0.0;
+    }
+    let [sl, sr] = clamp.sides;
+    (0..p.len())
+        .map(|i| {
+            let (dl, dr) = free_lengths(p, clamp, i);
+            p.tension[i] * ((sl - 1.0) * dl + (sr - 1.0) * dr)
+        })
+        .sum()
 }
 
 /// `T_i = c_i max(0, s_i + ΔL)` (eq. 4.16).
@@ -502,13 +524,37 @@ impl ClampModel {
     }
 }
 
-/// Where the clamps are for the current height.
+/// Where the clamps are for the current height, and how hard each side
+/// pulls.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct ClampPlacement {
     /// y of the clamp bundle's centroid: −h, m.
     pub centroid_y: Real,
     /// Horizontal free length z between tangent point and clamp, m.
     pub z: Real,
+    /// Each side's tension (left, right) as a multiple of the filament's
+    /// tension T_i (docs/model.md §4.5): [`EQUAL_SIDES`] under equal
+    /// weights; a stage with unequal weights pulls harder on one side.
+    pub sides: [Real; 2],
+}
+
+/// Both sides pulling with T_i (equal weights).
+pub const EQUAL_SIDES: [Real; 2] = [1.0, 1.0];
+
+impl ClampPlacement {
+    /// The clamps at `centroid_y` and free length `z`, equal weights.
+    pub fn new(centroid_y: Real, z: Real) -> Self {
+        Self {
+            centroid_y,
+            z,
+            sides: EQUAL_SIDES,
+        }
+    }
+
+    /// Whether the two sides pull alike.
+    pub fn equal_sides(&self) -> bool {
+        self.sides[0] == self.sides[1]
+    }
 }
 
 /// Add `−T_i Σ_s Δ_s/d_s` to (fx, fy).
@@ -553,9 +599,11 @@ pub fn force_towards(
     let dyr = y - (clamp.centroid_y + right.1);
     let inv_l = 1.0 / (dxl * dxl + dyl * dyl + z2).sqrt();
     let inv_r = 1.0 / (dxr * dxr + dyr * dyr + z2).sqrt();
+    // Each side's share (1 under equal weights: the same bits).
+    let [sl, sr] = clamp.sides;
     (
-        -t * (dxl * inv_l + dxr * inv_r),
-        -t * (dyl * inv_l + dyr * inv_r),
+        -t * (sl * dxl * inv_l + sr * dxr * inv_r),
+        -t * (sl * dyl * inv_l + sr * dyr * inv_r),
     )
 }
 
@@ -587,7 +635,8 @@ pub fn force_towards_one(
     let dy = y - (clamp.centroid_y + both.1);
     let inv = 1.0 / (dx * dx + dy * dy + z2).sqrt();
     let (qx, qy) = (dx * inv, dy * inv);
-    (-t * (qx + qx), -t * (qy + qy))
+    let [sl, sr] = clamp.sides;
+    (-t * (sl * qx + sr * qx), -t * (sl * qy + sr * qy))
 }
 
 /// True when every particle's left and right clamp points coincide.
@@ -640,10 +689,7 @@ mod tests {
             bar_radius: 3e-3,
             reference_length: 2.0 * (d + 0.1 * 3e-3),
         };
-        let clamp = ClampPlacement {
-            centroid_y: -10e-3,
-            z: d,
-        };
+        let clamp = ClampPlacement::new(-10e-3, d);
         (strain, clamp)
     }
 
@@ -700,10 +746,7 @@ mod tests {
         p.clamp_left_y = vec![0.01e-3, 0.04e-3];
         p.clamp_right_x = vec![-0.05e-3, 0.01e-3];
         p.clamp_right_y = vec![0.02e-3, -0.02e-3];
-        let clamp = ClampPlacement {
-            centroid_y: -10e-3,
-            z: 95.9e-3,
-        };
+        let clamp = ClampPlacement::new(-10e-3, 95.9e-3);
         let mut fx = vec![0.0; 2];
         let mut fy = vec![0.0; 2];
         add_tension_forces(&p, &clamp, &mut fx, &mut fy);
@@ -767,10 +810,7 @@ mod tests {
         p.clamp_right_x = p.clamp_left_x.clone();
         p.clamp_right_y = p.clamp_left_y.clone();
         assert!(clamps_symmetric(&p));
-        let clamp = ClampPlacement {
-            centroid_y: -10e-3,
-            z: 95.9e-3,
-        };
+        let clamp = ClampPlacement::new(-10e-3, 95.9e-3);
         for i in 0..3 {
             assert_eq!(
                 tension_force(&p, &clamp, i),
@@ -798,8 +838,14 @@ mod tests {
             p.clamp_left_x[i] = rng.random_range(-0.2e-3..0.2e-3);
             p.clamp_left_y[i] = rng.random_range(-0.2e-3..0.2e-3);
         }
-        let (strain, clamp) = strain_at(1.962, 0.035);
-        for symmetric in [true, false] {
+        let (strain, equal) = strain_at(1.962, 0.035);
+        for (symmetric, sides) in [
+            (true, EQUAL_SIDES),
+            (false, EQUAL_SIDES),
+            (true, [1.5, 0.5]),
+            (false, [0.25, 1.75]),
+        ] {
+            let clamp = ClampPlacement { sides, ..equal };
             if symmetric {
                 p.clamp_right_x = p.clamp_left_x.clone();
                 p.clamp_right_y = p.clamp_left_y.clone();
@@ -824,6 +870,89 @@ mod tests {
             for (s, l) in scratch.strain.iter().zip(&lengths) {
                 assert_eq!(*s, l - strain.reference_length);
             }
+        }
+    }
+
+    /// Unequal sides: the constant model's force is minus the gradient of
+    /// its potential `Σ T_i Σ_s σ_s d_s` (central differences), each side
+    /// pulling with its share; where a filament's two clamp points
+    /// coincide, shares summing to 2 pull as equal sides do.
+    #[test]
+    fn each_side_pulls_with_its_share() {
+        let n = 12;
+        let mut rng = rand::rngs::StdRng::seed_from_u64(4);
+        let mut p = Particles::new(
+            (0..n).map(|_| rng.random_range(-1e-3..1e-3)).collect(),
+            (0..n).map(|_| rng.random_range(0.0..0.2e-3)).collect(),
+            vec![3.5e-6; n],
+            vec![1.0; n],
+        );
+        for i in 0..n {
+            p.clamp_left_x[i] = rng.random_range(-0.2e-3..0.2e-3);
+            p.clamp_left_y[i] = rng.random_range(-0.2e-3..0.2e-3);
+            p.clamp_right_x[i] = rng.random_range(-0.2e-3..0.2e-3);
+            p.clamp_right_y[i] = rng.random_range(-0.2e-3..0.2e-3);
+        }
+        let clamp = ClampPlacement {
+            sides: [1.7, 0.3],
+            ..ClampPlacement::new(-10e-3, 95.9e-3)
+        };
+        let model = TensionModel::Constant { total: 1.962 };
+        let mut ext = Real::NAN;
+        model.update(&mut p, &clamp, &mut ext, &mut StrainScratch::default());
+        let potential = |q: &Particles| model.potential(q, &clamp, ext, None);
+        let step = 1e-9;
+        for i in 0..n {
+            let (fx, fy) = tension_force(&p, &clamp, i);
+            let mut q = p.clone();
+            q.x[i] += step;
+            let plus = potential(&q);
+            q.x[i] -= 2.0 * step;
+            let gx = (plus - potential(&q)) / (2.0 * step);
+            let mut q = p.clone();
+            q.y[i] += step;
+            let plus = potential(&q);
+            q.y[i] -= 2.0 * step;
+            let gy = (plus - potential(&q)) / (2.0 * step);
+            let scale = fx.hypot(fy);
+            assert!((fx + gx).abs() < 1e-5 * scale, "{i}: {fx} vs {}", -gx);
+            assert!((fy + gy).abs() < 1e-5 * scale, "{i}: {fy} vs {}", -gy);
+            // Each side's pull is its share of the filament's tension.
+            let left = force_towards(
+                &ClampPlacement {
+                    sides: [1.0, 0.0],
+                    ..clamp
+                },
+                p.x[i],
+                p.y[i],
+                p.tension[i],
+                (p.clamp_left_x[i], p.clamp_left_y[i]),
+                (p.clamp_right_x[i], p.clamp_right_y[i]),
+            );
+            let right = force_towards(
+                &ClampPlacement {
+                    sides: [0.0, 1.0],
+                    ..clamp
+                },
+                p.x[i],
+                p.y[i],
+                p.tension[i],
+                (p.clamp_left_x[i], p.clamp_left_y[i]),
+                (p.clamp_right_x[i], p.clamp_right_y[i]),
+            );
+            assert!((fx - (1.7 * left.0 + 0.3 * right.0)).abs() < 1e-12 * scale);
+            assert!((fy - (1.7 * left.1 + 0.3 * right.1)).abs() < 1e-12 * scale);
+        }
+        // Coinciding clamp points: the shares only add up.
+        p.clamp_right_x = p.clamp_left_x.clone();
+        p.clamp_right_y = p.clamp_left_y.clone();
+        let even = ClampPlacement::new(-10e-3, 95.9e-3);
+        for i in 0..n {
+            let (ux, uy) = tension_force(&p, &clamp, i);
+            let (ex, ey) = tension_force(&p, &even, i);
+            assert!(
+                (ux - ex).abs() < 1e-15 * ex.hypot(ey) && (uy - ey).abs() < 1e-15 * ex.hypot(ey)
+            );
         }
     }
 
@@ -894,10 +1023,7 @@ mod tests {
     #[test]
     fn constant_tension_shares_the_load() {
         let mut p = Particles::new(vec![0.0; 4], vec![0.0; 4], vec![1.0; 4], vec![1.0; 4]);
-        let clamp = ClampPlacement {
-            centroid_y: -1.0,
-            z: 1.0,
-        };
+        let clamp = ClampPlacement::new(-1.0, 1.0);
         TensionModel::Constant { total: 2.0 }.update(
             &mut p,
             &clamp,
@@ -956,10 +1082,7 @@ mod tests {
         let x: Vec<Real> = (0..n).map(|i| (i as Real - 25.0) * 17e-6).collect();
         let y: Vec<Real> = (0..n).map(|i| 8.56e-6 + (i % 5) as Real * 15e-6).collect();
         let mut p = Particles::new(x, y, vec![8.56e-6; n], vec![1.0; n]);
-        let clamp = ClampPlacement {
-            centroid_y: -10e-3,
-            z: 95.9e-3,
-        };
+        let clamp = ClampPlacement::new(-10e-3, 95.9e-3);
         let d = (10e-3f64).hypot(95.9e-3);
         let beta: Real = (10e-3f64 / 95.9e-3).atan();
         let model = |extra: Real| StrainTension {

@@ -7,8 +7,8 @@
 
 pub mod coarse;
 
-use crate::force::contact::NormalLaw;
-use crate::force::{ForceField, WallFriction};
+use crate::force::ForceField;
+use crate::force::law::{Damping, Normal, Tangential};
 use crate::math::Real;
 use crate::neighbor::VerletList;
 use crate::observables;
@@ -25,19 +25,21 @@ pub struct TowModel<'a> {
     pub particles: &'a mut Particles,
     /// Their neighbour list.
     pub list: &'a mut VerletList,
-    /// The dissipative laws, damping and bar friction while dissipation
-    /// is off.
+    /// The damping slots, virtual damping and bar friction while
+    /// dissipation is off.
     dissipative: Option<Dissipative>,
-    /// The real laws while the contacts are softened.
-    stiff: Option<(NormalLaw, NormalLaw)>,
+    /// The real normal slots (contacts, bar) while the contacts are softened.
+    stiff: Option<[(Normal, Damping); 2]>,
     /// The real radii (id order) while the contact radii are padded.
     real_radii: Option<Vec<Real>>,
     /// FIRE's coarse lateral preconditioner, while one runs.
     coarse: Option<LateralCoarse>,
 }
 
-/// The parts of the field that [`Model::set_dissipation`] switches.
-type Dissipative = (NormalLaw, NormalLaw, Real, Option<WallFriction>);
+/// The parts of the field that [`Model::set_dissipation`] switches: the
+/// contacts' and the bar's damping slots, the virtual damping and the
+/// bar's tangential slot (whose time step the static relaxer sets).
+type Dissipative = (Damping, Damping, Real, Tangential);
 
 /// What the energy watch keeps of the tow between two looks: the work of
 /// the strain model's wrap term (see [`TowModel::energy`]).
@@ -127,7 +129,7 @@ impl Model<2> for TowModel<'_> {
     }
 
     fn set_time_step(&mut self, dt: Real) {
-        if let Some(f) = self.field.wall_friction.as_mut() {
+        if let Tangential::ThesisClip(f) = &mut self.field.wall.tangential {
             f.time_step = dt;
         }
     }
@@ -136,17 +138,23 @@ impl Model<2> for TowModel<'_> {
         let f = &mut *self.field;
         if on {
             if let Some((contact, wall, damping, friction)) = self.dissipative.take() {
-                (f.contact, f.wall, f.virtual_damping) = (contact, wall, damping);
+                (f.contact.damping, f.wall.damping) = (contact, wall);
+                f.virtual_damping = damping;
                 // The friction's time step as it was (the static relaxer
                 // set its own).
-                f.wall_friction = friction;
+                f.wall.tangential = friction;
             }
         } else if self.dissipative.is_none() {
-            self.dissipative = Some((f.contact, f.wall, f.virtual_damping, f.wall_friction));
+            self.dissipative = Some((
+                f.contact.damping,
+                f.wall.damping,
+                f.virtual_damping,
+                f.wall.tangential,
+            ));
             // What `ForceField::without_dissipation` does, without its copy
             // of the whole field.
-            (f.contact, f.wall, f.virtual_damping) =
-                (f.contact.without_damping(), f.wall.without_damping(), 0.0);
+            (f.contact.damping, f.wall.damping, f.virtual_damping) =
+                (Damping::None, Damping::None, 0.0);
         }
     }
 
@@ -154,13 +162,16 @@ impl Model<2> for TowModel<'_> {
     /// zero over a fixed number of iterations (§4.3.5), so a pile that
     /// flows in fewer iterations spreads before the attraction holds it.
     fn allows_soft_start(&self) -> bool {
-        self.field.cohesion.factor == 0.0
+        self.field.contact.cohesion().is_none()
     }
 
     fn soften(&mut self, factor: Real) {
         let f = &mut *self.field;
         if self.stiff.is_none() {
-            self.stiff = Some((f.contact, f.wall));
+            self.stiff = Some([
+                (f.contact.normal, f.contact.damping),
+                (f.wall.normal, f.wall.damping),
+            ]);
         }
         (f.contact, f.wall) = (f.contact.softer(factor), f.wall.softer(factor));
     }
@@ -185,8 +196,12 @@ impl Model<2> for TowModel<'_> {
             self.field.set_filament_radii(None);
             self.list.rebuild(self.particles);
         }
-        if let Some((contact, wall)) = self.stiff.take() {
-            (self.field.contact, self.field.wall) = (contact, wall);
+        if let Some([contact, wall]) = self.stiff.take() {
+            let f = &mut *self.field;
+            (
+                (f.contact.normal, f.contact.damping),
+                (f.wall.normal, f.wall.damping),
+            ) = (contact, wall);
         }
     }
 
@@ -220,7 +235,7 @@ impl Model<2> for TowModel<'_> {
             elastic: energy.elastic,
             magnitude: energy.tension.abs() + energy.cohesion.abs(),
             nonconservative_work: memory.work,
-            reference: field.cohesion.attraction(),
+            reference: field.contact.attraction(),
         }
     }
 
