@@ -36,6 +36,9 @@ pub struct Case {
     /// `[output]`: which files are written.
     #[serde(default)]
     pub output: Output,
+    /// `[ensemble]`: the case run with several seeds.
+    #[serde(default, skip_serializing_if = "Ensemble::is_single")]
+    pub ensemble: Ensemble,
     /// `[sweep]`: one key (dotted path) with a list of values; each value
     /// runs the whole case (settling and every height) on its own.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -154,6 +157,41 @@ pub struct Model {
     pub wall_friction: Real,
     /// Seed of every random draw.
     pub seed: u64,
+    /// Random displacement of the initial bundle's disks, as a fraction
+    /// of the largest radius (docs/model.md §3.3); none: 0, or
+    /// [`ENSEMBLE_JITTER`] for the members of an ensemble.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub bundle_jitter: Option<Real>,
+}
+
+/// The initial bundle's jitter of an ensemble's members unless
+/// `model.bundle_jitter` says otherwise: enough that even a monodisperse
+/// tow with point clamps (no other random draw) has an ensemble.
+pub const ENSEMBLE_JITTER: Real = 0.05;
+
+/// Most members an ensemble may have.
+pub const MAX_SEEDS: u32 = 10_000;
+
+/// `[ensemble]`: the case run with several seeds, `model.seed` and the
+/// ones after it, each member into `seed=<s>/`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Ensemble {
+    /// Members (1: no ensemble, the case alone).
+    pub seeds: u32,
+}
+
+impl Default for Ensemble {
+    fn default() -> Self {
+        Self { seeds: 1 }
+    }
+}
+
+impl Ensemble {
+    /// One seed: the case alone.
+    pub fn is_single(&self) -> bool {
+        self.seeds == 1
+    }
 }
 
 impl Default for Model {
@@ -168,6 +206,7 @@ impl Default for Model {
             cohesion: 0.0,
             wall_friction: 0.0,
             seed: 1,
+            bundle_jitter: None,
         }
     }
 }
@@ -531,6 +570,12 @@ impl Case {
                 ));
             }
         };
+        if key == "model.seed" && !self.ensemble.is_single() {
+            return Err(bad(
+                key,
+                "a key other than model.seed: the ensemble sets the seeds (model.seed and the ones after it)",
+            ));
+        }
         if key.starts_with("sweep") || key == "name" {
             return Err(bad(
                 key,
@@ -561,6 +606,46 @@ impl Case {
             });
         }
         Ok(Some(Sweep { key, variants }))
+    }
+
+    /// The seeds of the case's ensemble: `model.seed` and the ones after it.
+    pub fn ensemble_seeds(&self) -> Vec<u64> {
+        (0..u64::from(self.ensemble.seeds))
+            .map(|k| self.model.seed + k)
+            .collect()
+    }
+
+    /// The initial bundle's jitter of the ensemble's members.
+    pub fn member_jitter(&self) -> Real {
+        self.model.bundle_jitter.unwrap_or(ENSEMBLE_JITTER)
+    }
+
+    /// The runs of the case's ensemble (label `seed=<s>`, value the seed,
+    /// each member a case of one seed with the members' jitter), or the
+    /// case alone (empty label) without one. Call it on a case without a
+    /// sweep (a sweep's values each have their ensemble).
+    pub fn members(&self) -> Vec<Variant> {
+        if self.ensemble.is_single() {
+            return vec![Variant {
+                label: String::new(),
+                value: String::new(),
+                case: self.clone(),
+            }];
+        }
+        self.ensemble_seeds()
+            .into_iter()
+            .map(|seed| {
+                let mut case = self.clone();
+                case.model.seed = seed;
+                case.model.bundle_jitter = Some(self.member_jitter());
+                case.ensemble = Ensemble::default();
+                Variant {
+                    label: format!("seed={seed}"),
+                    value: seed.to_string(),
+                    case,
+                }
+            })
+            .collect()
     }
 
     /// What to run: the sweep's variants, or the case alone.
@@ -679,6 +764,33 @@ impl Case {
         non_negative("model.extra_length_mm", m.extra_length_mm)?;
         non_negative("model.cohesion", m.cohesion)?;
         non_negative("model.wall_friction", m.wall_friction)?;
+        if let Some(j) = m.bundle_jitter
+            && !(j.is_finite() && (0.0..=0.5).contains(&j))
+        {
+            return Err(invalid(
+                "model.bundle_jitter",
+                j,
+                "a fraction of the largest radius in [0, 0.5]",
+            ));
+        }
+        let e = &self.ensemble;
+        if !(1..=MAX_SEEDS).contains(&e.seeds) {
+            return Err(invalid(
+                "ensemble.seeds",
+                e.seeds,
+                &format!("a member count from 1 to {MAX_SEEDS}"),
+            ));
+        }
+        if m.seed.checked_add(u64::from(e.seeds) - 1).is_none() {
+            return Err(invalid(
+                "model.seed",
+                m.seed,
+                &format!(
+                    "a seed whose ensemble of {} (model.seed and the ones after it) fits in 64 bits",
+                    e.seeds
+                ),
+            ));
+        }
         match (m.clamp, m.twist_per_m, m.twist_deg) {
             (ClampKind::Twisted, Some(_), Some(_)) => {
                 return Err(invalid(
@@ -1294,6 +1406,7 @@ impl Case {
             weight: self.setup.weight_g * 1e-3,
             particles: self.model.particles,
             seed: self.model.seed,
+            bundle_jitter: self.model.bundle_jitter.unwrap_or(0.0),
             tension: self.model.tension,
             extra_length: self.model.extra_length_mm * MM,
             clamp: self.clamp_model(),

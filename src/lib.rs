@@ -14,6 +14,7 @@
 pub mod math;
 pub mod models;
 
+pub mod ensemble;
 pub mod fields;
 pub mod force;
 pub mod geometry;

@@ -120,6 +120,9 @@ pub struct SimulationSpec {
     pub particles: usize,
     /// Seed of the random numbers (docs/model.md §3.4).
     pub seed: u64,
+    /// Random displacement of the initial bundle's disks as a fraction of
+    /// the largest radius (docs/model.md §3.3); 0: the exact hexagonal bundle.
+    pub bundle_jitter: Real,
     /// How the tension is shared.
     pub tension: TensionKind,
     /// L_e of the strain model, m.
@@ -162,6 +165,42 @@ pub enum SimulationError {
     /// A stage of the protocol cannot run ([`Protocol::check`]).
     #[error("protocol: {0}")]
     Protocol(String),
+}
+
+/// Move every disk of the bundle `positions` by a random vector of length
+/// up to `jitter` times the largest radius, the bundle first widened
+/// about its centre by `1 + jitter` so that no two disks that did not
+/// overlap come to overlap; then set back on the bar (docs/model.md §3.3).
+fn jitter_bundle(
+    positions: &mut [crate::math::Vec2],
+    radii: &[Real],
+    jitter: Real,
+    rng: &mut impl rand::Rng,
+) {
+    use rand::RngExt;
+    let n = positions.len() as Real;
+    let a_max = radii.iter().cloned().fold(0.0, Real::max);
+    let cx = positions.iter().map(|p| p.x).sum::<Real>() / n;
+    let cy = positions.iter().map(|p| p.y).sum::<Real>() / n;
+    let bottom = |ps: &[crate::math::Vec2]| {
+        ps.iter()
+            .zip(radii)
+            .map(|(p, a)| p.y - a)
+            .fold(Real::INFINITY, Real::min)
+    };
+    let rest = bottom(positions);
+    for p in positions.iter_mut() {
+        let (r, angle) = (
+            jitter * a_max * rng.random_range(0.0..1.0f64).sqrt(),
+            rng.random_range(0.0..std::f64::consts::TAU),
+        );
+        p.x = cx + (p.x - cx) * (1.0 + jitter) + r * angle.cos();
+        p.y = cy + (p.y - cy) * (1.0 + jitter) + r * angle.sin();
+    }
+    let lift = rest - bottom(positions);
+    for p in positions.iter_mut() {
+        p.y += lift;
+    }
 }
 
 /// One stage of a protocol (docs/model.md §6.8): relax the tow from the
@@ -407,7 +446,11 @@ impl Simulation {
                 let n = spec.particles;
                 let radius = spec.material.particle_radius(n);
                 let radii = spec.distribution.draw(n, radius, &mut rng);
-                (hex_bundle(&radii), radii)
+                let mut bundle = hex_bundle(&radii);
+                if spec.bundle_jitter > 0.0 {
+                    jitter_bundle(&mut bundle, &radii, spec.bundle_jitter, &mut rng);
+                }
+                (bundle, radii)
             }
         };
         let masses: Vec<Real> = radii

@@ -61,6 +61,11 @@ enum Command {
         /// bundle (CSV with columns x_mm, y_mm, radius_um, e.g. a particles.csv).
         #[arg(long, value_name = "FILE.csv")]
         initial: Option<PathBuf>,
+        /// Run an ensemble of N seeds (model.seed and the ones after it),
+        /// in parallel, as ensemble.seeds = N: one folder per seed, the
+        /// statistics per height in ensemble.csv and summary.json.
+        #[arg(long, value_name = "N", conflicts_with = "resume")]
+        seeds: Option<u32>,
     },
     /// Write DIR/report.html for a finished run folder (redrawing its pictures).
     Report {
@@ -256,12 +261,16 @@ fn run_command(cli: Cli) -> ExitCode {
             report,
             resume,
             initial,
+            seeds,
         } => match resume {
             Some(dir) => resume_run(&dir, quiet, measurements.as_deref(), report),
             None => run(
                 case.as_deref(),
                 out,
-                &sets,
+                &sets
+                    .into_iter()
+                    .chain(seeds.map(|n| format!("ensemble.seeds={n}")))
+                    .collect::<Vec<_>>(),
                 quiet,
                 measurements.as_deref(),
                 report,
@@ -382,6 +391,12 @@ fn run_study(study: Study, quiet: bool) -> Result<(), Failure> {
             println!("{}: already complete, nothing to resume", out.display());
         }
         Outcome::Case(_) => {}
+        Outcome::Ensemble(e) => {
+            terminal::print_ensemble(&e, quiet, &out);
+            if let Some(e) = e.error() {
+                return Err(e.into());
+            }
+        }
         Outcome::Sweep(s) => {
             terminal::print_sweep(&s, quiet, &out);
             if let Some(e) = s.error() {

@@ -7,9 +7,10 @@ use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
 use towspread::case::{Case, Sweep, Variant};
+use towspread::ensemble::HeightStatistics;
 use towspread::io::measurements::Comparison;
 use towspread::runner::observer::{HeightFinished, RunFinished, RunStarted, Settled};
-use towspread::runner::{Observer, RunError, Stage, StudyObserver, SweepOutcome};
+use towspread::runner::{EnsembleOutcome, Observer, RunError, Stage, StudyObserver, SweepOutcome};
 use towspread::simulation::HeightResult;
 use towspread::solver::ProgressHook;
 
@@ -45,6 +46,21 @@ pub struct Show {
 pub struct StudyTerminal(pub Show);
 
 impl StudyObserver for StudyTerminal {
+    fn ensemble_started(&self, case: &Case, parallel: usize) {
+        if !self.0.quiet {
+            let seeds = case.ensemble_seeds();
+            println!(
+                "towspread: {} — ensemble of {} seeds ({} to {}, initial bundle jitter {}), run {} at a time",
+                case.name,
+                seeds.len(),
+                seeds[0],
+                seeds[seeds.len() - 1],
+                case.member_jitter(),
+                parallel.min(seeds.len())
+            );
+        }
+    }
+
     fn sweep_started(&self, case: &Case, sweep: &Sweep, parallel: usize) {
         if !self.0.quiet {
             println!(
@@ -74,15 +90,65 @@ impl StudyObserver for StudyTerminal {
 
 /// The table of a finished sweep (and where its results are).
 pub fn print_sweep(s: &SweepOutcome, quiet: bool, out: &std::path::Path) {
-    println!("{:>24} {TABLE_HEADER}", s.key);
-    for (value, results) in &s.rows {
-        for r in results {
-            println!("{value:>24} {}", table_row(r));
+    if s.ensembles.is_empty() {
+        println!("{:>24} {TABLE_HEADER}", s.key);
+        for (value, results) in &s.rows {
+            for r in results {
+                println!("{value:>24} {}", table_row(r));
+            }
+        }
+    } else {
+        println!("{:>24} {ENSEMBLE_HEADER}", s.key);
+        for (value, heights) in &s.ensembles {
+            for h in heights {
+                println!("{value:>24} {}", ensemble_row(h));
+            }
         }
     }
     if s.failures.is_empty() && !quiet {
         println!(
             "results in {} (sweep.csv and one folder per value)",
+            out.display()
+        );
+    }
+}
+
+/// The columns of an ensemble's table.
+pub const ENSEMBLE_HEADER: &str = "    h mm  members  spread mm (mean ± sd)     min mm     max mm  spread95 mm (mean ± sd)  thick mm  Wilson mm";
+
+/// One height of an ensemble's table.
+pub fn ensemble_row(h: &HeightStatistics) -> String {
+    format!(
+        "{:>8.2} {:>8} {:>12.4} ± {:<8.4} {:>10.4} {:>10.4} {:>14.4} ± {:<8.4} {:>9.4} {:>10.4}",
+        h.h_mm,
+        if h.converged == h.members {
+            h.members.to_string()
+        } else {
+            format!("{}/{}*", h.converged, h.members)
+        },
+        h.spread_mm.mean,
+        h.spread_mm.sd,
+        h.spread_mm.min,
+        h.spread_mm.max,
+        h.spread95_mm.mean,
+        h.spread95_mm.sd,
+        h.thickness_mm.mean,
+        h.wilson_mm
+    )
+}
+
+/// The table of a finished ensemble (and where its results are).
+pub fn print_ensemble(e: &EnsembleOutcome, quiet: bool, out: &std::path::Path) {
+    println!("{ENSEMBLE_HEADER}");
+    for h in &e.heights {
+        println!("{}", ensemble_row(h));
+    }
+    if e.heights.iter().any(|h| h.converged < h.members) {
+        println!("* converged / finished members");
+    }
+    if e.failures.is_empty() && !quiet {
+        println!(
+            "results in {} (ensemble.csv, summary.json and one folder per seed)",
             out.display()
         );
     }

@@ -531,3 +531,41 @@ fn a_new_particle_column_colours_the_picture_and_reaches_paraview() {
         "{e}"
     );
 }
+
+/// `run --seeds N`: the ensemble's table on the terminal, one folder per
+/// seed, its statistics and its picture; a member count out of range is
+/// refused (exit 2, nothing written).
+#[test]
+fn an_ensemble_from_the_command_line() {
+    let (run, stdout) = run_case(CASE, &["--seeds", "3", "--quiet"]);
+    assert!(stdout.contains("spread mm (mean ± sd)"), "{stdout}");
+    let table: Vec<&str> = stdout
+        .lines()
+        .skip_while(|l| !l.contains("mean ± sd"))
+        .skip(1)
+        .take_while(|l| !l.is_empty() && !l.starts_with("results"))
+        .collect();
+    assert_eq!(table.len(), 2, "{stdout}");
+    assert!(
+        table[0].trim_start().starts_with("5.00        3 "),
+        "{stdout}"
+    );
+    for seed in 1..=3 {
+        assert!(run.out.join(format!("seed={seed}/spread.csv")).is_file());
+    }
+    let csv = read(&run.out.join("ensemble.csv"));
+    assert_eq!(csv_column(&csv, "members"), [3.0, 3.0]);
+    let svg = read(&run.out.join("spread_vs_h.svg"));
+    assert!(svg.contains("mean ± 1 sd of 3 seeds"));
+    let o = towspread(
+        &["run", "case.toml", "--out", "bad", "--seeds", "0"],
+        &run.root,
+    );
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        bin::text(&o).contains("ensemble.seeds"),
+        "{}",
+        bin::text(&o)
+    );
+    assert!(!run.root.join("bad").exists());
+}

@@ -3,6 +3,7 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
+use crate::ensemble::HeightStatistics;
 use crate::math::Real;
 use crate::simulation::{HeightResult, InitialState, ParticleRecord};
 use crate::solver::HistoryPoint;
@@ -74,6 +75,43 @@ pub fn sweep_csv(key: &str, rows: &[(String, Vec<HeightResult>)]) -> String {
                 r.converged,
                 r.max_residual,
                 r.seconds
+            );
+        }
+    }
+    s
+}
+
+/// `ensemble.csv`: one row per height (with `key,value` columns first for
+/// the ensembles of a sweep, one block per value).
+pub fn ensemble_csv(key: Option<&str>, rows: &[(String, Vec<HeightStatistics>)]) -> String {
+    let mut s = String::new();
+    if let Some(k) = key {
+        let _ = write!(s, "{k},");
+    }
+    s.push_str(
+        "h_mm,members,converged,spread_mean_mm,spread_sd_mm,spread_min_mm,spread_max_mm,\
+         spread95_mean_mm,spread95_sd_mm,thickness_mean_mm,thickness_sd_mm,wilson_mm\n",
+    );
+    for (value, heights) in rows {
+        for h in heights {
+            if key.is_some() {
+                let _ = write!(s, "{value},");
+            }
+            let _ = writeln!(
+                s,
+                "{},{},{},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6}",
+                h.h_mm,
+                h.members,
+                h.converged,
+                h.spread_mm.mean,
+                h.spread_mm.sd,
+                h.spread_mm.min,
+                h.spread_mm.max,
+                h.spread95_mm.mean,
+                h.spread95_mm.sd,
+                h.thickness_mm.mean,
+                h.thickness_mm.sd,
+                h.wilson_mm
             );
         }
     }

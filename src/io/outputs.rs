@@ -348,6 +348,8 @@ pub fn run_outputs(
                 .iter()
                 .map(|h| (h.h_mm, h.spread_mm, h.spread95_mm))
                 .collect(),
+            model_sd: Vec::new(),
+            members: Vec::new(),
             model_label: format!(
                 "model: DEM, {} solver, {} particles",
                 run.solver, run.particles
@@ -389,6 +391,48 @@ pub fn run_outputs(
             write(&out.join(PVD), vtk::pvd(&entries).as_bytes(), &mut written)?;
         }
     }
+    Ok(written)
+}
+
+/// An ensemble's spread-versus-h picture in its folder `out`: the
+/// members' mean with ± 1 sd error bars, every member's spread as a faint
+/// point, Wilson's curve.
+pub fn ensemble_outputs(
+    out: &Path,
+    case: &crate::case::Case,
+    heights: &[crate::ensemble::HeightStatistics],
+    members: &[&[crate::simulation::HeightResult]],
+) -> Result<Vec<PathBuf>, OutputError> {
+    let mut written = Vec::new();
+    let formats = case.output.formats();
+    if !(case.output.plots && formats.any()) {
+        return Ok(written);
+    }
+    let method = toml::Value::try_from(case.solver.method)
+        .ok()
+        .and_then(|v| v.as_str().map(str::to_owned))
+        .unwrap_or_default();
+    let plot = SpreadPlot {
+        model: heights
+            .iter()
+            .map(|h| (h.h_mm, h.spread_mm.mean, h.spread95_mm.mean))
+            .collect(),
+        model_sd: heights.iter().map(|h| h.spread_mm.sd).collect(),
+        members: members
+            .iter()
+            .flat_map(|m| m.iter().map(|r| (r.h_mm, r.spread_mm)))
+            .collect(),
+        model_label: format!(
+            "model: DEM, {method} solver, {} particles, mean ± 1 sd of {} seeds",
+            case.model.particles,
+            members.len()
+        ),
+        area_mm2: case.tow.cross_section_mm2,
+        measured: Vec::new(),
+        measured_label: String::new(),
+        title: format!("Spread versus height: {} (ensemble)", case.name),
+    };
+    picture(out, SPREAD, &plot, formats, &mut written)?;
     Ok(written)
 }
 

@@ -21,8 +21,13 @@ pub struct MeasuredPoint {
 /// The spread-against-height picture: the model, Wilson's formula and any measurements.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SpreadPlot {
-    /// (h, w, w95) of the run, mm.
+    /// (h, w, w95) of the run (an ensemble: the members' means), mm.
     pub model: Vec<(f64, f64, f64)>,
+    /// An ensemble's standard deviation of w per point of `model`, mm
+    /// (drawn as ± 1 sd error bars; empty for a single run).
+    pub model_sd: Vec<f64>,
+    /// An ensemble's members, (h, w) each, mm (faint points).
+    pub members: Vec<(f64, f64)>,
     /// Legend text of the model series ("DEM, FIRE, 500 particles").
     pub model_label: String,
     /// Tow cross-section A for Wilson's curve, mm².
@@ -51,6 +56,12 @@ impl SpreadPlot {
         let mut w_max: f64 = 0.0;
         for &(h, w, _) in &self.model {
             h_max = h_max.max(h);
+            w_max = w_max.max(w);
+        }
+        for (&(_, w, _), sd) in self.model.iter().zip(&self.model_sd) {
+            w_max = w_max.max(w + sd);
+        }
+        for &(_, w) in &self.members {
             w_max = w_max.max(w);
         }
         for m in &self.measured {
@@ -111,6 +122,35 @@ impl Picture for SpreadPlot {
                 PathElement::new(vec![(x, y), (x + 24, y)], WILSON_COLOUR.stroke_width(2))
             });
 
+        // An ensemble's members, faint, under its mean.
+        if !self.members.is_empty() {
+            let faint = MODEL_COLOUR.mix(0.3);
+            chart
+                .draw_series(
+                    self.members
+                        .iter()
+                        .map(|&p| Circle::new(p, 3, faint.filled())),
+                )?
+                .label("one seed of the ensemble")
+                .legend(move |(x, y)| Circle::new((x + 12, y), 3, faint.filled()));
+        }
+        // An ensemble's ± 1 sd about its mean.
+        let cap = h_max / 120.0;
+        for (&(h, w, _), &sd) in self.model.iter().zip(&self.model_sd) {
+            if sd > 0.0 {
+                let bar = MODEL_COLOUR.stroke_width(2);
+                chart.draw_series(std::iter::once(PathElement::new(
+                    vec![(h, w - sd), (h, w + sd)],
+                    bar,
+                )))?;
+                for y in [w - sd, w + sd] {
+                    chart.draw_series(std::iter::once(PathElement::new(
+                        vec![(h - cap, y), (h + cap, y)],
+                        bar,
+                    )))?;
+                }
+            }
+        }
         // The model: w and the 95 % width.
         if !self.model.is_empty() {
             let line: Vec<(f64, f64)> = self.model.iter().map(|&(h, w, _)| (h, w)).collect();
@@ -139,7 +179,6 @@ impl Picture for SpreadPlot {
         // Measurements with error bars (± one standard deviation).
         if !self.measured.is_empty() {
             let c = MEASURED_COLOUR;
-            let cap = h_max / 120.0;
             for m in &self.measured {
                 if m.sd_mm.is_finite() && m.sd_mm > 0.0 {
                     let (lo, hi) = (m.spread_mm - m.sd_mm, m.spread_mm + m.sd_mm);

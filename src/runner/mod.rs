@@ -20,7 +20,7 @@ pub use error::RunError;
 pub use observer::{Observer, Stage, StageKind};
 pub use report::{Rewritten, rewrite_report};
 pub use study::{CASE_COPY, INITIAL_COPY, MEASUREMENTS_COPY, Outcome, Study, StudyObserver};
-pub use study::{SweepOutcome, is_complete};
+pub use study::{EnsembleOutcome, SweepOutcome, is_complete};
 pub use writer::{Measured, OutputWriter, Outputs};
 
 use crate::case::Case;

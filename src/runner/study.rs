@@ -1,11 +1,13 @@
-//! A study: a case, or every value of its sweep, each run into its own
-//! folder (in parallel), continued where it stopped.
+//! A study: a case, its ensemble, or every value of its sweep (each an
+//! ensemble when the case has one), each run into its own folder (in
+//! parallel), continued where it stopped.
 
 use std::path::{Path, PathBuf};
 
 use rayon::prelude::*;
 
 use crate::case::{Case, Sweep, Variant};
+use crate::ensemble::{self, HeightStatistics};
 use crate::io::checkpoint::Checkpoint;
 use crate::io::{csvfiles, write_atomic};
 use crate::simulation::{HeightResult, InitialState};
@@ -35,8 +37,13 @@ pub trait StudyObserver: Sync {
     /// been checked and the case saved).
     fn sweep_started(&self, _case: &Case, _sweep: &Sweep, _parallel: usize) {}
 
+    /// An ensemble (of a case without a sweep) starts, `parallel` members
+    /// at a time.
+    fn ensemble_started(&self, _case: &Case, _parallel: usize) {}
+
     /// The observer of one run: the case's own (`None`), or one value of
-    /// its sweep.
+    /// its sweep or member of its ensemble (label `key=value`, `seed=<s>`
+    /// or `key=value/seed=<s>`).
     fn run_observer(&self, variant: Option<&Variant>) -> Option<Box<dyn Observer>>;
 }
 
@@ -47,6 +54,8 @@ pub enum Outcome {
     AlreadyComplete,
     /// The case's results, one per height.
     Case(Vec<HeightResult>),
+    /// An ensemble's outcome.
+    Ensemble(EnsembleOutcome),
     /// A sweep's outcome, value by value.
     Sweep(SweepOutcome),
 }
@@ -58,24 +67,53 @@ pub struct SweepOutcome {
     pub key: String,
     /// How many values the sweep has.
     pub values: usize,
-    /// Each finished value (as text) with its results, in the sweep's order.
+    /// How many runs it has (values × ensemble members).
+    pub runs: usize,
+    /// Each finished value (as text) with its results, in the sweep's
+    /// order (without an ensemble).
     pub rows: Vec<(String, Vec<HeightResult>)>,
-    /// "label: why" of each value that failed.
+    /// Each value (as text) with its ensemble's statistics per height, in
+    /// the sweep's order (with an ensemble).
+    pub ensembles: Vec<(String, Vec<HeightStatistics>)>,
+    /// "label: why" of each run that failed.
     pub failures: Vec<String>,
 }
 
 impl SweepOutcome {
-    /// The error of a sweep whose values did not all finish.
+    /// The error of a sweep whose runs did not all finish.
     pub fn error(&self) -> Option<RunError> {
-        (!self.failures.is_empty()).then(|| {
-            RunError::Runtime(format!(
-                "{} of {} sweep values failed:\n  {}",
-                self.failures.len(),
-                self.values,
-                self.failures.join("\n  ")
-            ))
-        })
+        failed(&self.failures, self.runs)
     }
+}
+
+/// An ensemble's members that finished, its statistics and its failures.
+#[derive(Debug, PartialEq)]
+pub struct EnsembleOutcome {
+    /// Each finished member (its seed, as text) with its results, in seed order.
+    pub members: Vec<(String, Vec<HeightResult>)>,
+    /// How many members the ensemble has.
+    pub runs: usize,
+    /// The statistics per height over the finished members.
+    pub heights: Vec<HeightStatistics>,
+    /// "seed=<s>: why" of each member that failed.
+    pub failures: Vec<String>,
+}
+
+impl EnsembleOutcome {
+    /// The error of an ensemble whose members did not all finish.
+    pub fn error(&self) -> Option<RunError> {
+        failed(&self.failures, self.runs)
+    }
+}
+
+fn failed(failures: &[String], runs: usize) -> Option<RunError> {
+    (!failures.is_empty()).then(|| {
+        RunError::Runtime(format!(
+            "{} of {runs} runs failed:\n  {}",
+            failures.len(),
+            failures.join("\n  ")
+        ))
+    })
 }
 
 /// A case or its sweep, to run into `out`.
@@ -226,10 +264,18 @@ impl Study {
         Ok(())
     }
 
-    /// Run the case, or every value of its sweep in parallel (each into
-    /// `out/<key=value>`, then `out/sweep.csv`).
+    /// Run the case, its ensemble, or every value of its sweep (each an
+    /// ensemble when the case has one), all runs in parallel: each into
+    /// its folder (`out/<key=value>/`, `out/seed=<s>/`, or both nested),
+    /// then `out/sweep.csv` and each ensemble's `ensemble.csv` and
+    /// `summary.json`.
     pub fn run(self, observer: &dyn StudyObserver) -> Result<Outcome, RunError> {
-        let Some(sweep) = self.case.sweep()? else {
+        let sweep = self.case.sweep()?;
+        let ensemble = match &sweep {
+            Some(s) => s.variants.iter().any(|v| !v.case.ensemble.is_single()),
+            None => !self.case.ensemble.is_single(),
+        };
+        if sweep.is_none() && !ensemble {
             if self.resume && is_complete(&self.out) {
                 return Ok(Outcome::AlreadyComplete);
             }
@@ -239,20 +285,47 @@ impl Study {
                 runner = runner.observe(o);
             }
             return runner.run().map(Outcome::Case);
+        }
+        if sweep.is_none() && self.resume && is_complete(&self.out) {
+            return Ok(Outcome::AlreadyComplete);
+        }
+        // The groups: the sweep's values, or the case alone; each group's
+        // runs: its ensemble's members, or the group's case alone.
+        let groups: Vec<Variant> = match &sweep {
+            Some(s) => s.variants.clone(),
+            None => vec![Variant {
+                label: String::new(),
+                value: String::new(),
+                case: self.case.clone(),
+            }],
         };
-        // Every value is built (and so checked) before anything is written;
+        let mut units = Vec::new();
+        for (g, group) in groups.iter().enumerate() {
+            for member in group.case.members() {
+                let mut dir = self.out.join(&group.label);
+                if !member.label.is_empty() {
+                    dir.push(&member.label);
+                }
+                let label = [group.label.as_str(), member.label.as_str()]
+                    .iter()
+                    .filter(|l| !l.is_empty())
+                    .cloned()
+                    .collect::<Vec<_>>()
+                    .join("/");
+                units.push((g, Variant { label, ..member }, dir));
+            }
+        }
+        // Every run is built (and so checked) before anything is written;
         // finished ones (when resuming) are read back instead of run.
         enum Job {
             Done(Vec<HeightResult>),
             Run(Box<Runner>),
         }
-        let jobs = sweep
-            .variants
+        let jobs = units
             .iter()
-            .map(|v| {
-                let dir = self.out.join(&v.label);
-                if self.resume && is_complete(&dir) {
-                    let c = Checkpoint::read(&dir)
+            .map(|(_, unit, dir)| {
+                if self.resume && is_complete(dir) {
+                    let c = Checkpoint::read(dir)
                         .map_err(RunError::Input)?
                         .ok_or_else(|| {
                             RunError::Input(format!(
@@ -262,44 +335,47 @@ impl Study {
                         })?;
                     return Ok(Job::Done(c.results));
                 }
-                Ok(Job::Run(Box::new(self.runner(&v.case, dir)?)))
+                Ok(Job::Run(Box::new(self.runner(&unit.case, dir.clone())?)))
             })
             .collect::<Result<Vec<_>, RunError>>()?;
         self.save_case()?;
-        observer.sweep_started(&self.case, &sweep, rayon::current_num_threads());
-        // Whole-case parallelism: the values are independent runs (they
-        // keep the cores busy; the helper team would only compete with them).
+        let parallel = rayon::current_num_threads();
+        match &sweep {
+            Some(s) => observer.sweep_started(&self.case, s, parallel),
+            None => observer.ensemble_started(&self.case, parallel),
+        }
+        // Whole-case parallelism: the runs are independent (they keep the
+        // cores busy; the helper team would only compete with them).
         crate::team::enable(false, 0);
-        let outcomes: Vec<Result<Vec<HeightResult>, RunError>> = sweep
-            .variants
+        let outcomes: Vec<Result<Vec<HeightResult>, RunError>> = units
             .par_iter()
             .zip(jobs)
-            .map(|(v, job)| {
+            .map(|((_, unit, _), job)| {
                 let mut runner = match job {
                     Job::Done(results) => return Ok(results),
                     Job::Run(runner) => *runner,
                 };
-                if let Some(o) = observer.run_observer(Some(v)) {
+                if let Some(o) = observer.run_observer(Some(unit)) {
                     runner = runner.observe(o);
                 }
                 runner.run()
             })
             .collect();
-        let mut rows = Vec::new();
+        let mut finished: Vec<Vec<(Variant, Vec<HeightResult>)>> = vec![Vec::new(); groups.len()];
         let mut failures = Vec::new();
         let mut interrupted = 0;
-        for (v, outcome) in sweep.variants.iter().zip(outcomes) {
+        for ((g, unit, _), outcome) in units.iter().zip(outcomes) {
             match outcome {
-                Ok(results) => rows.push((v.value.clone(), results)),
+                Ok(results) => finished[*g].push((unit.clone(), results)),
                 Err(RunError::Interrupted(_)) => interrupted += 1,
-                Err(e) => failures.push(format!("{}: {}", v.label, e.message())),
+                Err(e) => failures.push(format!("{}: {}", unit.label, e.message())),
             }
         }
+        let done: usize = finished.iter().map(Vec::len).sum();
         if interrupted > 0 {
             let mut message = format!(
-                "interrupted: {} of {} sweep values finished; the finished heights are saved. Continue with: towspread run --resume {}",
-                rows.len(),
-                sweep.variants.len(),
+                "interrupted: {done} of {} runs finished; the finished heights are saved. Continue with: towspread run --resume {}",
+                units.len(),
                 self.out.display()
             );
             if !failures.is_empty() {
@@ -307,14 +383,100 @@ impl Study {
             }
             return Err(RunError::Interrupted(message));
         }
-        let table = csvfiles::sweep_csv(&sweep.key, &rows);
+        let ensembles = if ensemble {
+            let mut rows = Vec::new();
+            for (group, members) in groups.iter().zip(&finished) {
+                if members.is_empty() {
+                    continue;
+                }
+                let heights = self.write_ensemble(group, members)?;
+                rows.push((group.value.clone(), heights));
+            }
+            rows
+        } else {
+            Vec::new()
+        };
+        let Some(sweep) = sweep else {
+            let heights = ensembles
+                .into_iter()
+                .next()
+                .map(|(_, h)| h)
+                .unwrap_or_default();
+            return Ok(Outcome::Ensemble(EnsembleOutcome {
+                members: finished
+                    .into_iter()
+                    .flatten()
+                    .map(|(m, r)| (m.value, r))
+                    .collect(),
+                runs: units.len(),
+                heights,
+                failures,
+            }));
+        };
+        let table = if ensemble {
+            csvfiles::ensemble_csv(Some(&sweep.key), &ensembles)
+        } else {
+            let rows: Vec<(String, Vec<HeightResult>)> = groups
+                .iter()
+                .zip(&finished)
+                .filter_map(|(g, f)| f.first().map(|(_, r)| (g.value.clone(), r.clone())))
+                .collect();
+            csvfiles::sweep_csv(&sweep.key, &rows)
+        };
         write_atomic(&self.out.join("sweep.csv"), table.as_bytes())
             .map_err(|e| RunError::Runtime(format!("cannot write sweep.csv: {e}")))?;
+        let rows = if ensemble {
+            Vec::new()
+        } else {
+            groups
+                .iter()
+                .zip(finished)
+                .filter_map(|(g, f)| f.into_iter().next().map(|(_, r)| (g.value.clone(), r)))
+                .collect()
+        };
         Ok(Outcome::Sweep(SweepOutcome {
             key: sweep.key,
             values: sweep.variants.len(),
+            runs: units.len(),
             rows,
+            ensembles,
             failures,
         }))
+    }
+
+    /// An ensemble's files: `ensemble.csv` and `summary.json` (its
+    /// statistics per height and its members) in the group's folder.
+    fn write_ensemble(
+        &self,
+        group: &Variant,
+        members: &[(Variant, Vec<HeightResult>)],
+    ) -> Result<Vec<HeightStatistics>, RunError> {
+        let dir = self.out.join(&group.label);
+        let results: Vec<&[HeightResult]> = members.iter().map(|(_, r)| r.as_slice()).collect();
+        let heights = ensemble::statistics(&results);
+        let seeds = group.case.ensemble_seeds();
+        let complete = members.len() == seeds.len()
+            && members
+                .iter()
+                .all(|(_, r)| r.len() == group.case.setup.heights_mm.len());
+        let csv = csvfiles::ensemble_csv(None, &[(String::new(), heights.clone())]);
+        write_atomic(&dir.join("ensemble.csv"), csv.as_bytes())
+            .map_err(|e| RunError::write(&dir.join("ensemble.csv"), e))?;
+        crate::io::outputs::ensemble_outputs(&dir, &group.case, &heights, &results)
+            .map_err(|e| RunError::Runtime(e.to_string()))?;
+        let summary = serde_json::json!({
+            "name": group.case.name,
+            "ensemble": {
+                "seeds": seeds,
+                "bundle_jitter": group.case.member_jitter(),
+                "finished": members.iter().map(|(m, _)| &m.value).collect::<Vec<_>>(),
+            },
+            "heights": heights,
+            "complete": complete,
+        });
+        let text = serde_json::to_string_pretty(&summary).map_err(RunError::runtime)? + "\n";
+        write_atomic(&dir.join("summary.json"), text.as_bytes())
+            .map_err(|e| RunError::write(&dir.join("summary.json"), e))?;
+        Ok(heights)
     }
 }
