@@ -13,7 +13,7 @@ use towspread::case::{Case, CaseError};
 use towspread::geometry::BarGeometry;
 use towspread::io::{csvfiles, write_atomic};
 use towspread::math::{MM, Real};
-use towspread::runner::{Outcome, RunError, Study, rewrite_report};
+use towspread::runner::{Outcome, RunError, Shard, Study, merge_shards, rewrite_report};
 use towspread::simulation::{Simulation, SimulationError};
 use towspread::solver::StopFlag;
 use towspread::{bench, wilson};
@@ -66,6 +66,23 @@ enum Command {
         /// statistics per height in ensemble.csv and summary.json.
         #[arg(long, value_name = "N", conflicts_with = "resume")]
         seeds: Option<u32>,
+        /// Run only shard I of N of the study's runs (sweep values ×
+        /// ensemble members, every N-th from the I-th), e.g. as a job
+        /// array's task; join the shards with `towspread merge`.
+        #[arg(long, value_name = "I/N", conflicts_with = "resume")]
+        shard: Option<String>,
+    },
+    /// Join the shard folders of one study (each from `run --shard I/N`)
+    /// into OUT, as if it had run in one piece, and write its tables.
+    Merge {
+        /// The new folder of the whole study.
+        out: PathBuf,
+        /// The shard folders, every shard once.
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+        /// Print only errors and the final table.
+        #[arg(long)]
+        quiet: bool,
     },
     /// Write DIR/report.html for a finished run folder (redrawing its pictures).
     Report {
@@ -262,21 +279,24 @@ fn run_command(cli: Cli) -> ExitCode {
             resume,
             initial,
             seeds,
+            shard,
         } => match resume {
             Some(dir) => resume_run(&dir, quiet, measurements.as_deref(), report),
-            None => run(
+            None => study(
                 case.as_deref(),
                 out,
                 &sets
                     .into_iter()
                     .chain(seeds.map(|n| format!("ensemble.seeds={n}")))
                     .collect::<Vec<_>>(),
-                quiet,
                 measurements.as_deref(),
                 report,
                 initial.as_deref(),
-            ),
+                shard.as_deref(),
+            )
+            .and_then(|s| run_study(s, quiet)),
         },
+        Command::Merge { out, dirs, quiet } => merge_cmd(&out, &dirs, quiet),
         Command::Report { dir, measurements } => report_cmd(&dir, measurements.as_deref()),
         Command::Check { case, sets } => check(case.as_deref(), &sets),
         Command::Wilson {
@@ -331,15 +351,17 @@ fn simulation_error(e: SimulationError) -> Failure {
     }
 }
 
-fn run(
+/// The study `towspread run` asks for.
+fn study(
     case_path: Option<&Path>,
     out: Option<PathBuf>,
     sets: &[String],
-    quiet: bool,
     measurements_path: Option<&Path>,
     report_flag: bool,
     initial: Option<&Path>,
-) -> Result<(), Failure> {
+    shard: Option<&str>,
+) -> Result<Study, Failure> {
+    let shard = shard.map(Shard::parse).transpose()?;
     let case = load_case(case_path, sets)?;
     let out = out.unwrap_or_else(|| {
         let stem = case_path
@@ -361,7 +383,17 @@ fn run(
     if let Some(p) = initial {
         study = study.initial(p)?;
     }
-    run_study(study.report(report_flag), quiet)
+    if let Some(s) = shard {
+        study = study.shard(s);
+    }
+    Ok(study.report(report_flag))
+}
+
+/// `towspread merge OUT DIR...`: the shards joined, the study's tables
+/// written (nothing is run).
+fn merge_cmd(out: &Path, dirs: &[PathBuf], quiet: bool) -> Result<(), Failure> {
+    let study = merge_shards(out, dirs)?;
+    run_study(study, quiet)
 }
 
 /// `run --resume DIR`: the case as run (DIR/case.toml), continued from
@@ -391,6 +423,12 @@ fn run_study(study: Study, quiet: bool) -> Result<(), Failure> {
             println!("{}: already complete, nothing to resume", out.display());
         }
         Outcome::Case(_) => {}
+        Outcome::Shard(s) => {
+            terminal::print_shard(&s, quiet, &out);
+            if let Some(e) = s.error() {
+                return Err(e.into());
+            }
+        }
         Outcome::Ensemble(e) => {
             terminal::print_ensemble(&e, quiet, &out);
             if let Some(e) = e.error() {

@@ -10,7 +10,8 @@ use towspread::case::{Case, Sweep, Variant};
 use towspread::ensemble::HeightStatistics;
 use towspread::io::measurements::Comparison;
 use towspread::runner::observer::{HeightFinished, RunFinished, RunStarted, Settled};
-use towspread::runner::{EnsembleOutcome, Observer, RunError, Stage, StudyObserver, SweepOutcome};
+use towspread::runner::{EnsembleOutcome, Observer, RunError, ShardOutcome, Stage};
+use towspread::runner::{StudyObserver, SweepOutcome};
 use towspread::simulation::HeightResult;
 use towspread::solver::ProgressHook;
 
@@ -108,6 +109,30 @@ pub fn print_sweep(s: &SweepOutcome, quiet: bool, out: &std::path::Path) {
     if s.failures.is_empty() && !quiet {
         println!(
             "results in {} (sweep.csv and one folder per value)",
+            out.display()
+        );
+    }
+}
+
+/// The table of a finished shard (and how to join it).
+pub fn print_shard(s: &ShardOutcome, quiet: bool, out: &std::path::Path) {
+    println!("{:>24} {TABLE_HEADER}", "run");
+    for (label, results) in &s.rows {
+        let label = if label.is_empty() {
+            "(the case)"
+        } else {
+            label
+        };
+        for r in results {
+            println!("{label:>24} {}", table_row(r));
+        }
+    }
+    if s.failures.is_empty() && !quiet {
+        println!(
+            "shard {}/{} ({} runs) in {}; join the shards with: towspread merge OUT DIR...",
+            s.shard.index,
+            s.shard.count,
+            s.runs,
             out.display()
         );
     }

@@ -569,3 +569,43 @@ fn an_ensemble_from_the_command_line() {
     );
     assert!(!run.root.join("bad").exists());
 }
+
+/// `run --shard I/N` and `merge`: two shards of an ensemble joined give
+/// its table; a bad shard is refused with exit 2.
+#[test]
+fn shards_from_the_command_line() {
+    let (run, _) = run_case(CASE, &["--seeds", "3", "--quiet", "--shard", "1/2"]);
+    let root = &run.root;
+    let second = towspread(
+        &[
+            "run",
+            "case.toml",
+            "--seeds",
+            "3",
+            "--quiet",
+            "--shard",
+            "2/2",
+            "--out",
+            "res2",
+        ],
+        root,
+    );
+    let text = ok(&second);
+    assert!(text.contains("seed=2"), "{text}");
+    assert!(!run.out.join("ensemble.csv").exists());
+    let merged = ok(&towspread(
+        &["merge", "all", "res", "res2", "--quiet"],
+        root,
+    ));
+    assert!(merged.contains("spread mm (mean ± sd)"), "{merged}");
+    let csv = read(&root.join("all/ensemble.csv"));
+    assert_eq!(csv_column(&csv, "members"), [3.0, 3.0]);
+    for bad in [
+        vec!["merge", "none", "res"],
+        vec!["run", "case.toml", "--shard", "3/2", "--out", "x"],
+    ] {
+        let o = towspread(&bad, root);
+        assert_eq!(o.status.code(), Some(2), "{bad:?}: {}", bin::text(&o));
+    }
+    assert!(!root.join("none").exists() && !root.join("x").exists());
+}

@@ -42,6 +42,10 @@ impl RunError {
     pub(crate) fn write(path: &std::path::Path, e: impl std::fmt::Display) -> Self {
         Self::Runtime(format!("cannot write {}: {e}", path.display()))
     }
+
+    pub(crate) fn read(path: &std::path::Path, e: impl std::fmt::Display) -> Self {
+        Self::Input(format!("cannot read {}: {e}", path.display()))
+    }
 }
 
 impl From<CaseError> for RunError {

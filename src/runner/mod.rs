@@ -8,6 +8,7 @@
 
 mod checkpoints;
 mod error;
+mod merge;
 pub mod observer;
 mod report;
 mod study;
@@ -17,10 +18,12 @@ use std::path::{Path, PathBuf};
 
 pub use checkpoints::CheckpointWriter;
 pub use error::RunError;
+pub use merge::merge_shards;
 pub use observer::{Observer, Stage, StageKind};
 pub use report::{Rewritten, rewrite_report};
+pub use study::is_complete;
 pub use study::{CASE_COPY, INITIAL_COPY, MEASUREMENTS_COPY, Outcome, Study, StudyObserver};
-pub use study::{EnsembleOutcome, SweepOutcome, is_complete};
+pub use study::{EnsembleOutcome, SHARD_RECORD, Shard, ShardOutcome, ShardRecord, SweepOutcome};
 pub use writer::{Measured, OutputWriter, Outputs};
 
 use crate::case::Case;

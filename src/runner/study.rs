@@ -58,6 +58,8 @@ pub enum Outcome {
     Ensemble(EnsembleOutcome),
     /// A sweep's outcome, value by value.
     Sweep(SweepOutcome),
+    /// A shard's outcome, run by run.
+    Shard(ShardOutcome),
 }
 
 /// The values of a sweep that finished and the ones that failed.
@@ -81,6 +83,26 @@ pub struct SweepOutcome {
 
 impl SweepOutcome {
     /// The error of a sweep whose runs did not all finish.
+    pub fn error(&self) -> Option<RunError> {
+        failed(&self.failures, self.runs)
+    }
+}
+
+/// A shard's runs that finished and the ones that failed.
+#[derive(Debug, PartialEq)]
+pub struct ShardOutcome {
+    /// Which shard of how many.
+    pub shard: Shard,
+    /// How many runs the shard holds.
+    pub runs: usize,
+    /// Each finished run (its label) with its results, in the study's order.
+    pub rows: Vec<(String, Vec<HeightResult>)>,
+    /// "label: why" of each run that failed.
+    pub failures: Vec<String>,
+}
+
+impl ShardOutcome {
+    /// The error of a shard whose runs did not all finish.
     pub fn error(&self) -> Option<RunError> {
         failed(&self.failures, self.runs)
     }
@@ -126,7 +148,55 @@ pub struct Study {
     resume: bool,
     stop: Option<StopFlag>,
     stop_after: Option<usize>,
+    shard: Option<Shard>,
 }
+
+/// One of `count` shards of a study (`index` from 1): the runs whose
+/// place in the study's order is `index − 1` modulo `count`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct Shard {
+    /// Which shard, 1 … `count`.
+    pub index: usize,
+    /// How many shards the study is split into.
+    pub count: usize,
+}
+
+impl Shard {
+    /// `i/n` as given on a command line (`--shard 2/8`).
+    pub fn parse(text: &str) -> Result<Self, RunError> {
+        let bad = || {
+            RunError::Input(format!(
+                "--shard {text}: give i/n with 1 ≤ i ≤ n, e.g. --shard 2/8"
+            ))
+        };
+        let (i, n) = text.split_once('/').ok_or_else(bad)?;
+        let (index, count) = (
+            i.trim().parse().map_err(|_| bad())?,
+            n.trim().parse().map_err(|_| bad())?,
+        );
+        if !(1..=count).contains(&index) {
+            return Err(bad());
+        }
+        Ok(Self { index, count })
+    }
+
+    /// Whether the run at place `k` of the study's order is this shard's.
+    pub fn holds(&self, k: usize) -> bool {
+        k % self.count == self.index - 1
+    }
+}
+
+/// What a shard's folder says of itself (`shard.json`).
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ShardRecord {
+    /// Which shard of how many.
+    pub shard: Shard,
+    /// The labels of its runs (their folders; empty: the folder itself).
+    pub runs: Vec<String>,
+}
+
+/// The file a shard's folder describes itself in.
+pub const SHARD_RECORD: &str = "shard.json";
 
 impl Study {
     /// A fresh study of `case` into `out`.
@@ -140,7 +210,15 @@ impl Study {
             resume: false,
             stop: None,
             stop_after: None,
+            shard: None,
         }
+    }
+
+    /// Run only the runs of `shard` (its folder a normal output folder
+    /// with its runs and `shard.json`; `towspread merge` joins the shards).
+    pub fn shard(mut self, shard: Shard) -> Self {
+        self.shard = Some(shard);
+        self
     }
 
     /// Continue the study in `dir` (its `case.toml`, checkpoints and copied
@@ -164,6 +242,14 @@ impl Study {
         let initial = dir.join(INITIAL_COPY);
         if initial.is_file() {
             study.initial = Some(csvfiles::read_positions(&initial).map_err(RunError::input)?);
+        }
+        let record = dir.join(SHARD_RECORD);
+        if record.is_file() {
+            let text = std::fs::read_to_string(&record).map_err(|e| RunError::read(&record, e))?;
+            let r: ShardRecord = serde_json::from_str(&text).map_err(|e| {
+                RunError::Input(format!("{}: not a shard record: {e}", record.display()))
+            })?;
+            study.shard = Some(r.shard);
         }
         Ok(study)
     }
@@ -275,7 +361,7 @@ impl Study {
             Some(s) => s.variants.iter().any(|v| !v.case.ensemble.is_single()),
             None => !self.case.ensemble.is_single(),
         };
-        if sweep.is_none() && !ensemble {
+        if sweep.is_none() && !ensemble && self.shard.is_none() {
             if self.resume && is_complete(&self.out) {
                 return Ok(Outcome::AlreadyComplete);
             }
@@ -286,7 +372,7 @@ impl Study {
             }
             return runner.run().map(Outcome::Case);
         }
-        if sweep.is_none() && self.resume && is_complete(&self.out) {
+        if sweep.is_none() && self.shard.is_none() && self.resume && is_complete(&self.out) {
             return Ok(Outcome::AlreadyComplete);
         }
         // The groups: the sweep's values, or the case alone; each group's
@@ -315,6 +401,14 @@ impl Study {
                 units.push((g, Variant { label, ..member }, dir));
             }
         }
+        if let Some(shard) = self.shard {
+            units = units
+                .into_iter()
+                .enumerate()
+                .filter(|(k, _)| shard.holds(*k))
+                .map(|(_, u)| u)
+                .collect();
+        }
         // Every run is built (and so checked) before anything is written;
         // finished ones (when resuming) are read back instead of run.
         enum Job {
@@ -339,6 +433,15 @@ impl Study {
             })
             .collect::<Result<Vec<_>, RunError>>()?;
         self.save_case()?;
+        if let Some(shard) = self.shard {
+            let record = ShardRecord {
+                shard,
+                runs: units.iter().map(|(_, u, _)| u.label.clone()).collect(),
+            };
+            let path = self.out.join(SHARD_RECORD);
+            let text = serde_json::to_string_pretty(&record).map_err(RunError::runtime)? + "\n";
+            write_atomic(&path, text.as_bytes()).map_err(|e| RunError::write(&path, e))?;
+        }
         let parallel = rayon::current_num_threads();
         match &sweep {
             Some(s) => observer.sweep_started(&self.case, s, parallel),
@@ -382,6 +485,19 @@ impl Study {
                 message.push_str(&format!("\nfailed:\n  {}", failures.join("\n  ")));
             }
             return Err(RunError::Interrupted(message));
+        }
+        if let Some(shard) = self.shard {
+            // A shard's runs only: the study's tables come with the merge.
+            return Ok(Outcome::Shard(ShardOutcome {
+                shard,
+                runs: units.len(),
+                rows: finished
+                    .into_iter()
+                    .flatten()
+                    .map(|(u, r)| (u.label, r))
+                    .collect(),
+                failures,
+            }));
         }
         let ensembles = if ensemble {
             let mut rows = Vec::new();
