@@ -608,6 +608,28 @@ impl Case {
         Ok(Some(Sweep { key, variants }))
     }
 
+    /// The case with the dotted key `key` set to `value` (as a sweep sets
+    /// its values), validated; `origin` names it in errors.
+    pub fn with_value(
+        &self,
+        key: &str,
+        value: toml::Value,
+        origin: &str,
+    ) -> Result<Case, CaseError> {
+        let mut table = toml::Table::try_from(self)
+            .map_err(|e| invalid(key, &value, &format!("cannot apply: {e}")))?;
+        set_path(&mut table, key, value.clone()).map_err(|why| invalid(key, &value, &why))?;
+        let case = Case::deserialize(toml::Value::Table(table)).map_err(|e| CaseError::Parse {
+            origin: origin.into(),
+            message: e.to_string().trim_end().into(),
+        })?;
+        case.validate().map_err(|e| CaseError::Parse {
+            origin: origin.into(),
+            message: e.to_string(),
+        })?;
+        Ok(case)
+    }
+
     /// The seeds of the case's ensemble: `model.seed` and the ones after it.
     pub fn ensemble_seeds(&self) -> Vec<u64> {
         (0..u64::from(self.ensemble.seeds))

@@ -9,11 +9,14 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+use towspread::case::Variant;
 use towspread::case::{Case, CaseError};
 use towspread::geometry::BarGeometry;
 use towspread::io::{csvfiles, write_atomic};
 use towspread::math::{MM, Real};
-use towspread::runner::{Outcome, RunError, Shard, Study, merge_shards, rewrite_report};
+use towspread::runner::fit::{Evaluation, FitSpec, fit};
+use towspread::runner::{Measured, Outcome, RunError, Shard, Study, merge_shards, rewrite_report};
+use towspread::runner::{Observer, StudyObserver};
 use towspread::simulation::{Simulation, SimulationError};
 use towspread::solver::StopFlag;
 use towspread::{bench, wilson};
@@ -71,6 +74,42 @@ enum Command {
         /// array's task; join the shards with `towspread merge`.
         #[arg(long, value_name = "I/N", conflicts_with = "resume")]
         shard: Option<String>,
+    },
+    /// Fit one key of a case to measured spreads: Brent's bounded search
+    /// over --range for the least sum of squared differences at the
+    /// measured heights (ensemble means with --seeds); prints the value,
+    /// its uncertainty from the ensemble's scatter and the residuals.
+    Fit {
+        /// Case file (TOML; the built-in default when omitted).
+        case: Option<PathBuf>,
+        /// Measured spreads (CSV: h_mm, spread_mm, sd_mm, optional label).
+        #[arg(long, value_name = "FILE.csv")]
+        measurements: PathBuf,
+        /// The key to fit, e.g. model.cohesion.
+        #[arg(long, value_name = "KEY")]
+        param: String,
+        /// The range searched.
+        #[arg(long, num_args = 2, value_names = ["LO", "HI"], allow_negative_numbers = true)]
+        range: Vec<f64>,
+        /// Stop when the minimum is known to within this (the key's units;
+        /// default 1 % of the range).
+        #[arg(long)]
+        tolerance: Option<f64>,
+        /// Most evaluations (runs or ensembles).
+        #[arg(long, default_value_t = 30)]
+        max_evaluations: u64,
+        /// Fit ensemble means of N seeds (and give the value's uncertainty).
+        #[arg(long, value_name = "N")]
+        seeds: Option<u32>,
+        /// Override a case key, value in TOML.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        sets: Vec<String>,
+        /// Output folder (default: out/fit_<key>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Print only errors and the result.
+        #[arg(long)]
+        quiet: bool,
     },
     /// Join the shard folders of one study (each from `run --shard I/N`)
     /// into OUT, as if it had run in one piece, and write its tables.
@@ -297,6 +336,33 @@ fn run_command(cli: Cli) -> ExitCode {
             .and_then(|s| run_study(s, quiet)),
         },
         Command::Merge { out, dirs, quiet } => merge_cmd(&out, &dirs, quiet),
+        Command::Fit {
+            case,
+            measurements,
+            param,
+            range,
+            tolerance,
+            max_evaluations,
+            seeds,
+            sets,
+            out,
+            quiet,
+        } => fit_cmd(
+            case.as_deref(),
+            &measurements,
+            FitSpec {
+                tolerance: tolerance.unwrap_or(0.01 * (range[1] - range[0]).abs()),
+                range: (range[0], range[1]),
+                key: param,
+                max_evaluations,
+            },
+            &sets
+                .into_iter()
+                .chain(seeds.map(|n| format!("ensemble.seeds={n}")))
+                .collect::<Vec<_>>(),
+            out,
+            quiet,
+        ),
         Command::Report { dir, measurements } => report_cmd(&dir, measurements.as_deref()),
         Command::Check { case, sets } => check(case.as_deref(), &sets),
         Command::Wilson {
@@ -387,6 +453,56 @@ fn study(
         study = study.shard(s);
     }
     Ok(study.report(report_flag))
+}
+
+/// `towspread fit`: the search, then the value, its uncertainty and the
+/// residuals.
+fn fit_cmd(
+    case_path: Option<&Path>,
+    measurements: &Path,
+    spec: FitSpec,
+    sets: &[String],
+    out: Option<PathBuf>,
+    quiet: bool,
+) -> Result<(), Failure> {
+    let case = load_case(case_path, sets)?;
+    let points = Measured::read(measurements)?.points;
+    let out = out.unwrap_or_else(|| PathBuf::from("out").join(format!("fit_{}", spec.key)));
+    if !quiet {
+        println!(
+            "towspread fit: {} over [{}, {}] to {} ({} heights), tolerance {}, at most {} evaluations",
+            spec.key,
+            spec.range.0,
+            spec.range.1,
+            measurements.display(),
+            points.len(),
+            spec.tolerance,
+            spec.max_evaluations
+        );
+    }
+    struct Silent;
+    impl StudyObserver for Silent {
+        fn run_observer(&self, _: Option<&Variant>) -> Option<Box<dyn Observer>> {
+            None
+        }
+    }
+    let key = spec.key.clone();
+    let said = move |e: &Evaluation| {
+        if !quiet {
+            println!(
+                "  {key} = {:<12.6} objective {:.4e} mm²  spreads {:?} mm",
+                e.value,
+                e.objective,
+                e.spreads_mm
+                    .iter()
+                    .map(|w| (w * 1e4).round() / 1e4)
+                    .collect::<Vec<_>>()
+            );
+        }
+    };
+    let outcome = fit(&case, &points, &spec, &out, &Silent, &said)?;
+    terminal::print_fit(&outcome, &out);
+    Ok(())
 }
 
 /// `towspread merge OUT DIR...`: the shards joined, the study's tables

@@ -114,6 +114,33 @@ pub fn print_sweep(s: &SweepOutcome, quiet: bool, out: &std::path::Path) {
     }
 }
 
+/// A fit's answer: the value with its uncertainty, the residuals, the files.
+pub fn print_fit(f: &towspread::runner::fit::FitOutcome, out: &std::path::Path) {
+    let uncertainty = f.uncertainty.map_or_else(
+        || " (no uncertainty: fit with --seeds N)".to_string(),
+        |u| format!(" ± {u:.3}"),
+    );
+    println!(
+        "fitted {} = {:.4}{uncertainty}; sum of squared residuals {:.3e} mm² after {} evaluations ({})",
+        f.key,
+        f.value,
+        f.objective,
+        f.evaluations.len(),
+        f.stopped
+    );
+    println!("    h mm  measured mm  model mm  residual mm");
+    for r in &f.residuals {
+        println!(
+            "{:>8.2} {:>12.4} {:>9.4} {:>12.4}",
+            r.h_mm, r.measured_mm, r.model_mm, r.residual_mm
+        );
+    }
+    println!(
+        "results in {} (fit.csv, fit.json, objective picture, one folder per evaluation)",
+        out.display()
+    );
+}
+
 /// The table of a finished shard (and how to join it).
 pub fn print_shard(s: &ShardOutcome, quiet: bool, out: &std::path::Path) {
     println!("{:>24} {TABLE_HEADER}", "run");

@@ -436,6 +436,19 @@ pub fn ensemble_outputs(
     Ok(written)
 }
 
+/// A fit's objective picture `objective.svg/png` in `out`.
+pub fn objective_outputs(
+    out: &Path,
+    plot: &crate::plot::objective::ObjectivePlot,
+    formats: Formats,
+) -> Result<Vec<PathBuf>, OutputError> {
+    let mut written = Vec::new();
+    if formats.any() {
+        picture(out, "objective", plot, formats, &mut written)?;
+    }
+    Ok(written)
+}
+
 /// The source name of a measurements file for legends (its file name).
 pub fn source_name(path: &Path) -> String {
     path.file_name()

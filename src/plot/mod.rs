@@ -10,6 +10,7 @@
 pub mod colour;
 pub mod cross_section;
 pub mod history;
+pub mod objective;
 pub mod spread;
 
 use std::sync::Once;

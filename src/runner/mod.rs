@@ -8,6 +8,7 @@
 
 mod checkpoints;
 mod error;
+pub mod fit;
 mod merge;
 pub mod observer;
 mod report;
