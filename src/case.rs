@@ -39,6 +39,9 @@ pub struct Case {
     /// `[ensemble]`: the case run with several seeds.
     #[serde(default, skip_serializing_if = "Ensemble::is_single")]
     pub ensemble: Ensemble,
+    /// `[protocol]`: tension cycles at every height.
+    #[serde(default, skip_serializing_if = "ProtocolKeys::is_plain")]
+    pub protocol: ProtocolKeys,
     /// `[sweep]`: one key (dotted path) with a list of values; each value
     /// runs the whole case (settling and every height) on its own.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -163,6 +166,48 @@ pub struct Model {
     #[serde(skip_serializing_if = "Option::is_none")]
     pub bundle_jitter: Option<Real>,
 }
+
+/// `[protocol]`: the experiment's tension cycles (docs/model.md §6.8).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ProtocolKeys {
+    /// Tension cycles after the relaxation at every height (0: none).
+    pub cycles: u32,
+    /// The extra weight on the pulled side, a fraction of the case's weight.
+    pub amplitude: Real,
+    /// Which side is pulled first in every cycle.
+    pub first: Side,
+}
+
+/// A side of the tow.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Side {
+    /// The left clamp's side.
+    Left,
+    /// The right clamp's side.
+    Right,
+}
+
+impl Default for ProtocolKeys {
+    fn default() -> Self {
+        Self {
+            cycles: 0,
+            amplitude: 0.5,
+            first: Side::Left,
+        }
+    }
+}
+
+impl ProtocolKeys {
+    /// No cycles, the default amplitude and order (nothing to write).
+    pub fn is_plain(&self) -> bool {
+        *self == Self::default()
+    }
+}
+
+/// Most tension cycles per height.
+pub const MAX_CYCLES: u32 = 100;
 
 /// The initial bundle's jitter of an ensemble's members unless
 /// `model.bundle_jitter` says otherwise: enough that even a monodisperse
@@ -793,6 +838,21 @@ impl Case {
                 "model.bundle_jitter",
                 j,
                 "a fraction of the largest radius in [0, 0.5]",
+            ));
+        }
+        let p = &self.protocol;
+        if p.cycles > MAX_CYCLES {
+            return Err(invalid(
+                "protocol.cycles",
+                p.cycles,
+                &format!("tension cycles per height, 0 … {MAX_CYCLES}"),
+            ));
+        }
+        if !(p.amplitude.is_finite() && p.amplitude > 0.0 && p.amplitude <= 4.0) {
+            return Err(invalid(
+                "protocol.amplitude",
+                p.amplitude,
+                "the extra weight on the pulled side as a fraction of setup.weight_g, in (0, 4]",
             ));
         }
         let e = &self.ensemble;
@@ -1429,6 +1489,11 @@ impl Case {
             particles: self.model.particles,
             seed: self.model.seed,
             bundle_jitter: self.model.bundle_jitter.unwrap_or(0.0),
+            cycles: crate::simulation::Cycles {
+                count: self.protocol.cycles,
+                amplitude: self.protocol.amplitude,
+                left_first: self.protocol.first == Side::Left,
+            },
             tension: self.model.tension,
             extra_length: self.model.extra_length_mm * MM,
             clamp: self.clamp_model(),

@@ -123,6 +123,8 @@ pub struct SimulationSpec {
     /// Random displacement of the initial bundle's disks as a fraction of
     /// the largest radius (docs/model.md §3.3); 0: the exact hexagonal bundle.
     pub bundle_jitter: Real,
+    /// Tension cycles after the relaxation at every height (docs/model.md §6.8).
+    pub cycles: Cycles,
     /// How the tension is shared.
     pub tension: TensionKind,
     /// L_e of the strain model, m.
@@ -165,6 +167,33 @@ pub enum SimulationError {
     /// A stage of the protocol cannot run ([`Protocol::check`]).
     #[error("protocol: {0}")]
     Protocol(String),
+}
+
+/// The experiment's tension cycles at every height (thesis §3.2): one
+/// side's weight raised by `amplitude` (a fraction of the case's weight)
+/// and the tow relaxed, then the other side's, then both back to the
+/// case's weight and relaxed again; `count` times.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Cycles {
+    /// Cycles per height (0: none).
+    pub count: u32,
+    /// The extra weight on the pulled side, a fraction of the case's weight.
+    pub amplitude: Real,
+    /// The left side is pulled first.
+    pub left_first: bool,
+}
+
+/// A stage of a height's protocol and where it left the tow.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct StageSpread {
+    /// The stage's label.
+    pub label: String,
+    /// The spread it ended with, mm.
+    pub spread_mm: Real,
+    /// Its relaxer's iterations.
+    pub iterations: u64,
+    /// Whether its relaxer met its tolerance.
+    pub converged: bool,
 }
 
 /// Move every disk of the bundle `positions` by a random vector of length
@@ -246,17 +275,37 @@ impl Protocol {
             tolerance: None,
             reported: false,
         };
-        let heights = spec.heights.iter().map(|&h| Stage {
-            label: format!("height {} mm", h * 1e3),
-            height: h,
-            damping: s.virtual_damping,
-            weights: [1.0; 2],
-            tolerance: None,
-            reported: true,
-        });
-        Self {
-            stages: std::iter::once(settle).chain(heights).collect(),
+        let mut stages = vec![settle];
+        let c = spec.cycles;
+        for &h in &spec.heights {
+            let at = |label: String, weights: [Real; 2], reported: bool| Stage {
+                label,
+                height: h,
+                damping: s.virtual_damping,
+                weights,
+                tolerance: None,
+                reported,
+            };
+            let name = format!("height {} mm", h * 1e3);
+            stages.push(at(name.clone(), [1.0; 2], c.count == 0));
+            let pulled = 1.0 + c.amplitude;
+            let (first, second) = if c.left_first {
+                (("left", [pulled, 1.0]), ("right", [1.0, pulled]))
+            } else {
+                (("right", [1.0, pulled]), ("left", [pulled, 1.0]))
+            };
+            for k in 1..=c.count {
+                for (side, w) in [first, second] {
+                    stages.push(at(format!("{name}, cycle {k}: {side} pulled"), w, false));
+                }
+                stages.push(at(
+                    format!("{name}, cycle {k}: released"),
+                    [1.0; 2],
+                    k == c.count,
+                ));
+            }
         }
+        Self { stages }
     }
 
     /// Why a stage cannot run, if one cannot: a weight that is not
@@ -271,6 +320,25 @@ impl Protocol {
             }
         }
         Ok(())
+    }
+
+    /// The stages that make the `k`-th reported one (its height): every
+    /// stage after the previous reported stage (or after settling) up to
+    /// and with it.
+    pub fn height_stages(&self, k: usize) -> &[Stage] {
+        let reported: Vec<usize> = (0..self.stages.len())
+            .filter(|&i| self.stages[i].reported)
+            .collect();
+        let end = reported[k];
+        let start = if k == 0 {
+            self.stages
+                .iter()
+                .position(|s| !s.reported)
+                .map_or(0, |settle| settle + 1)
+        } else {
+            reported[k - 1] + 1
+        };
+        &self.stages[start..=end]
     }
 
     /// The reported stages (the heights of the results), in order.
@@ -362,6 +430,10 @@ pub struct HeightResult {
     /// Relaxer history, one point every `history_every` iterations (not serialised).
     #[serde(skip)]
     pub history: Vec<HistoryPoint>,
+    /// With tension cycles: every stage of the height in order, the
+    /// relaxation before the cycles first (the last is this result).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub stages: Vec<StageSpread>,
     /// Continuum-field statistics (docs/model.md §7), when computed (see [`crate::fields`]).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub fields: Option<crate::fields::FieldSummary>,
@@ -710,6 +782,7 @@ impl Simulation {
             cohesion_reference_n: self.cohesion_reference,
             energy_peak: outcome.energy_peak,
             history: outcome.history,
+            stages: Vec::new(),
             fields: None,
         })
     }
@@ -773,15 +846,32 @@ impl Simulation {
         Ok(r)
     }
 
-    /// Run the `k`-th reported stage (the `k`-th height, from the current state).
+    /// Run the `k`-th height from the current state: its stages (the
+    /// relaxation, then any tension cycles, [`Protocol::height_stages`]) in
+    /// order. The result is the last stage's, with the iterations and time
+    /// of all and, with cycles, every stage's spread.
     pub fn run_height(&mut self, k: usize) -> Result<HeightResult, SimulationError> {
-        let stage = self
-            .protocol
-            .reported()
-            .nth(k)
-            .cloned()
-            .expect("a reported stage of the protocol");
-        self.run_stage(&stage)
+        let stages = self.protocol.height_stages(k).to_vec();
+        let mut record = Vec::new();
+        let (mut iterations, mut seconds) = (0, 0.0);
+        let mut last = None;
+        for stage in &stages {
+            let r = self.run_stage(stage)?;
+            iterations += r.iterations;
+            seconds += r.seconds;
+            record.push(StageSpread {
+                label: stage.label.clone(),
+                spread_mm: r.spread_mm,
+                iterations: r.iterations,
+                converged: r.converged,
+            });
+            last = Some(r);
+        }
+        let mut r = last.expect("a height has a stage");
+        if stages.len() > 1 {
+            (r.iterations, r.seconds, r.stages) = (iterations, seconds, record);
+        }
+        Ok(r)
     }
 
     /// Settle, then run every height in order.

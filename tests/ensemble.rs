@@ -6,8 +6,7 @@
 mod common;
 
 use towspread::case::Case;
-use towspread::runner::{EnsembleOutcome, Observer};
-use towspread::runner::{Outcome, RunError, Study, StudyObserver};
+use towspread::runner::{EnsembleOutcome, Outcome, RunError, Silent, Study};
 
 /// Two heights, 60 particles (a monodisperse tow with point clamps: its
 /// only random draw is the ensemble's jitter), no pictures.
@@ -21,14 +20,6 @@ fn case(extra: &[&str]) -> Case {
     ];
     sets.extend_from_slice(extra);
     common::small_case(&sets)
-}
-
-struct Silent;
-
-impl StudyObserver for Silent {
-    fn run_observer(&self, _: Option<&towspread::case::Variant>) -> Option<Box<dyn Observer>> {
-        None
-    }
 }
 
 fn ensemble(case: Case, out: &std::path::Path) -> EnsembleOutcome {

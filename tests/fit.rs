@@ -6,15 +6,7 @@ mod common;
 
 use towspread::io::measurements::Measurement;
 use towspread::runner::fit::{FitSpec, fit};
-use towspread::runner::{Observer, Outcome, Study, StudyObserver};
-
-struct Silent;
-
-impl StudyObserver for Silent {
-    fn run_observer(&self, _: Option<&towspread::case::Variant>) -> Option<Box<dyn Observer>> {
-        None
-    }
-}
+use towspread::runner::{Outcome, Silent, Study};
 
 #[test]
 fn a_fit_recovers_the_cohesion_that_made_the_measurements() {

@@ -176,3 +176,72 @@ fn a_stage_without_weight_is_refused() {
         "{err}"
     );
 }
+
+/// Tension cycles (docs/model.md §6.8): at every height the relaxation,
+/// then per cycle one side pulled, the other, and both released; the
+/// height's result is the last release, and it records every stage.
+#[test]
+fn tension_cycles_are_stages_of_every_height() {
+    let case = small_case(&[
+        "setup.heights_mm=[5, 10]",
+        "protocol.cycles=2",
+        "protocol.amplitude=0.5",
+        "protocol.first=\"right\"",
+    ]);
+    let spec = case.spec();
+    let protocol = Protocol::settle_then_heights(&spec);
+    assert_eq!(protocol.stages.len(), 1 + 2 * 7);
+    assert_eq!(protocol.reported().count(), 2);
+    let second = protocol.height_stages(1);
+    let labels: Vec<&str> = second.iter().map(|s| s.label.as_str()).collect();
+    assert_eq!(
+        labels,
+        [
+            "height 10 mm",
+            "height 10 mm, cycle 1: right pulled",
+            "height 10 mm, cycle 1: left pulled",
+            "height 10 mm, cycle 1: released",
+            "height 10 mm, cycle 2: right pulled",
+            "height 10 mm, cycle 2: left pulled",
+            "height 10 mm, cycle 2: released",
+        ]
+    );
+    let weights: Vec<[f64; 2]> = second.iter().map(|s| s.weights).collect();
+    assert_eq!(weights[1], [1.0, 1.5]);
+    assert_eq!(weights[2], [1.5, 1.0]);
+    assert_eq!(weights[3], [1.0, 1.0]);
+    assert!(second.iter().all(|s| s.height == 10e-3));
+    assert_eq!(second.iter().filter(|s| s.reported).count(), 1);
+    assert!(second.last().unwrap().reported);
+    let mut sim = Simulation::new(spec).unwrap();
+    let run = sim.run().unwrap();
+    for r in &run {
+        assert_eq!(r.stages.len(), 7);
+        let last = r.stages.last().unwrap();
+        assert_eq!(last.spread_mm, r.spread_mm);
+        assert_eq!(
+            r.iterations,
+            r.stages.iter().map(|s| s.iterations).sum::<u64>()
+        );
+        assert!(r.stages.iter().all(|s| s.converged), "{:?}", r.stages);
+    }
+    // Without cycles a height is one stage and records none.
+    let mut plain = Simulation::new(small_case(&[]).spec()).unwrap();
+    assert!(plain.run().unwrap()[0].stages.is_empty());
+}
+
+#[test]
+fn bad_cycles_are_refused_naming_the_key() {
+    for (set, key) in [
+        ("protocol.cycles=101", "protocol.cycles"),
+        ("protocol.amplitude=0", "protocol.amplitude"),
+        ("protocol.amplitude=5", "protocol.amplitude"),
+        ("protocol.first=\"up\"", "first"),
+        ("protocol.rounds=2", "rounds"),
+    ] {
+        let err = towspread::case::Case::default_case(&[set.to_string()])
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains(key), "{set}: {err}");
+    }
+}

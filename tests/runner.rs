@@ -8,7 +8,7 @@ use std::sync::{Arc, Mutex};
 
 use towspread::io::checkpoint::Checkpoint;
 use towspread::runner::observer::{HeightFinished, RunFinished, RunStarted, Settled};
-use towspread::runner::{Observer, Outcome, RunError, Runner, Stage, Study, StudyObserver};
+use towspread::runner::{Observer, Outcome, RunError, Runner, Silent, Stage, Study};
 use towspread::simulation::HeightResult;
 use towspread::solver::ProgressHook;
 
@@ -176,15 +176,6 @@ fn a_stopped_run_resumes_bit_for_bit() {
     assert_eq!(state(&part), state(&whole));
     let file = |d: &std::path::Path| std::fs::read(d.join("h_10mm/particles.csv")).unwrap();
     assert_eq!(file(&part), file(&whole));
-}
-
-/// No terminal: the runs are observed by nobody.
-struct Silent;
-
-impl StudyObserver for Silent {
-    fn run_observer(&self, _: Option<&towspread::case::Variant>) -> Option<Box<dyn Observer>> {
-        None
-    }
 }
 
 #[test]

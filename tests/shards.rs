@@ -7,15 +7,7 @@ mod common;
 use std::path::{Path, PathBuf};
 
 use towspread::case::Case;
-use towspread::runner::{Observer, Outcome, Shard, Study, StudyObserver, merge_shards};
-
-struct Silent;
-
-impl StudyObserver for Silent {
-    fn run_observer(&self, _: Option<&towspread::case::Variant>) -> Option<Box<dyn Observer>> {
-        None
-    }
-}
+use towspread::runner::{Outcome, Shard, Silent, Study, merge_shards};
 
 /// A sweep of two values, each an ensemble of two seeds: four runs.
 fn study_case() -> Case {

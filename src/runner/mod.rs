@@ -23,7 +23,9 @@ pub use merge::merge_shards;
 pub use observer::{Observer, Stage, StageKind};
 pub use report::{Rewritten, rewrite_report};
 pub use study::is_complete;
-pub use study::{CASE_COPY, INITIAL_COPY, MEASUREMENTS_COPY, Outcome, Study, StudyObserver};
+pub use study::{
+    CASE_COPY, INITIAL_COPY, MEASUREMENTS_COPY, Outcome, Silent, Study, StudyObserver,
+};
 pub use study::{EnsembleOutcome, SHARD_RECORD, Shard, ShardOutcome, ShardRecord, SweepOutcome};
 pub use writer::{Measured, OutputWriter, Outputs};
 

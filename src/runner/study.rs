@@ -47,6 +47,15 @@ pub trait StudyObserver: Sync {
     fn run_observer(&self, variant: Option<&Variant>) -> Option<Box<dyn Observer>>;
 }
 
+/// A study observer that observes nothing: no run is told of its stages.
+pub struct Silent;
+
+impl StudyObserver for Silent {
+    fn run_observer(&self, _: Option<&Variant>) -> Option<Box<dyn Observer>> {
+        None
+    }
+}
+
 /// How a study ended (its errors aside).
 #[derive(Debug, PartialEq)]
 pub enum Outcome {
