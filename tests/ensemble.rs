@@ -246,3 +246,36 @@ fn the_jittered_bundle_has_no_new_overlap() {
         }
     }
 }
+
+/// With a report asked for, the ensemble's folder gets its own
+/// `report.html` (the statistics, the picture, a link to each member's
+/// report); `towspread report` rewrites it, and refuses measurements.
+#[test]
+fn an_ensemble_reports_its_statistics_and_members() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("ens");
+    let e = ensemble(
+        case(&[
+            "ensemble.seeds=2",
+            "output.report=true",
+            "output.plots=true",
+            "output.plot_formats=[\"svg\"]",
+        ]),
+        &out,
+    );
+    let html = std::fs::read_to_string(out.join("report.html")).unwrap();
+    assert!(html.contains("towspread ensemble"), "{html}");
+    assert!(html.contains("<svg"), "the picture is inline");
+    for seed in ["seed=1", "seed=2"] {
+        assert!(html.contains(&format!("{seed}/report.html")), "{seed}");
+        assert!(out.join(seed).join("report.html").is_file());
+    }
+    let mean = format!("{:.4}", e.heights[0].spread_mm.mean);
+    assert!(html.contains(&mean), "{mean}");
+    std::fs::remove_file(out.join("report.html")).unwrap();
+    let again = towspread::runner::rewrite_report(&out, None).unwrap();
+    assert!(again.report.is_file());
+    let measured = tmp.path().join("m.csv");
+    std::fs::write(&measured, "h_mm,spread_mm,sd_mm\n10,1.9,0.1\n").unwrap();
+    assert!(towspread::runner::rewrite_report(&out, Some(&measured)).is_err());
+}

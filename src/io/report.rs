@@ -518,15 +518,107 @@ pub fn render(dir: &Path, summary: &Value) -> std::io::Result<String> {
     Ok(h)
 }
 
-/// Write `dir/report.html` from `dir/summary.json` and the pictures there.
+/// The report of an ensemble's folder (its `summary.json` has an
+/// `ensemble`): the statistics per height, the spread-versus-h picture
+/// with its error bars and members, and a link to each member's folder
+/// (its report when it has one).
+pub fn render_ensemble(dir: &Path, summary: &Value) -> std::io::Result<String> {
+    let name = summary["name"].as_str().unwrap_or("ensemble");
+    let e = &summary["ensemble"];
+    let seeds: Vec<&Value> = e["seeds"].as_array().into_iter().flatten().collect();
+    let mut h = String::new();
+    let _ = write!(
+        h,
+        "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n<title>towspread ensemble: {}</title>\n<style>{STYLE}</style>\n</head>\n<body>\n",
+        esc(name)
+    );
+    let _ = writeln!(h, "<h1>towspread ensemble: {}</h1>", esc(name));
+    let _ = writeln!(
+        h,
+        "<p class=\"note\">{} seeds · initial bundle jitter {} · folder <code>{}</code>{}</p>",
+        seeds.len(),
+        num(&e["bundle_jitter"], 3),
+        esc(&dir.display().to_string()),
+        if summary["complete"] == Value::Bool(true) {
+            String::new()
+        } else {
+            " · <span class=\"bad\">incomplete ensemble</span>".into()
+        }
+    );
+    h.push_str("<h2 id=\"results\">Statistics per height</h2>\n");
+    let stat = |v: &Value| format!("{} ± {}", num(&v["mean"], 4), num(&v["sd"], 4));
+    let rows: Vec<Vec<String>> = summary["heights"]
+        .as_array()
+        .into_iter()
+        .flatten()
+        .map(|r| {
+            vec![
+                num(&r["h_mm"], 2),
+                format!("{} / {}", num(&r["converged"], 0), num(&r["members"], 0)),
+                stat(&r["spread_mm"]),
+                num(&r["spread_mm"]["min"], 4),
+                num(&r["spread_mm"]["max"], 4),
+                stat(&r["spread95_mm"]),
+                stat(&r["thickness_mm"]),
+                num(&r["wilson_mm"], 4),
+            ]
+        })
+        .collect();
+    table(
+        &mut h,
+        &[
+            "h mm",
+            "converged / members",
+            "spread w mm (mean ± sd)",
+            "min mm",
+            "max mm",
+            "w95 mm (mean ± sd)",
+            "thickness mm (mean ± sd)",
+            "Wilson mm",
+        ],
+        &rows,
+    );
+    if let Some(f) = find(
+        dir,
+        SPREAD,
+        SPREAD.into(),
+        "Spread w versus height h: the members' mean with ± 1 sd, every member as a faint point, and Wilson's curve.".into(),
+    ) {
+        h.push_str(&embed(&f)?);
+    }
+    h.push_str("<h2 id=\"members\">Members</h2>\n<ul>\n");
+    for seed in &seeds {
+        let folder = format!("seed={}", num(seed, 0));
+        let target = if dir.join(&folder).join("report.html").exists() {
+            format!("{folder}/report.html")
+        } else {
+            format!("{folder}/")
+        };
+        let _ = writeln!(
+            h,
+            "<li><a href=\"{}\">{}</a></li>",
+            esc(&target),
+            esc(&folder)
+        );
+    }
+    h.push_str("</ul>\n</body>\n</html>\n");
+    Ok(h)
+}
+
+/// Write `dir/report.html` from `dir/summary.json` and the pictures there
+/// (a run's report, or an ensemble's).
 pub fn write_report(dir: &Path) -> Result<PathBuf, String> {
     let sp = dir.join("summary.json");
     let text =
         std::fs::read_to_string(&sp).map_err(|e| format!("cannot read {}: {e}", sp.display()))?;
     let summary: Value = serde_json::from_str(&text)
         .map_err(|e| format!("{}: not a towspread summary: {e}", sp.display()))?;
-    let html = render(dir, &summary)
-        .map_err(|e| format!("reading the pictures in {}: {e}", dir.display()))?;
+    let html = if summary.get("ensemble").is_some() {
+        render_ensemble(dir, &summary)
+    } else {
+        render(dir, &summary)
+    }
+    .map_err(|e| format!("reading the pictures in {}: {e}", dir.display()))?;
     let path = dir.join("report.html");
     super::write_atomic(&path, html.as_bytes())
         .map_err(|e| format!("cannot write {}: {e}", path.display()))?;

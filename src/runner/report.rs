@@ -29,6 +29,20 @@ pub fn rewrite_report(dir: &Path, measurements: Option<&Path>) -> Result<Rewritt
         .map_err(|e| RunError::Input(format!("cannot read {}: {e}", sp.display())))?;
     let mut summary: serde_json::Value = serde_json::from_str(&text)
         .map_err(|e| RunError::Input(format!("{}: not a towspread summary: {e}", sp.display())))?;
+    if summary.get("ensemble").is_some() {
+        if measurements.is_some() {
+            return Err(RunError::Input(format!(
+                "{}: an ensemble's report compares no measurements yet; give them to a member's folder ({}/seed=<s>)",
+                dir.display(),
+                dir.display()
+            )));
+        }
+        let report = report::write_report(dir).map_err(RunError::Runtime)?;
+        return Ok(Rewritten {
+            report,
+            comparison: None,
+        });
+    }
     let measured = measurements
         .map(measurements::read)
         .transpose()

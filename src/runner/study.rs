@@ -602,6 +602,9 @@ impl Study {
         let text = serde_json::to_string_pretty(&summary).map_err(RunError::runtime)? + "\n";
         write_atomic(&dir.join("summary.json"), text.as_bytes())
             .map_err(|e| RunError::write(&dir.join("summary.json"), e))?;
+        if self.outputs.report || group.case.output.report {
+            crate::io::report::write_report(&dir).map_err(RunError::Runtime)?;
+        }
         Ok(heights)
     }
 }
