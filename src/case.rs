@@ -528,6 +528,19 @@ fn set_path(table: &mut toml::Table, key: &str, value: toml::Value) -> Result<()
     Ok(())
 }
 
+/// The case a table holds, validated; `origin` names it in errors.
+fn case_from_table(table: toml::Table, origin: &str) -> Result<Case, CaseError> {
+    let case = Case::deserialize(toml::Value::Table(table)).map_err(|e| CaseError::Parse {
+        origin: origin.into(),
+        message: e.to_string().trim_end().into(),
+    })?;
+    case.validate().map_err(|e| CaseError::Parse {
+        origin: origin.into(),
+        message: e.to_string(),
+    })?;
+    Ok(case)
+}
+
 /// Every (dotted path, value) leaf of a table.
 fn leaves(table: &toml::Table, prefix: &str, out: &mut Vec<(String, toml::Value)>) {
     for (k, v) in table {
@@ -636,14 +649,7 @@ impl Case {
             let mut t = table.clone();
             let label = format!("{key}={}", value_label(&v));
             set_path(&mut t, &key, v.clone()).map_err(|why| bad(label.clone(), &why))?;
-            let case = Case::deserialize(toml::Value::Table(t)).map_err(|e| CaseError::Parse {
-                origin: format!("sweep {label}"),
-                message: e.to_string().trim_end().into(),
-            })?;
-            case.validate().map_err(|e| CaseError::Parse {
-                origin: format!("sweep {label}"),
-                message: e.to_string(),
-            })?;
+            let case = case_from_table(t, &format!("sweep {label}"))?;
             variants.push(Variant {
                 label,
                 value: value_label(&v),
@@ -664,15 +670,7 @@ impl Case {
         let mut table = toml::Table::try_from(self)
             .map_err(|e| invalid(key, &value, &format!("cannot apply: {e}")))?;
         set_path(&mut table, key, value.clone()).map_err(|why| invalid(key, &value, &why))?;
-        let case = Case::deserialize(toml::Value::Table(table)).map_err(|e| CaseError::Parse {
-            origin: origin.into(),
-            message: e.to_string().trim_end().into(),
-        })?;
-        case.validate().map_err(|e| CaseError::Parse {
-            origin: origin.into(),
-            message: e.to_string(),
-        })?;
-        Ok(case)
+        case_from_table(table, origin)
     }
 
     /// The seeds of the case's ensemble: `model.seed` and the ones after it.

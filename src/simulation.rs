@@ -255,6 +255,20 @@ pub struct Stage {
     pub reported: bool,
 }
 
+impl Stage {
+    /// Why the stage cannot run, if it cannot: a weight that is not
+    /// positive and finite.
+    pub fn check(&self) -> Result<(), String> {
+        match self.weights.iter().find(|w| !(w.is_finite() && **w > 0.0)) {
+            Some(w) => Err(format!(
+                "{}: weight {w} (a multiple of the case's weight): must be positive and finite",
+                self.label
+            )),
+            None => Ok(()),
+        }
+    }
+}
+
 /// A protocol: the stages of a run, in order (docs/model.md §6.8).
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Protocol {
@@ -308,18 +322,9 @@ impl Protocol {
         Self { stages }
     }
 
-    /// Why a stage cannot run, if one cannot: a weight that is not
-    /// positive and finite.
+    /// Why a stage cannot run, if one cannot ([`Stage::check`]).
     pub fn check(&self) -> Result<(), String> {
-        for s in &self.stages {
-            if let Some(w) = s.weights.iter().find(|w| !(w.is_finite() && **w > 0.0)) {
-                return Err(format!(
-                    "{}: weight {w} (a multiple of the case's weight): must be positive and finite",
-                    s.label
-                ));
-            }
-        }
-        Ok(())
+        self.stages.iter().try_for_each(Stage::check)
     }
 
     /// The stages that make the `k`-th reported one (its height): every
@@ -702,11 +707,7 @@ impl Simulation {
     /// Run one stage from the current state and measure its result.
     pub fn run_stage(&mut self, stage: &Stage) -> Result<HeightResult, SimulationError> {
         let (h, damping) = (stage.height, stage.damping);
-        (Protocol {
-            stages: vec![stage.clone()],
-        })
-        .check()
-        .map_err(SimulationError::Protocol)?;
+        stage.check().map_err(SimulationError::Protocol)?;
         self.weights = stage.weights;
         let relaxer = match stage.tolerance {
             Some(t) => self.relaxer.with_tolerance(t),

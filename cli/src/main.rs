@@ -148,10 +148,7 @@ fn run_command(cli: Cli) -> ExitCode {
             None => study(
                 case.as_deref(),
                 out,
-                &sets
-                    .into_iter()
-                    .chain(seeds.map(|n| format!("ensemble.seeds={n}")))
-                    .collect::<Vec<_>>(),
+                &with_seeds(sets, seeds),
                 measurements.as_deref(),
                 report,
                 initial.as_deref(),
@@ -180,10 +177,7 @@ fn run_command(cli: Cli) -> ExitCode {
                 key: param,
                 max_evaluations,
             },
-            &sets
-                .into_iter()
-                .chain(seeds.map(|n| format!("ensemble.seeds={n}")))
-                .collect::<Vec<_>>(),
+            &with_seeds(sets, seeds),
             out,
             quiet,
         ),
@@ -225,6 +219,13 @@ fn run_command(cli: Cli) -> ExitCode {
             ExitCode::from(f.code)
         }
     }
+}
+
+/// The `--set` overrides with `--seeds N` as `ensemble.seeds = N`.
+fn with_seeds(sets: Vec<String>, seeds: Option<u32>) -> Vec<String> {
+    sets.into_iter()
+        .chain(seeds.map(|n| format!("ensemble.seeds={n}")))
+        .collect()
 }
 
 fn load_case(path: Option<&Path>, sets: &[String]) -> Result<Case, Failure> {

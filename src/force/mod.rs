@@ -54,7 +54,7 @@ pub struct ForceField {
     strain_scratch: tension::StrainScratch,
     /// Per-chunk pair-force buffers of the parallel loop.
     #[serde(skip)]
-    local: Vec<(Vec<Real>, Vec<Real>)>,
+    local: Vec<Buffers>,
 }
 
 /// How the per-particle pass finds the tension's direction: the two
@@ -770,12 +770,6 @@ fn pair_rows<L: PairLaw, const ENERGY: bool>(
         }
         None => (0..n, 0, n),
     };
-    let start = list.start();
-    assert!(
-        first_slot == start[rows.start] as usize
-            && states.len() == (start[rows.end] - start[rows.start]) as usize,
-        "the states of the rows' slots"
-    );
     let kernel = PairKernel::<L, true, ENERGY> {
         law,
         vx: &p.vx[..n],
@@ -825,7 +819,10 @@ fn pair_kernel<L: PairLaw, const COUNT: bool, const ENERGY: bool>(
     assert!(reach <= n && reach - offset <= kernel.fx.len() && reach - offset <= kernel.fy.len());
     assert!(!COUNT || reach - offset <= kernel.contacts.len());
     let slots = list.start()[rows.start] as usize..list.start()[rows.end] as usize;
-    assert!(slots.start == kernel.first_slot && slots.len() == kernel.states.len());
+    assert!(
+        slots.start == kernel.first_slot && slots.len() == kernel.states.len(),
+        "the states of the rows' slots"
+    );
     pairs::visit_pairs(p, list, rows, 0.0, &mut kernel);
     kernel.energy
 }

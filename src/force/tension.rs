@@ -918,28 +918,17 @@ mod tests {
             assert!((fx + gx).abs() < 1e-5 * scale, "{i}: {fx} vs {}", -gx);
             assert!((fy + gy).abs() < 1e-5 * scale, "{i}: {fy} vs {}", -gy);
             // Each side's pull is its share of the filament's tension.
-            let left = force_towards(
-                &ClampPlacement {
-                    sides: [1.0, 0.0],
-                    ..clamp
-                },
-                p.x[i],
-                p.y[i],
-                p.tension[i],
-                (p.clamp_left_x[i], p.clamp_left_y[i]),
-                (p.clamp_right_x[i], p.clamp_right_y[i]),
-            );
-            let right = force_towards(
-                &ClampPlacement {
-                    sides: [0.0, 1.0],
-                    ..clamp
-                },
-                p.x[i],
-                p.y[i],
-                p.tension[i],
-                (p.clamp_left_x[i], p.clamp_left_y[i]),
-                (p.clamp_right_x[i], p.clamp_right_y[i]),
-            );
+            let pull = |sides| {
+                force_towards(
+                    &ClampPlacement { sides, ..clamp },
+                    p.x[i],
+                    p.y[i],
+                    p.tension[i],
+                    (p.clamp_left_x[i], p.clamp_left_y[i]),
+                    (p.clamp_right_x[i], p.clamp_right_y[i]),
+                )
+            };
+            let (left, right) = (pull([1.0, 0.0]), pull([0.0, 1.0]));
             assert!((fx - (1.7 * left.0 + 0.3 * right.0)).abs() < 1e-12 * scale);
             assert!((fy - (1.7 * left.1 + 0.3 * right.1)).abs() < 1e-12 * scale);
         }

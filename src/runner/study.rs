@@ -538,19 +538,8 @@ impl Study {
                 failures,
             }));
         };
-        let table = if ensemble {
-            csvfiles::ensemble_csv(Some(&sweep.key), &ensembles)
-        } else {
-            let rows: Vec<(String, Vec<HeightResult>)> = groups
-                .iter()
-                .zip(&finished)
-                .filter_map(|(g, f)| f.first().map(|(_, r)| (g.value.clone(), r.clone())))
-                .collect();
-            csvfiles::sweep_csv(&sweep.key, &rows)
-        };
-        write_atomic(&self.out.join("sweep.csv"), table.as_bytes())
-            .map_err(|e| RunError::Runtime(format!("cannot write sweep.csv: {e}")))?;
-        let rows = if ensemble {
+        // Without an ensemble, each value's one run.
+        let rows: Vec<(String, Vec<HeightResult>)> = if ensemble {
             Vec::new()
         } else {
             groups
@@ -559,6 +548,13 @@ impl Study {
                 .filter_map(|(g, f)| f.into_iter().next().map(|(_, r)| (g.value.clone(), r)))
                 .collect()
         };
+        let table = if ensemble {
+            csvfiles::ensemble_csv(Some(&sweep.key), &ensembles)
+        } else {
+            csvfiles::sweep_csv(&sweep.key, &rows)
+        };
+        write_atomic(&self.out.join("sweep.csv"), table.as_bytes())
+            .map_err(|e| RunError::Runtime(format!("cannot write sweep.csv: {e}")))?;
         Ok(Outcome::Sweep(SweepOutcome {
             key: sweep.key,
             values: sweep.variants.len(),
