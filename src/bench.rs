@@ -247,14 +247,15 @@ pub fn final_model_study(particles: usize) -> Vec<(String, Vec<String>)> {
         "model.twist_per_m=0.6",
         "output.history=false",
     ];
-    let fire = "solver.method=fire";
+    // Auto: FIRE, as for the shipped cases (docs/model.md §6).
+    let auto = "solver.method=auto";
     let variants: [(&str, &[&str]); 5] = [
         (
             "z_c = 96.2 mm, L_e = 0",
             &[
                 "setup.clamp_distance_mm=96.2",
                 "model.extra_length_mm=0",
-                fire,
+                auto,
             ],
         ),
         (
@@ -262,7 +263,7 @@ pub fn final_model_study(particles: usize) -> Vec<(String, Vec<String>)> {
             &[
                 "setup.clamp_distance_mm=96.2",
                 "model.extra_length_mm=300",
-                fire,
+                auto,
             ],
         ),
         (
@@ -270,7 +271,7 @@ pub fn final_model_study(particles: usize) -> Vec<(String, Vec<String>)> {
             &[
                 "setup.clamp_distance_mm=35",
                 "model.extra_length_mm=0",
-                fire,
+                auto,
             ],
         ),
         (
@@ -278,7 +279,7 @@ pub fn final_model_study(particles: usize) -> Vec<(String, Vec<String>)> {
             &[
                 "setup.clamp_distance_mm=35",
                 "model.extra_length_mm=300",
-                fire,
+                auto,
             ],
         ),
         (

@@ -9,6 +9,7 @@ use crate::geometry::BarGeometry;
 use crate::math::{MM, Real, UM};
 use crate::numerics::NumericsInput;
 use crate::simulation::{Method, SimulationSpec, SolverSpec, TensionKind};
+use crate::solver::{Choice, Features, MethodRequest};
 use crate::tow::{RadiusMoments, SizeDistribution, TowMaterial};
 
 /// The built-in default case: the simplified model at z_c = 96.2 mm.
@@ -260,8 +261,8 @@ impl Default for Model {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Solver {
-    /// The relaxer.
-    pub method: Method,
+    /// The relaxer: "auto" picks it from the model (docs/model.md §6).
+    pub method: MethodRequest,
     /// Largest expected overlap as a fraction of the mean radius; sets the
     /// stiffness k (docs/model.md §5.3).
     pub max_overlap: Real,
@@ -310,7 +311,7 @@ pub struct Solver {
 impl Default for Solver {
     fn default() -> Self {
         Self {
-            method: Method::Fire,
+            method: MethodRequest::Auto,
             max_overlap: 0.005,
             stiffness_n_per_m: None,
             restitution: 0.5,
@@ -582,6 +583,32 @@ pub struct Sweep {
     pub key: String,
     /// One variant per value, in order.
     pub variants: Vec<Variant>,
+    /// Set where `solver.method = "auto"` would pick different relaxers
+    /// for different values and the whole sweep runs with damped dynamics
+    /// instead: why.
+    pub relaxer: Option<String>,
+}
+
+/// One relaxer for a whole sweep: where "auto" picks damped dynamics for
+/// some values and FIRE for others, every value gets damped dynamics, so
+/// that the swept key, not a change of relaxer, moves the spread
+/// (docs/model.md §6). Returns why, if it changed anything.
+fn one_relaxer(requested: MethodRequest, variants: &mut [Variant]) -> Option<String> {
+    if requested != MethodRequest::Auto {
+        return None;
+    }
+    let choices: Vec<Choice> = variants.iter().map(|v| v.case.solver_choice()).collect();
+    let damped = choices.iter().position(|c| c.method == Method::Damped)?;
+    if choices.iter().all(|c| c.method == Method::Damped) {
+        return None;
+    }
+    for v in variants.iter_mut() {
+        v.case.solver.method = MethodRequest::Damped;
+    }
+    Some(format!(
+        "solver.method = \"auto\" runs the whole sweep with damped dynamics: {} needs it ({})",
+        variants[damped].label, choices[damped].reason
+    ))
 }
 
 impl Case {
@@ -656,7 +683,12 @@ impl Case {
                 case,
             });
         }
-        Ok(Some(Sweep { key, variants }))
+        let relaxer = one_relaxer(self.solver.method, &mut variants);
+        Ok(Some(Sweep {
+            key,
+            variants,
+            relaxer,
+        }))
     }
 
     /// The case with the dotted key `key` set to `value` (as a sweep sets
@@ -1005,7 +1037,7 @@ impl Case {
         }
         if let Some(f) = v.fire_finish
             && f > 0.0
-            && v.method == Method::Damped
+            && self.solver_choice().method == Method::Damped
             && self.model.wall_friction > 0.0
         {
             return Err(invalid(
@@ -1443,6 +1475,19 @@ impl Case {
         }
     }
 
+    /// The relaxer this case runs with and why (`solver.method`, docs/model.md §6).
+    pub fn solver_choice(&self) -> Choice {
+        crate::solver::choice::choose(
+            self.solver.method,
+            &Features {
+                cohesion: self.model.cohesion,
+                wall_friction: self.model.wall_friction,
+                polydisperse: self.distribution() != SizeDistribution::Monodisperse,
+                particles: self.model.particles,
+            },
+        )
+    }
+
     /// The size distribution, relative to the mean radius.
     pub fn distribution(&self) -> SizeDistribution {
         let t = &self.tow;
@@ -1499,7 +1544,7 @@ impl Case {
             cohesion: self.model.cohesion,
             wall_friction: self.model.wall_friction,
             solver: SolverSpec {
-                method: v.method,
+                choice: self.solver_choice(),
                 numerics: NumericsInput {
                     max_overlap: v.max_overlap,
                     stiffness: v.stiffness_n_per_m,
@@ -1610,6 +1655,46 @@ mod tests {
     }
 
     #[test]
+    fn auto_picks_the_relaxer_from_the_model_and_one_for_a_whole_sweep() {
+        let choice = |sets: &[&str]| {
+            let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+            Case::default_case(&sets).unwrap().spec().solver.choice
+        };
+        let plain = choice(&[]);
+        assert_eq!(plain.requested, MethodRequest::Auto);
+        assert_eq!(plain.method, Method::Fire);
+        assert_eq!(choice(&["model.cohesion=4"]).method, Method::Damped);
+        assert_eq!(choice(&["model.wall_friction=0.1"]).method, Method::Damped);
+        let forced = choice(&["model.cohesion=4", "solver.method=fire"]);
+        assert_eq!(forced.method, Method::Fire);
+        assert!(forced.warning.unwrap().contains("model.cohesion = 4"));
+
+        // A cohesion sweep from 0 runs every value with damped dynamics.
+        let c = Case::default_case(&["sweep={\"model.cohesion\"=[0,1]}".into()]).unwrap();
+        let sweep = c.sweep().unwrap().unwrap();
+        assert!(sweep.relaxer.unwrap().contains("model.cohesion=1"));
+        for v in &sweep.variants {
+            assert_eq!(
+                v.case.spec().solver.choice.method,
+                Method::Damped,
+                "{}",
+                v.label
+            );
+        }
+        // Nothing to unify: FIRE throughout, or an explicit method.
+        let c = Case::default_case(&["sweep={\"model.particles\"=[60,80]}".into()]).unwrap();
+        assert_eq!(c.sweep().unwrap().unwrap().relaxer, None);
+        let c = Case::default_case(&[
+            "sweep={\"model.cohesion\"=[0,1]}".into(),
+            "solver.method=fire".into(),
+        ])
+        .unwrap();
+        let sweep = c.sweep().unwrap().unwrap();
+        assert_eq!(sweep.relaxer, None);
+        assert_eq!(sweep.variants[0].case.solver_choice().method, Method::Fire);
+    }
+
+    #[test]
     fn set_overrides_any_key() {
         let c = Case::default_case(&[
             "model.particles=1000".into(),
@@ -1621,7 +1706,7 @@ mod tests {
         .unwrap();
         assert_eq!(c.model.particles, 1000);
         assert_eq!(c.setup.heights_mm, vec![5.0, 10.0]);
-        assert_eq!(c.solver.method, Method::Fire);
+        assert_eq!(c.solver.method, MethodRequest::Fire);
         assert_eq!(c.name, "my run");
     }
 

@@ -55,8 +55,8 @@ pub enum TensionKind {
 /// Solver settings in SI / dimensionless form.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SolverSpec {
-    /// The relaxer.
-    pub method: Method,
+    /// The relaxer and why it was picked.
+    pub choice: crate::solver::Choice,
     /// Stiffness, damping and time step inputs (docs/model.md §5).
     pub numerics: NumericsInput,
     /// Virtual damping b as a fraction of the critical damping of the lateral tension mode.
@@ -580,7 +580,7 @@ impl Simulation {
             window: s.energy_window,
             max_steps: s.max_steps,
         };
-        let relaxer = match s.method {
+        let relaxer = match s.choice.method {
             Method::Damped if fire_finish > 0.0 => Relaxer::DampedThenFire {
                 damped: damped(fire_finish),
                 // From a near-equilibrium: one stage at the real stiffness.

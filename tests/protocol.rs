@@ -245,3 +245,44 @@ fn bad_cycles_are_refused_naming_the_key() {
         assert!(err.contains(key), "{set}: {err}");
     }
 }
+
+/// The trap `solver.method = "auto"` closes (docs/model.md §6): the final
+/// model (high stiffness, here at 200 particles) with s = 4 spreads 70–95 %
+/// of the same case without cohesion at h = 10 mm under the default
+/// relaxer (the thesis's sized tow is 75–79 %; measured 91 %), where FIRE
+/// glues it at about half (measured 51 %).
+#[test]
+fn auto_spreads_a_cohesive_final_model_like_the_sized_tow() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("cases");
+    let spread = |sets: &[&str]| {
+        let mut all: Vec<String> = [
+            "model.particles=200",
+            "model.extra_length_mm=0",
+            "setup.heights_mm=[5,10]",
+            "output.history=false",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+        all.extend(sets.iter().map(|s| s.to_string()));
+        let mut case =
+            towspread::case::Case::from_file(&root.join("table4_3_final_zc96.toml"), &all).unwrap();
+        case.sweep = None;
+        let mut sim = Simulation::new(case.spec()).unwrap();
+        let run = sim.run().unwrap();
+        assert!(run.iter().all(|r| r.converged), "{sets:?} converged");
+        (run[1].spread_mm, case.solver_choice().method)
+    };
+    use towspread::simulation::Method;
+    let (desized, relaxer) = spread(&[]);
+    assert_eq!(relaxer, Method::Fire);
+    let (sized, relaxer) = spread(&["model.cohesion=4"]);
+    assert_eq!(relaxer, Method::Damped);
+    let ratio = sized / desized;
+    assert!(
+        (0.70..=0.95).contains(&ratio),
+        "auto: {sized} / {desized} = {ratio}"
+    );
+    let (glued, _) = spread(&["model.cohesion=4", "solver.method=fire"]);
+    assert!(glued / desized < 0.7, "FIRE: {glued} / {desized}");
+}

@@ -74,13 +74,15 @@ fn a_wide_bidisperse_tow_spreads_more_than_a_monodisperse_one() {
 
 #[test]
 fn cohesion_lowers_the_spread_and_zero_cohesion_changes_nothing() {
-    let h = "setup.heights_mm=[20]";
-    let none = spreads(&[h]);
-    assert_eq!(none, spreads(&[h, "model.cohesion=0"]));
-    let some = spreads(&[h, "model.cohesion=0.5"]);
-    let more = spreads(&[h, "model.cohesion=2"]);
-    assert_more(&none, &some, 0.03, "s = 0 > s = 0.5");
-    assert_more(&some, &more, 0.10, "s = 0.5 > s = 2");
+    // One relaxer for every s: damped dynamics, which "auto" picks for a
+    // cohesive tow (measured: 2.679, 2.597 and 1.890 mm for s = 0, 1, 4).
+    let (h, damped) = ("setup.heights_mm=[20]", "solver.method=damped");
+    let none = spreads(&[h, damped]);
+    assert_eq!(none, spreads(&[h, damped, "model.cohesion=0"]));
+    let some = spreads(&[h, damped, "model.cohesion=1"]);
+    let more = spreads(&[h, damped, "model.cohesion=4"]);
+    assert_more(&none, &some, 0.015, "s = 0 > s = 1");
+    assert_more(&some, &more, 0.15, "s = 1 > s = 4");
 }
 
 #[test]

@@ -42,12 +42,27 @@ pub struct Show {
     pub progress: bool,
 }
 
+/// A warning on standard error, once per message in this process (the
+/// members of an ensemble share their relaxer's warning).
+fn warn_once(message: &str) {
+    static SAID: std::sync::Mutex<Vec<String>> = std::sync::Mutex::new(Vec::new());
+    let mut said = SAID.lock().unwrap_or_else(|e| e.into_inner());
+    if !said.iter().any(|m| m == message) {
+        eprintln!("warning: {message}");
+        said.push(message.to_owned());
+    }
+}
+
 /// The terminal for a study: the sweep's header line, one [`Terminal`]
 /// per run.
 pub struct StudyTerminal(pub Show);
 
 impl StudyObserver for StudyTerminal {
     fn ensemble_started(&self, case: &Case, parallel: usize) {
+        let choice = case.solver_choice();
+        if let Some(w) = &choice.warning {
+            warn_once(w);
+        }
         if !self.0.quiet {
             let seeds = case.ensemble_seeds();
             println!(
@@ -59,6 +74,7 @@ impl StudyObserver for StudyTerminal {
                 case.member_jitter(),
                 parallel.min(seeds.len())
             );
+            println!("relaxer: {}", choice.reason);
         }
     }
 
@@ -71,6 +87,9 @@ impl StudyObserver for StudyTerminal {
                 sweep.variants.len(),
                 parallel
             );
+            if let Some(r) = &sweep.relaxer {
+                println!("relaxer: {r}");
+            }
         }
     }
 
@@ -237,6 +256,7 @@ impl Observer for Terminal {
                 "towspread: {} ({} particles, solver {})",
                 case.name, case.model.particles, protocol.solver
             );
+            println!("relaxer: {}", protocol.choice.reason);
             println!(
                 "stiffness {:.4e} N/m, time step {:.4e} s, restitution {:.3}; output in {}",
                 protocol.numerics.stiffness,
@@ -244,6 +264,9 @@ impl Observer for Terminal {
                 protocol.numerics.restitution,
                 run.out.display()
             );
+        }
+        if let Some(w) = &protocol.choice.warning {
+            warn_once(w);
         }
         self.started = Instant::now();
         if let Some(done) = run.resumed

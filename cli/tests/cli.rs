@@ -27,20 +27,67 @@ fn write_case(dir: &Path, name: &str, text: &str) -> PathBuf {
     p
 }
 
-#[test]
-fn a_run_writes_summary_spread_and_particles() {
-    let tmp = tempfile::tempdir().unwrap();
-    let case = write_case(tmp.path(), "good.toml", GOOD);
-    let out = tmp.path().join("res");
-    let o = towspread(
+/// `towspread run CASE --out OUT`, from `dir`.
+fn run_case(dir: &Path, case: &Path, out: &Path) -> std::process::Output {
+    towspread(
         &[
             "run",
             case.to_str().unwrap(),
             "--out",
             out.to_str().unwrap(),
         ],
-        tmp.path(),
+        dir,
+    )
+}
+
+/// `solver.method = "auto"` names its pick and reason on the terminal and
+/// in summary.json; an explicit FIRE with cohesion runs, with a warning.
+#[test]
+fn auto_names_its_relaxer_and_an_explicit_fire_with_cohesion_is_warned_about() {
+    let tmp = tempfile::tempdir().unwrap();
+    let run = |method: &str, name: &str| {
+        let text = GOOD
+            .replace("method = \"fire\"", &format!("method = \"{method}\""))
+            .replace("particles = 60", "particles = 60\ncohesion = 1")
+            .replace("heights_mm = [5, 10]", "heights_mm = [5]");
+        let case = write_case(tmp.path(), &format!("{name}.toml"), &text);
+        let out = tmp.path().join(name);
+        let o = run_case(tmp.path(), &case, &out);
+        let (stdout, stderr) = (
+            String::from_utf8_lossy(&o.stdout).into_owned(),
+            String::from_utf8_lossy(&o.stderr).into_owned(),
+        );
+        assert!(o.status.success(), "{stdout}\n{stderr}");
+        let summary: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap())
+                .unwrap();
+        (stdout, stderr, summary["protocol"]["choice"].clone())
+    };
+    let (stdout, stderr, choice) = run("auto", "auto");
+    assert!(
+        stdout.contains("relaxer: auto: damped dynamics, since model.cohesion = 1"),
+        "{stdout}"
     );
+    assert!(!stderr.contains("warning"), "{stderr}");
+    assert_eq!(choice["requested"], "auto");
+    assert_eq!(choice["method"], "damped");
+    assert!(choice.get("warning").is_none(), "{choice}");
+
+    let (_, stderr, choice) = run("fire", "fire");
+    assert!(
+        stderr.contains("warning: solver.method = \"fire\" with model.cohesion = 1"),
+        "{stderr}"
+    );
+    assert_eq!(choice["method"], "fire");
+    assert!(choice["warning"].as_str().unwrap().contains("\"auto\""));
+}
+
+#[test]
+fn a_run_writes_summary_spread_and_particles() {
+    let tmp = tempfile::tempdir().unwrap();
+    let case = write_case(tmp.path(), "good.toml", GOOD);
+    let out = tmp.path().join("res");
+    let o = run_case(tmp.path(), &case, &out);
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert!(
         o.status.success(),

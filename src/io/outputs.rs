@@ -408,7 +408,7 @@ pub fn ensemble_outputs(
     if !(case.output.plots && formats.any()) {
         return Ok(written);
     }
-    let method = toml::Value::try_from(case.solver.method)
+    let method = toml::Value::try_from(case.solver_choice().method)
         .ok()
         .and_then(|v| v.as_str().map(str::to_owned))
         .unwrap_or_default();

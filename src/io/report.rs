@@ -477,6 +477,13 @@ pub fn render(dir: &Path, summary: &Value) -> std::io::Result<String> {
         esc(protocol["solver"].as_str().unwrap_or("?")),
         num(&protocol["settle_height_mm"], 2)
     );
+    let choice = &protocol["choice"];
+    if let Some(reason) = choice["reason"].as_str() {
+        let _ = writeln!(h, "<p>Relaxer: {}.</p>", esc(reason));
+    }
+    if let Some(warning) = choice["warning"].as_str() {
+        let _ = writeln!(h, "<p class=\"warn\">Warning: {}.</p>", esc(warning));
+    }
     let settled = &summary["settled"];
     if settled.is_object() {
         let _ = writeln!(

@@ -12,8 +12,11 @@ use crate::tow::{RadiusMoments, SizeDistribution};
 /// The `protocol` section of `summary.json`: how the run was made.
 #[derive(Clone, Debug, Serialize)]
 pub struct Protocol {
-    /// "damped" or "fire".
+    /// "damped", "fire" or "damped_then_fire".
     pub solver: &'static str,
+    /// What `solver.method` asked for, what was used and why
+    /// (docs/model.md §6).
+    pub choice: crate::solver::Choice,
     /// The relaxer's parameters (time steps, tolerances).
     pub parameters: Relaxer,
     /// Stiffness, damping, time step, restitution.
@@ -75,6 +78,7 @@ impl Protocol {
         let spec = &sim.spec;
         Self {
             solver: sim.relaxer().name(),
+            choice: spec.solver.choice.clone(),
             parameters: sim.relaxer().clone(),
             numerics: sim.numerics.clone(),
             particle_radius_um: spec.material.particle_radius(spec.particles) * 1e6,

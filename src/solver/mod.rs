@@ -3,12 +3,14 @@
 //! divergence guard and the history they record, and know a model only
 //! through the [`Model`] trait.
 
+pub mod choice;
 pub mod damped;
 pub mod fire;
 pub mod model;
 
 use crate::math::Real;
 
+pub use choice::{Choice, Features, MethodRequest};
 pub use damped::DampedDynamics;
 pub use fire::Fire;
 pub use model::{Dofs, Finish, MechanicalEnergy, Model};

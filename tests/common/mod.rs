@@ -10,6 +10,8 @@ pub fn small_case(extra: &[&str]) -> Case {
         "setup.heights_mm=[10]".into(),
         "output.history=false".into(),
         "solver.force_tolerance=1e-4".into(),
+        // The engine's tests pin FIRE; "auto" has tests of its own.
+        "solver.method=fire".into(),
     ];
     sets.extend(extra.iter().map(|s| s.to_string()));
     Case::default_case(&sets).unwrap()

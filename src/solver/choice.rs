@@ -1,0 +1,207 @@
+//! `solver.method = "auto"`: which relaxer a run uses, picked once from the
+//! model's features (docs/model.md §6), with the reason shown to the
+//! user, and a warning where an explicit choice is known to mislead.
+
+use serde::{Deserialize, Serialize};
+
+use crate::math::Real;
+use crate::simulation::Method;
+
+/// `solver.method` as a case asks for it.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MethodRequest {
+    /// Picked from the model's features by [`choose`].
+    #[default]
+    Auto,
+    /// Damped dynamics, whatever the model.
+    Damped,
+    /// FIRE, whatever the model.
+    Fire,
+}
+
+/// What of a model decides its relaxer.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Features {
+    /// Cohesion factor s (docs/model.md §4.9).
+    pub cohesion: Real,
+    /// The thesis's bar friction μ (docs/model.md §4.8).
+    pub wall_friction: Real,
+    /// Radii drawn from a distribution (not all equal).
+    pub polydisperse: bool,
+    /// Particles in the cross-section.
+    pub particles: usize,
+}
+
+/// The relaxer a run uses and why.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Choice {
+    /// What the case asked for.
+    pub requested: MethodRequest,
+    /// The relaxer used.
+    pub method: Method,
+    /// Why, in a sentence a user can check (docs/validation.md).
+    pub reason: String,
+    /// Set where the case's explicit method is known to stop the tow in a
+    /// state the thesis's damped protocol does not reach.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub warning: Option<String>,
+}
+
+/// Why FIRE must not relax a model, if it must not: cohesion glues the
+/// tow where FIRE first lets the glue hold, bar friction stops FIRE on its
+/// uphill limit (docs/validation.md, cohesion and bar-friction sections).
+fn fire_misleads(f: &Features) -> Option<String> {
+    if f.cohesion > 0.0 {
+        Some(format!(
+            "model.cohesion = {}: FIRE glues a cohesive tow far narrower than damped \
+             dynamics (the sized final model at h = 10 mm: 0.955 against 1.647 mm)",
+            f.cohesion
+        ))
+    } else if f.wall_friction > 0.0 {
+        Some(format!(
+            "model.wall_friction = {}: FIRE stops on its uphill limit with the \
+             thesis's bar friction, barely spread",
+            f.wall_friction
+        ))
+    } else {
+        None
+    }
+}
+
+/// The relaxer for a model (docs/model.md §6): damped dynamics where
+/// FIRE misleads (cohesion, bar friction), else FIRE, the cheaper one by
+/// 10–30 times, whose frictionless states damped dynamics keeps.
+pub fn choose(requested: MethodRequest, f: &Features) -> Choice {
+    let misleads = fire_misleads(f);
+    let finish =
+        if crate::solver::damped::fire_finish_by_default(f.particles, f.wall_friction) > 0.0 {
+            format!(
+                ", finished by FIRE from {} particles (solver.fire_finish)",
+                crate::solver::damped::FIRE_FINISH_AUTO_PARTICLES
+            )
+        } else {
+            String::new()
+        };
+    let (method, reason, warning) = match requested {
+        MethodRequest::Auto => match misleads {
+            Some(why) => (
+                Method::Damped,
+                format!("auto: damped dynamics{finish}, since {why}"),
+                None,
+            ),
+            None => (
+                Method::Fire,
+                format!(
+                    "auto: FIRE, since without cohesion or friction it reaches a static \
+                     equilibrium 10–30 times faster than damped dynamics{}; damped \
+                     dynamics stops in other, wider metastable states (docs/validation.md, \
+                     protocols)",
+                    if crate::models::tow2d::coarse::gain_by_default(
+                        f.particles,
+                        f.polydisperse,
+                        f.cohesion,
+                        f.wall_friction,
+                    ) > 0.0
+                    {
+                        " (with its coarse lateral preconditioner)"
+                    } else {
+                        ""
+                    }
+                ),
+                None,
+            ),
+        },
+        MethodRequest::Damped => (
+            Method::Damped,
+            format!("solver.method = \"damped\"{finish}"),
+            None,
+        ),
+        MethodRequest::Fire => (
+            Method::Fire,
+            "solver.method = \"fire\"".to_owned(),
+            misleads.map(|why| {
+                format!(
+                    "solver.method = \"fire\" with {why}; \"auto\" (the default) uses damped dynamics here"
+                )
+            }),
+        ),
+    };
+    Choice {
+        requested,
+        method,
+        reason,
+        warning,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn features(cohesion: Real, wall_friction: Real) -> Features {
+        Features {
+            cohesion,
+            wall_friction,
+            polydisperse: false,
+            particles: 500,
+        }
+    }
+
+    #[test]
+    fn auto_picks_damped_dynamics_where_fire_misleads_and_fire_elsewhere() {
+        let auto = |c, w| choose(MethodRequest::Auto, &features(c, w));
+        assert_eq!(auto(0.0, 0.0).method, Method::Fire);
+        assert_eq!(auto(4.0, 0.0).method, Method::Damped);
+        assert_eq!(auto(0.0, 0.1).method, Method::Damped);
+        assert_eq!(auto(1.0, 0.1).method, Method::Damped);
+        assert!(auto(4.0, 0.0).reason.contains("model.cohesion = 4"));
+        assert!(auto(0.0, 0.1).reason.contains("model.wall_friction = 0.1"));
+        for (c, w) in [(0.0, 0.0), (4.0, 0.0), (0.0, 0.1)] {
+            assert_eq!(auto(c, w).warning, None);
+        }
+    }
+
+    #[test]
+    fn an_explicit_method_is_kept_and_fire_is_warned_about_where_it_misleads() {
+        let with = |m, c, w| choose(m, &features(c, w));
+        assert_eq!(
+            with(MethodRequest::Fire, 4.0, 0.0).method,
+            Method::Fire,
+            "an explicit choice is the user's"
+        );
+        let warning = with(MethodRequest::Fire, 4.0, 0.0).warning.unwrap();
+        assert!(warning.contains("model.cohesion = 4"), "{warning}");
+        assert!(with(MethodRequest::Fire, 0.0, 0.2).warning.is_some());
+        assert_eq!(with(MethodRequest::Fire, 0.0, 0.0).warning, None);
+        assert_eq!(with(MethodRequest::Damped, 0.0, 0.0).method, Method::Damped);
+        assert_eq!(with(MethodRequest::Damped, 4.0, 0.1).warning, None);
+    }
+
+    #[test]
+    fn the_reason_names_the_fire_finish_from_its_particle_count() {
+        let big = Features {
+            particles: 3000,
+            ..features(4.0, 0.0)
+        };
+        assert!(
+            choose(MethodRequest::Auto, &big)
+                .reason
+                .contains("finished by FIRE")
+        );
+        assert!(
+            !choose(MethodRequest::Auto, &features(4.0, 0.0))
+                .reason
+                .contains("finished by FIRE")
+        );
+        let rubbed = Features {
+            particles: 3000,
+            ..features(0.0, 0.1)
+        };
+        assert!(
+            !choose(MethodRequest::Auto, &rubbed)
+                .reason
+                .contains("finished by FIRE")
+        );
+    }
+}
