@@ -71,7 +71,7 @@ fn fire_misleads(f: &Features) -> Option<String> {
 
 /// The relaxer for a model (docs/model.md §6): damped dynamics where
 /// FIRE misleads (cohesion, bar friction), else FIRE, the cheaper one by
-/// 10–30 times, whose frictionless states damped dynamics keeps.
+/// 10–30 times (docs/validation.md).
 pub fn choose(requested: MethodRequest, f: &Features) -> Choice {
     let misleads = fire_misleads(f);
     let finish =
