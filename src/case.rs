@@ -1484,6 +1484,8 @@ impl Case {
                 wall_friction: self.model.wall_friction,
                 polydisperse: self.distribution() != SizeDistribution::Monodisperse,
                 particles: self.model.particles,
+                fire_finish: self.solver.fire_finish,
+                coarse_gain: self.solver.fire_coarse_gain,
             },
         )
     }

@@ -568,10 +568,22 @@ impl Simulation {
             load = load.max(expected_contact_force(normal_load, width, mean_radius));
         }
         let numerics = Numerics::new(&spec.solver.numerics, mean_radius, &particles.mass, load);
+        // The relaxer's choice again, now that the particles are known (an
+        // initial state sets their count and radii).
+        spec.solver.choice = crate::solver::choice::choose(
+            spec.solver.choice.requested,
+            &crate::solver::Features {
+                cohesion: spec.cohesion,
+                wall_friction: spec.wall_friction,
+                // Polydisperse: any two radii differ.
+                polydisperse: particles.radius.iter().any(|&a| a != particles.radius[0]),
+                particles: spec.particles,
+                fire_finish: spec.solver.fire_finish,
+                coarse_gain: spec.solver.fire_coarse_gain,
+            },
+        );
         let s = &spec.solver;
-        let fire_finish = s.fire_finish.unwrap_or_else(|| {
-            crate::solver::damped::fire_finish_by_default(spec.particles, spec.wall_friction)
-        });
+        let fire_finish = s.choice.fire_finish;
         // Damped dynamics stops at its energy rule, or hands over to FIRE
         // at the looser `fire_finish`.
         let damped = |energy_tolerance| DampedDynamics {
@@ -600,15 +612,7 @@ impl Simulation {
                         spec.particles,
                     )
                 }),
-                coarse_gain: s.fire_coarse_gain.unwrap_or_else(|| {
-                    crate::models::tow2d::coarse::gain_by_default(
-                        spec.particles,
-                        // Polydisperse: any two radii differ.
-                        particles.radius.iter().any(|&a| a != particles.radius[0]),
-                        spec.cohesion,
-                        spec.wall_friction,
-                    )
-                }),
+                coarse_gain: s.choice.coarse_gain,
                 ..Fire::with_defaults(
                     numerics.time_step,
                     s.fire_max_time_step,

@@ -31,6 +31,10 @@ pub struct Features {
     pub polydisperse: bool,
     /// Particles in the cross-section.
     pub particles: usize,
+    /// `solver.fire_finish` when the case sets it.
+    pub fire_finish: Option<Real>,
+    /// `solver.fire_coarse_gain` when the case sets it.
+    pub coarse_gain: Option<Real>,
 }
 
 /// The relaxer a run uses and why.
@@ -42,6 +46,12 @@ pub struct Choice {
     pub method: Method,
     /// Why, in a sentence a user can check (docs/validation.md).
     pub reason: String,
+    /// The energy ratio at which damped dynamics hands over to FIRE
+    /// (0: off), resolved from the case or its default.
+    pub fire_finish: Real,
+    /// The gain of FIRE's coarse lateral preconditioner (0: off), resolved
+    /// from the case or its default.
+    pub coarse_gain: Real,
     /// Set where the case's explicit method is known to stop the tow in a
     /// state the thesis's damped protocol does not reach.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -74,15 +84,36 @@ fn fire_misleads(f: &Features) -> Option<String> {
 /// 10–30 times (docs/validation.md).
 pub fn choose(requested: MethodRequest, f: &Features) -> Choice {
     let misleads = fire_misleads(f);
-    let finish =
-        if crate::solver::damped::fire_finish_by_default(f.particles, f.wall_friction) > 0.0 {
-            format!(
-                ", finished by FIRE from {} particles (solver.fire_finish)",
-                crate::solver::damped::FIRE_FINISH_AUTO_PARTICLES
-            )
-        } else {
-            String::new()
-        };
+    let fire_finish = f.fire_finish.unwrap_or_else(|| {
+        crate::solver::damped::fire_finish_by_default(f.particles, f.wall_friction)
+    });
+    let coarse_gain = f.coarse_gain.unwrap_or_else(|| {
+        crate::models::tow2d::coarse::gain_by_default(
+            f.particles,
+            f.polydisperse,
+            f.cohesion,
+            f.wall_friction,
+        )
+    });
+    let finish = if fire_finish > 0.0 {
+        format!(
+            ", finished by FIRE below an energy ratio of {fire_finish:e} (solver.fire_finish{})",
+            match f.fire_finish {
+                Some(_) => String::new(),
+                None => format!(
+                    ", the default from {} particles",
+                    crate::solver::damped::FIRE_FINISH_AUTO_PARTICLES
+                ),
+            }
+        )
+    } else {
+        String::new()
+    };
+    let coarse = if coarse_gain > 0.0 {
+        format!(" (with its coarse lateral preconditioner, gain {coarse_gain})")
+    } else {
+        String::new()
+    };
     let (method, reason, warning) = match requested {
         MethodRequest::Auto => match misleads {
             Some(why) => (
@@ -93,21 +124,10 @@ pub fn choose(requested: MethodRequest, f: &Features) -> Choice {
             None => (
                 Method::Fire,
                 format!(
-                    "auto: FIRE, since without cohesion or friction it reaches a static \
-                     equilibrium 10–30 times faster than damped dynamics{}; damped \
+                    "auto: FIRE{coarse}, since without cohesion or friction it reaches a \
+                     static equilibrium 10–30 times faster than damped dynamics; damped \
                      dynamics stops in other, wider metastable states (docs/validation.md, \
-                     protocols)",
-                    if crate::models::tow2d::coarse::gain_by_default(
-                        f.particles,
-                        f.polydisperse,
-                        f.cohesion,
-                        f.wall_friction,
-                    ) > 0.0
-                    {
-                        " (with its coarse lateral preconditioner)"
-                    } else {
-                        ""
-                    }
+                     protocols)"
                 ),
                 None,
             ),
@@ -119,7 +139,7 @@ pub fn choose(requested: MethodRequest, f: &Features) -> Choice {
         ),
         MethodRequest::Fire => (
             Method::Fire,
-            "solver.method = \"fire\"".to_owned(),
+            format!("solver.method = \"fire\"{coarse}"),
             misleads.map(|why| {
                 format!(
                     "solver.method = \"fire\" with {why}; \"auto\" (the default) uses damped dynamics here"
@@ -131,6 +151,8 @@ pub fn choose(requested: MethodRequest, f: &Features) -> Choice {
         requested,
         method,
         reason,
+        fire_finish,
+        coarse_gain,
         warning,
     }
 }
@@ -145,6 +167,8 @@ mod tests {
             wall_friction,
             polydisperse: false,
             particles: 500,
+            fire_finish: None,
+            coarse_gain: None,
         }
     }
 
@@ -179,29 +203,64 @@ mod tests {
     }
 
     #[test]
-    fn the_reason_names_the_fire_finish_from_its_particle_count() {
+    fn the_reason_names_the_fire_finish_from_its_particle_count_or_the_case() {
+        let finished = |f: Features| {
+            let c = choose(MethodRequest::Auto, &f);
+            assert_eq!(c.reason.contains("finished by FIRE"), c.fire_finish > 0.0);
+            c.fire_finish
+        };
         let big = Features {
             particles: 3000,
             ..features(4.0, 0.0)
         };
-        assert!(
-            choose(MethodRequest::Auto, &big)
-                .reason
-                .contains("finished by FIRE")
-        );
-        assert!(
-            !choose(MethodRequest::Auto, &features(4.0, 0.0))
-                .reason
-                .contains("finished by FIRE")
-        );
+        assert_eq!(finished(big), 1e-3);
+        assert_eq!(finished(features(4.0, 0.0)), 0.0);
         let rubbed = Features {
             particles: 3000,
             ..features(0.0, 0.1)
         };
+        assert_eq!(finished(rubbed), 0.0);
+        // An explicit solver.fire_finish wins both ways, and the reason says so.
+        assert_eq!(
+            finished(Features {
+                fire_finish: Some(0.0),
+                ..big
+            }),
+            0.0
+        );
+        let asked = Features {
+            fire_finish: Some(1e-2),
+            ..features(4.0, 0.0)
+        };
+        assert_eq!(finished(asked), 1e-2);
+        let reason = choose(MethodRequest::Damped, &asked).reason;
         assert!(
-            !choose(MethodRequest::Auto, &rubbed)
-                .reason
-                .contains("finished by FIRE")
+            reason.contains("1e-2") && !reason.contains("default"),
+            "{reason}"
+        );
+    }
+
+    #[test]
+    fn the_reason_names_the_coarse_preconditioner_only_where_fire_uses_it() {
+        let fire = |f: Features| choose(MethodRequest::Auto, &f);
+        let big = Features {
+            particles: 3000,
+            ..features(0.0, 0.0)
+        };
+        let on = fire(big);
+        assert!(
+            on.coarse_gain > 0.0 && on.reason.contains("coarse"),
+            "{}",
+            on.reason
+        );
+        let off = fire(Features {
+            coarse_gain: Some(0.0),
+            ..big
+        });
+        assert!(
+            off.coarse_gain == 0.0 && !off.reason.contains("coarse"),
+            "{}",
+            off.reason
         );
     }
 }
