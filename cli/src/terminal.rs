@@ -217,6 +217,9 @@ pub fn print_ensemble(e: &EnsembleOutcome, quiet: bool, out: &std::path::Path) {
     if e.heights.iter().any(|h| h.converged < h.members) {
         println!("* converged / finished members");
     }
+    if let Some(c) = &e.comparison {
+        print_comparison(c);
+    }
     if e.failures.is_empty() && !quiet {
         println!(
             "results in {} (ensemble.csv, summary.json and one folder per seed)",
@@ -368,19 +371,42 @@ impl Observer for Terminal {
 
 /// The deviation table on the terminal.
 pub fn print_comparison(c: &Comparison) {
+    // An ensemble's rows carry its seeds' sd.
+    let ensemble = c.rows.iter().any(|r| r.model_sd_mm.is_some());
     println!("measured ({}):", c.source);
-    println!("    h mm  measured mm     sd mm   model mm  model-meas mm  deviation  matched");
+    if ensemble {
+        println!(
+            "    h mm  measured mm     sd mm  model mean mm  model sd mm  model-meas mm  deviation  in model sd  matched"
+        );
+    } else {
+        println!("    h mm  measured mm     sd mm   model mm  model-meas mm  deviation  matched");
+    }
     let opt = |v: Option<f64>, d: usize| v.map_or("-".to_string(), |v| format!("{v:.d$}"));
     for r in &c.rows {
+        let model = if ensemble {
+            format!("{:>14} {:>12}", opt(r.model_mm, 4), opt(r.model_sd_mm, 4))
+        } else {
+            format!("{:>10}", opt(r.model_mm, 4))
+        };
+        let in_sd = if ensemble {
+            format!(
+                " {:>12}",
+                r.deviation_in_model_sd
+                    .map_or("-".to_string(), |z| format!("{z:+.1}"))
+            )
+        } else {
+            String::new()
+        };
         println!(
-            "{:>8.2} {:>12.4} {:>9} {:>10} {:>14} {:>10}  {:?}{}",
+            "{:>8.2} {:>12.4} {:>9} {} {:>14} {:>10}{}  {:?}{}",
             r.h_mm,
             r.measured_mm,
             opt(r.sd_mm, 3),
-            opt(r.model_mm, 4),
+            model,
             opt(r.deviation_mm, 4),
             r.deviation_percent
                 .map_or("-".to_string(), |p| format!("{p:+.2}%")),
+            in_sd,
             r.matched,
             r.label
                 .as_deref()

@@ -570,6 +570,71 @@ fn an_ensemble_from_the_command_line() {
     assert!(!run.root.join("bad").exists());
 }
 
+/// An ensemble compared with measurements: its mean and seed sd against
+/// each measured point (terminal, `summary.json`, picture, report), the
+/// same numbers again from `report DIR --measurements` on the folder.
+#[test]
+fn an_ensemble_is_compared_with_measurements_by_its_mean() {
+    let (run, stdout) = run_case(
+        CASE,
+        &["--seeds", "3", "--quiet", "--measurements", "measured.csv"],
+    );
+    assert!(stdout.contains("model mean mm  model sd mm"), "{stdout}");
+    let summary: serde_json::Value =
+        serde_json::from_str(&read(&run.out.join("summary.json"))).unwrap();
+    let m = &summary["measurements"];
+    let rows = m["rows"].as_array().unwrap();
+    assert_eq!(rows.len(), 3);
+    // h = 10 is a model height: the ensemble's mean and sd there.
+    let at10 = summary["heights"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|h| h["h_mm"] == 10.0)
+        .unwrap();
+    let (mean, sd) = (
+        at10["spread_mm"]["mean"].as_f64().unwrap(),
+        at10["spread_mm"]["sd"].as_f64().unwrap(),
+    );
+    assert_eq!(rows[0]["model_mm"].as_f64(), Some(mean));
+    assert_eq!(rows[0]["model_sd_mm"].as_f64(), Some(sd));
+    assert!((rows[0]["deviation_mm"].as_f64().unwrap() - (mean - 1.89)).abs() < 1e-12);
+    if sd > 1e-4 * mean {
+        let z = rows[0]["deviation_in_model_sd"].as_f64().unwrap();
+        assert!((z - (mean - 1.89) / sd).abs() < 1e-9);
+    }
+    // h = 7.5 is interpolated, h = 40 lies outside.
+    assert_eq!(rows[1]["matched"], "interpolated");
+    assert!(rows[1]["model_sd_mm"].as_f64().is_some());
+    assert_eq!(rows[2]["matched"], "outside_model_heights");
+    assert!(m["model_quantity"].as_str().unwrap().contains("mean"));
+    let svg = read(&run.out.join("spread_vs_h.svg"));
+    assert!(
+        svg.contains("measured (measured.csv)"),
+        "the picture draws them"
+    );
+    // The report from the folder: the same comparison, the table in the page.
+    std::fs::remove_file(run.out.join("spread_vs_h.svg")).unwrap();
+    let again = ok(&towspread(
+        &["report", "res", "--measurements", "measured.csv"],
+        &run.root,
+    ));
+    assert!(again.contains("model mean mm"), "{again}");
+    let after: serde_json::Value =
+        serde_json::from_str(&read(&run.out.join("summary.json"))).unwrap();
+    assert_eq!(
+        after["measurements"]["rows"],
+        summary["measurements"]["rows"]
+    );
+    let svg = read(&run.out.join("spread_vs_h.svg"));
+    assert!(svg.contains("measured (measured.csv)") && svg.contains("mean ± 1 sd of 3 seeds"));
+    let html = read(&run.out.join("report.html"));
+    assert!(
+        html.contains("model sd mm (seeds)") && html.contains("untwisted"),
+        "report"
+    );
+}
+
 /// `run --shard I/N` and `merge`: two shards of an ensemble joined give
 /// its table; a bad shard is refused with exit 2.
 #[test]

@@ -190,6 +190,16 @@ pub struct Deviation {
     pub deviation_percent: Option<f64>,
     /// |model − measured| ≤ sd (None when sd is unknown or not compared).
     pub within_sd: Option<bool>,
+    /// An ensemble's standard deviation over its seeds at h, mm (matched
+    /// as the spread is; absent for a single run).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub model_sd_mm: Option<f64>,
+    /// (model − measured) / the ensemble's sd: how many seed standard
+    /// deviations the measurement lies from the ensemble mean (absent for
+    /// a single run, or an sd under 0.01 % of the mean: members in one
+    /// state).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub deviation_in_model_sd: Option<f64>,
 }
 
 /// The comparison of a run with measurements.
@@ -211,30 +221,65 @@ pub struct Comparison {
 
 /// Compare measurements with model spreads `(h_mm, spread_mm)` (any order).
 pub fn compare(model: &[(f64, f64)], measured: &[Measurement], source: &str) -> Comparison {
-    let mut m: Vec<(f64, f64)> = model
+    let rows: Vec<(f64, f64, Option<f64>)> = model.iter().map(|&(h, w)| (h, w, None)).collect();
+    compare_rows(
+        &rows,
+        measured,
+        source,
+        "spread_mm (w = max(x + a) − min(x − a))",
+    )
+}
+
+/// Compare measurements with an ensemble's mean spreads and their seed
+/// standard deviations `(h_mm, mean_mm, sd_mm)` (any order): each row also
+/// gives the ensemble's sd at h and the deviation in units of it.
+pub fn compare_ensemble(
+    model: &[(f64, f64, f64)],
+    measured: &[Measurement],
+    source: &str,
+) -> Comparison {
+    let rows: Vec<(f64, f64, Option<f64>)> =
+        model.iter().map(|&(h, w, sd)| (h, w, Some(sd))).collect();
+    compare_rows(
+        &rows,
+        measured,
+        source,
+        "the ensemble's mean spread_mm (w = max(x + a) − min(x − a)) over its seeds",
+    )
+}
+
+fn compare_rows(
+    model: &[(f64, f64, Option<f64>)],
+    measured: &[Measurement],
+    source: &str,
+    model_quantity: &'static str,
+) -> Comparison {
+    let mut m: Vec<(f64, f64, Option<f64>)> = model
         .iter()
         .copied()
-        .filter(|(h, w)| h.is_finite() && w.is_finite())
+        .filter(|(h, w, _)| h.is_finite() && w.is_finite())
         .collect();
     m.sort_by(|a, b| a.0.total_cmp(&b.0));
     let same = |a: f64, b: f64| (a - b).abs() <= 1e-9 * a.abs().max(b.abs()).max(1.0);
     let rows: Vec<Deviation> = measured
         .iter()
         .map(|x| {
-            let (matched, model_mm) =
-                if let Some(&(_, w)) = m.iter().find(|(h, _)| same(*h, x.h_mm)) {
-                    (Matched::Exact, Some(w))
+            let (matched, model_mm, model_sd_mm) =
+                if let Some(&(_, w, sd)) = m.iter().find(|(h, _, _)| same(*h, x.h_mm)) {
+                    (Matched::Exact, Some(w), sd)
                 } else if let Some(k) = m
                     .windows(2)
                     .position(|p| p[0].0 < x.h_mm && x.h_mm < p[1].0)
                 {
-                    let ((h0, w0), (h1, w1)) = (m[k], m[k + 1]);
+                    let ((h0, w0, s0), (h1, w1, s1)) = (m[k], m[k + 1]);
+                    let t = (x.h_mm - h0) / (h1 - h0);
                     (
                         Matched::Interpolated,
-                        Some(w0 + (w1 - w0) * (x.h_mm - h0) / (h1 - h0)),
+                        Some(w0 + (w1 - w0) * t),
+                        s0.zip(s1).map(|(s0, s1)| s0 + (s1 - s0) * t),
                     )
                 } else {
-                    (Matched::OutsideModelHeights, None)
+                    (Matched::OutsideModelHeights, None, None)
                 };
             let deviation_mm = model_mm.map(|w| w - x.spread_mm);
             Deviation {
@@ -250,13 +295,20 @@ pub fn compare(model: &[(f64, f64)], measured: &[Measurement], source: &str) -> 
                     (Some(d), Some(sd)) => Some(d.abs() <= sd),
                     _ => None,
                 },
+                model_sd_mm,
+                // Members in one state (an sd under 0.01 % of the mean,
+                // round-off) give no ratio.
+                deviation_in_model_sd: match (deviation_mm, model_sd_mm, model_mm) {
+                    (Some(d), Some(sd), Some(w)) if sd > 1e-4 * w.abs() => Some(d / sd),
+                    _ => None,
+                },
             }
         })
         .collect();
     let compared: Vec<f64> = rows.iter().filter_map(|r| r.deviation_percent).collect();
     Comparison {
         source: source.into(),
-        model_quantity: "spread_mm (w = max(x + a) − min(x − a))",
+        model_quantity,
         mean_absolute_percent_error: if compared.is_empty() {
             None
         } else {
@@ -349,5 +401,47 @@ mod tests {
         assert!((c.mean_absolute_percent_error.unwrap() - 7.804233).abs() < 1e-5);
         let none = compare(&model, &measured[2..], "m.csv");
         assert_eq!(none.mean_absolute_percent_error, None);
+    }
+
+    #[test]
+    fn an_ensemble_is_compared_by_its_mean_and_its_seed_scatter() {
+        let model = [(10.0, 1.70, 0.02), (20.0, 2.10, 0.06), (5.0, 1.35, 1e-6)];
+        let measured = parse(
+            "h_mm,spread_mm,sd_mm,label\n10,1.89,0.05,a\n15,1.80,,b\n5,1.30,,c\n40,3.0,,d\n",
+            "m.csv",
+        )
+        .unwrap();
+        let c = compare_ensemble(&model, &measured, "m.csv");
+        assert!(c.model_quantity.contains("mean"));
+        // h = 10: −0.19 mm is 9.5 seed sds below.
+        let r = &c.rows[0];
+        assert_eq!(r.model_sd_mm, Some(0.02));
+        assert!((r.deviation_in_model_sd.unwrap() + 9.5).abs() < 1e-9);
+        assert_eq!(r.within_sd, Some(false));
+        // h = 15: mean 1.90 and sd 0.04 interpolated; +0.10 mm is 2.5 sds.
+        let r = &c.rows[1];
+        assert!((r.model_sd_mm.unwrap() - 0.04).abs() < 1e-12);
+        assert!((r.deviation_in_model_sd.unwrap() - 2.5).abs() < 1e-9);
+        // A zero sd (or one of round-off, members in one state) gives no
+        // ratio; outside the heights gives nothing.
+        assert_eq!(c.rows[2].model_sd_mm, Some(1e-6));
+        assert_eq!(c.rows[2].deviation_in_model_sd, None);
+        assert_eq!(
+            (c.rows[3].model_sd_mm, c.rows[3].deviation_in_model_sd),
+            (None, None)
+        );
+        // The means compare as a single run's spreads do.
+        let single = compare(&model.map(|(h, w, _)| (h, w)), &measured, "m.csv");
+        for (e, s) in c.rows.iter().zip(&single.rows) {
+            assert_eq!(
+                (e.model_mm, e.deviation_percent),
+                (s.model_mm, s.deviation_percent)
+            );
+            assert_eq!((s.model_sd_mm, s.deviation_in_model_sd), (None, None));
+        }
+        assert_eq!(
+            c.mean_absolute_percent_error,
+            single.mean_absolute_percent_error
+        );
     }
 }

@@ -355,20 +355,8 @@ pub fn run_outputs(
                 run.solver, run.particles
             ),
             area_mm2: run.area_mm2,
-            measured: measured
-                .map(|(m, _)| {
-                    m.iter()
-                        .map(|m| MeasuredPoint {
-                            h_mm: m.h_mm,
-                            spread_mm: m.spread_mm,
-                            sd_mm: m.sd_mm.unwrap_or(f64::NAN),
-                        })
-                        .collect()
-                })
-                .unwrap_or_default(),
-            measured_label: measured
-                .map(|(_, src)| format!("measured ({src}), ± 1 sd"))
-                .unwrap_or_default(),
+            measured: measured_points(measured),
+            measured_label: measured_label(measured),
             title: format!("Spread versus height: {}", run.case_name),
         };
         picture(out, SPREAD, &plot, run.formats, &mut written)?;
@@ -394,45 +382,108 @@ pub fn run_outputs(
     Ok(written)
 }
 
+/// The measured points of a spread picture.
+fn measured_points(measured: Option<(&[Measurement], &str)>) -> Vec<MeasuredPoint> {
+    measured
+        .map(|(m, _)| {
+            m.iter()
+                .map(|m| MeasuredPoint {
+                    h_mm: m.h_mm,
+                    spread_mm: m.spread_mm,
+                    sd_mm: m.sd_mm.unwrap_or(f64::NAN),
+                })
+                .collect()
+        })
+        .unwrap_or_default()
+}
+
+/// The legend of the measured points.
+fn measured_label(measured: Option<(&[Measurement], &str)>) -> String {
+    measured
+        .map(|(_, src)| format!("measured ({src}), ± 1 sd"))
+        .unwrap_or_default()
+}
+
+/// What an ensemble's picture says of its case (from the case being run,
+/// or read back from a member's `summary.json`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct EnsembleInfo {
+    /// The case's name.
+    pub case_name: String,
+    /// The relaxer that ran.
+    pub solver: String,
+    /// Number of particles N.
+    pub particles: usize,
+    /// Tow cross-section A for Wilson, mm².
+    pub area_mm2: f64,
+    /// Which picture formats are written.
+    pub formats: Formats,
+    /// Whether pictures are drawn.
+    pub plots: bool,
+}
+
+impl EnsembleInfo {
+    /// From the case being run.
+    pub fn from_case(case: &crate::case::Case) -> Self {
+        Self {
+            case_name: case.name.clone(),
+            solver: toml::Value::try_from(case.solver_choice().method)
+                .ok()
+                .and_then(|v| v.as_str().map(str::to_owned))
+                .unwrap_or_default(),
+            particles: case.model.particles,
+            area_mm2: case.tow.cross_section_mm2,
+            formats: case.output.formats(),
+            plots: case.output.plots,
+        }
+    }
+
+    /// From a member's run information.
+    pub fn of_member(run: &RunInfo) -> Self {
+        Self {
+            case_name: run.case_name.clone(),
+            solver: run.solver.clone(),
+            particles: run.particles,
+            area_mm2: run.area_mm2,
+            formats: run.formats,
+            plots: run.plots,
+        }
+    }
+}
+
 /// An ensemble's spread-versus-h picture in its folder `out`: the
-/// members' mean with ± 1 sd error bars, every member's spread as a faint
-/// point, Wilson's curve.
+/// members' mean with ± 1 sd error bars, every member's spread
+/// `(h_mm, spread_mm)` as a faint point, Wilson's curve and the
+/// measurements given.
 pub fn ensemble_outputs(
     out: &Path,
-    case: &crate::case::Case,
+    info: &EnsembleInfo,
     heights: &[crate::ensemble::HeightStatistics],
-    members: &[&[crate::simulation::HeightResult]],
+    members: usize,
+    member_points: &[(f64, f64)],
+    measured: Option<(&[Measurement], &str)>,
 ) -> Result<Vec<PathBuf>, OutputError> {
     let mut written = Vec::new();
-    let formats = case.output.formats();
-    if !(case.output.plots && formats.any()) {
+    if !(info.plots && info.formats.any()) {
         return Ok(written);
     }
-    let method = toml::Value::try_from(case.solver_choice().method)
-        .ok()
-        .and_then(|v| v.as_str().map(str::to_owned))
-        .unwrap_or_default();
     let plot = SpreadPlot {
         model: heights
             .iter()
             .map(|h| (h.h_mm, h.spread_mm.mean, h.spread95_mm.mean))
             .collect(),
         model_sd: heights.iter().map(|h| h.spread_mm.sd).collect(),
-        members: members
-            .iter()
-            .flat_map(|m| m.iter().map(|r| (r.h_mm, r.spread_mm)))
-            .collect(),
+        members: member_points.to_vec(),
         model_label: format!(
-            "model: DEM, {method} solver, {} particles, mean ± 1 sd of {} seeds",
-            case.model.particles,
-            members.len()
+            "model: DEM, {} solver, {} particles, mean ± 1 sd of {members} seeds",
+            info.solver, info.particles
         ),
-        area_mm2: case.tow.cross_section_mm2,
-        measured: Vec::new(),
-        measured_label: String::new(),
-        title: format!("Spread versus height: {} (ensemble)", case.name),
+        area_mm2: info.area_mm2,
+        measured: measured_points(measured),
+        measured_label: measured_label(measured),
+        title: format!("Spread versus height: {} (ensemble)", info.case_name),
     };
-    picture(out, SPREAD, &plot, formats, &mut written)?;
+    picture(out, SPREAD, &plot, info.formats, &mut written)?;
     Ok(written)
 }
 

@@ -312,67 +312,7 @@ pub fn render(dir: &Path, summary: &Value) -> std::io::Result<String> {
         h.push_str(&embed(f)?);
     }
 
-    // Measurements.
-    h.push_str("<h2 id=\"measurements\">Comparison with measurements</h2>\n");
-    let m = &summary["measurements"];
-    if m.is_object() {
-        let _ = writeln!(
-            h,
-            "<p>Measurements: <code>{}</code>. Deviation = model − measured; % of the measured value. Matching: {}.</p>",
-            esc(m["source"].as_str().unwrap_or("")),
-            esc(m["matching"].as_str().unwrap_or(""))
-        );
-        let rows: Vec<Vec<String>> = m["rows"]
-            .as_array()
-            .into_iter()
-            .flatten()
-            .map(|r| {
-                vec![
-                    num(&r["h_mm"], 2),
-                    num(&r["measured_mm"], 3),
-                    num(&r["sd_mm"], 3),
-                    num(&r["label"], 0),
-                    num(&r["matched"], 0).replace('_', " "),
-                    num(&r["model_mm"], 4),
-                    num(&r["deviation_mm"], 4),
-                    match r["deviation_percent"].as_f64() {
-                        Some(p) => format!("{p:+.2} %"),
-                        None => "–".into(),
-                    },
-                    num(&r["within_sd"], 0),
-                ]
-            })
-            .collect();
-        table(
-            &mut h,
-            &[
-                "h mm",
-                "measured mm",
-                "sd mm",
-                "label",
-                "matched",
-                "model mm",
-                "model − measured mm",
-                "deviation",
-                "within 1 sd",
-            ],
-            &rows,
-        );
-        match m["mean_absolute_percent_error"].as_f64() {
-            Some(e) => {
-                let _ = writeln!(
-                    h,
-                    "<p>Mean absolute percentage error over {} compared point(s): <b>{e:.2} %</b>.</p>",
-                    num(&m["compared"], 0)
-                );
-            }
-            None => h.push_str(
-                "<p>No measured height lies within the model's heights: nothing compared.</p>\n",
-            ),
-        }
-    } else {
-        h.push_str("<p class=\"note\">No measurements were given (<code>towspread run … --measurements FILE.csv</code> or <code>towspread report DIR --measurements FILE.csv</code>).</p>\n");
-    }
+    measurements_section(&mut h, &summary["measurements"]);
 
     // Per height.
     h.push_str("<h2 id=\"heights\">Heights</h2>\n");
@@ -525,6 +465,92 @@ pub fn render(dir: &Path, summary: &Value) -> std::io::Result<String> {
     Ok(h)
 }
 
+/// The comparison with measurements (`summary.json`'s `measurements`, a
+/// run's or an ensemble's: the latter with the seeds' sd per height).
+fn measurements_section(h: &mut String, m: &Value) {
+    h.push_str("<h2 id=\"measurements\">Comparison with measurements</h2>\n");
+    if !m.is_object() {
+        h.push_str("<p class=\"note\">No measurements were given (<code>towspread run … --measurements FILE.csv</code> or <code>towspread report DIR --measurements FILE.csv</code>).</p>\n");
+        return;
+    }
+    let ensemble = m["rows"]
+        .as_array()
+        .into_iter()
+        .flatten()
+        .any(|r| r.get("model_sd_mm").is_some());
+    let _ = writeln!(
+        h,
+        "<p>Measurements: <code>{}</code>. Model: {}. Deviation = model − measured; % of the measured value. Matching: {}.</p>",
+        esc(m["source"].as_str().unwrap_or("")),
+        esc(m["model_quantity"].as_str().unwrap_or("spread_mm")),
+        esc(m["matching"].as_str().unwrap_or(""))
+    );
+    let rows: Vec<Vec<String>> = m["rows"]
+        .as_array()
+        .into_iter()
+        .flatten()
+        .map(|r| {
+            let mut row = vec![
+                num(&r["h_mm"], 2),
+                num(&r["measured_mm"], 3),
+                num(&r["sd_mm"], 3),
+                num(&r["label"], 0),
+                num(&r["matched"], 0).replace('_', " "),
+                num(&r["model_mm"], 4),
+            ];
+            if ensemble {
+                row.push(num(&r["model_sd_mm"], 4));
+            }
+            row.push(num(&r["deviation_mm"], 4));
+            row.push(match r["deviation_percent"].as_f64() {
+                Some(p) => format!("{p:+.2} %"),
+                None => "–".into(),
+            });
+            if ensemble {
+                row.push(match r["deviation_in_model_sd"].as_f64() {
+                    Some(z) => format!("{z:+.1}"),
+                    None => "–".into(),
+                });
+            }
+            row.push(num(&r["within_sd"], 0));
+            row
+        })
+        .collect();
+    let mut head = vec![
+        "h mm",
+        "measured mm",
+        "sd mm",
+        "label",
+        "matched",
+        if ensemble {
+            "model mean mm"
+        } else {
+            "model mm"
+        },
+    ];
+    if ensemble {
+        head.push("model sd mm (seeds)");
+    }
+    head.extend(["model − measured mm", "deviation"]);
+    if ensemble {
+        head.push("deviation / model sd");
+    }
+    head.push("within 1 sd");
+    table(h, &head, &rows);
+    match m["mean_absolute_percent_error"].as_f64() {
+        Some(e) => {
+            let _ = writeln!(
+                h,
+                "<p>Mean absolute percentage error over {} compared point(s): <b>{e:.2} %</b>.</p>",
+                num(&m["compared"], 0)
+            );
+        }
+        None => h.push_str(
+            "<p>No measured height lies within the model's heights: nothing compared.</p>\n",
+        ),
+    }
+}
+
 /// The report of an ensemble's folder (its `summary.json` has an
 /// `ensemble`): the statistics per height, the spread-versus-h picture
 /// with its error bars and members, and a link to each member's folder
@@ -589,10 +615,11 @@ pub fn render_ensemble(dir: &Path, summary: &Value) -> std::io::Result<String> {
         dir,
         SPREAD,
         SPREAD.into(),
-        "Spread w versus height h: the members' mean with ± 1 sd, every member as a faint point, and Wilson's curve.".into(),
+        "Spread w versus height h: the members' mean with ± 1 sd, every member as a faint point, Wilson's curve and the measurements given.".into(),
     ) {
         h.push_str(&embed(&f)?);
     }
+    measurements_section(&mut h, &summary["measurements"]);
     h.push_str("<h2 id=\"members\">Members</h2>\n<ul>\n");
     for seed in &seeds {
         let folder = format!("seed={}", num(seed, 0));

@@ -30,18 +30,7 @@ pub fn rewrite_report(dir: &Path, measurements: Option<&Path>) -> Result<Rewritt
     let mut summary: serde_json::Value = serde_json::from_str(&text)
         .map_err(|e| RunError::Input(format!("{}: not a towspread summary: {e}", sp.display())))?;
     if summary.get("ensemble").is_some() {
-        if measurements.is_some() {
-            return Err(RunError::Input(format!(
-                "{}: an ensemble's report compares no measurements yet; give them to a member's folder ({}/seed=<s>)",
-                dir.display(),
-                dir.display()
-            )));
-        }
-        let report = report::write_report(dir).map_err(RunError::Runtime)?;
-        return Ok(Rewritten {
-            report,
-            comparison: None,
-        });
+        return rewrite_ensemble_report(dir, summary, measurements);
     }
     let measured = measurements
         .map(measurements::read)
@@ -89,6 +78,73 @@ pub fn rewrite_report(dir: &Path, measurements: Option<&Path>) -> Result<Rewritt
         &run,
         points.as_ref().map(|(m, s)| (m.as_slice(), s.as_str())),
     )?;
+    let report = report::write_report(dir).map_err(RunError::Runtime)?;
+    Ok(Rewritten { report, comparison })
+}
+
+/// [`rewrite_report`] of an ensemble's folder: its means compared with
+/// `measurements` when given (with the seeds' sd; into `summary.json`),
+/// its picture redrawn from its members' `summary.json`, `report.html`.
+fn rewrite_ensemble_report(
+    dir: &Path,
+    mut summary: serde_json::Value,
+    measurements: Option<&Path>,
+) -> Result<Rewritten, RunError> {
+    let sp = dir.join("summary.json");
+    let bad = |e: String| RunError::Input(format!("{}: {e}", sp.display()));
+    let heights: Vec<crate::ensemble::HeightStatistics> =
+        serde_json::from_value(summary["heights"].clone())
+            .map_err(|e| bad(format!("its heights cannot be read: {e}")))?;
+    let mut comparison = None;
+    let points = match measurements {
+        Some(p) => {
+            let m = super::Measured::read(p)?;
+            let c = super::study::ensemble_comparison(&heights, &m);
+            summary["measurements"] = serde_json::to_value(&c).expect("comparison serialises");
+            comparison = Some(c);
+            let mut text = serde_json::to_string_pretty(&summary).expect("summary serialises");
+            text.push('\n');
+            write_atomic(&sp, text.as_bytes()).map_err(|e| RunError::write(&sp, e))?;
+            Some((m.points, outputs::source_name(p)))
+        }
+        None => outputs::measurements_from_summary(&summary),
+    };
+    // The members that finished, from their own summaries.
+    let mut info = None;
+    let mut member_points = Vec::new();
+    let finished: Vec<String> = summary["ensemble"]["finished"]
+        .as_array()
+        .into_iter()
+        .flatten()
+        .filter_map(|v| v.as_str().map(str::to_owned))
+        .collect();
+    for seed in &finished {
+        let msp = dir.join(format!("seed={seed}")).join("summary.json");
+        let text = std::fs::read_to_string(&msp)
+            .map_err(|e| RunError::Input(format!("cannot read {}: {e}", msp.display())))?;
+        let member: serde_json::Value = serde_json::from_str(&text).map_err(|e| {
+            RunError::Input(format!("{}: not a towspread summary: {e}", msp.display()))
+        })?;
+        if info.is_none() {
+            let run = RunInfo::from_summary(&member)
+                .map_err(|e| RunError::Input(format!("{}: {e}", msp.display())))?;
+            info = Some(outputs::EnsembleInfo::of_member(&run));
+        }
+        for r in member["results"].as_array().into_iter().flatten() {
+            let h = HeightInfo::from_json(r).map_err(RunError::Input)?;
+            member_points.push((h.h_mm, h.spread_mm));
+        }
+    }
+    if let Some(info) = &info {
+        outputs::ensemble_outputs(
+            dir,
+            info,
+            &heights,
+            finished.len(),
+            &member_points,
+            points.as_ref().map(|(m, s)| (m.as_slice(), s.as_str())),
+        )?;
+    }
     let report = report::write_report(dir).map_err(RunError::Runtime)?;
     Ok(Rewritten { report, comparison })
 }

@@ -9,6 +9,7 @@ use rayon::prelude::*;
 use crate::case::{Case, Sweep, Variant};
 use crate::ensemble::{self, HeightStatistics};
 use crate::io::checkpoint::Checkpoint;
+use crate::io::measurements::Comparison;
 use crate::io::{csvfiles, write_atomic};
 use crate::simulation::{HeightResult, InitialState};
 use crate::solver::StopFlag;
@@ -126,6 +127,8 @@ pub struct EnsembleOutcome {
     pub runs: usize,
     /// The statistics per height over the finished members.
     pub heights: Vec<HeightStatistics>,
+    /// The means compared with the measurements given.
+    pub comparison: Option<Comparison>,
     /// "seed=<s>: why" of each member that failed.
     pub failures: Vec<String>,
 }
@@ -145,6 +148,16 @@ fn failed(failures: &[String], runs: usize) -> Option<RunError> {
             failures.join("\n  ")
         ))
     })
+}
+
+/// The comparison of an ensemble's mean spreads (with their seed
+/// scatter) with measurements.
+pub fn ensemble_comparison(heights: &[HeightStatistics], m: &Measured) -> Comparison {
+    let model: Vec<(f64, f64, f64)> = heights
+        .iter()
+        .map(|h| (h.h_mm, h.spread_mm.mean, h.spread_mm.sd))
+        .collect();
+    crate::io::measurements::compare_ensemble(&model, &m.points, &m.path.display().to_string())
 }
 
 /// A case or its sweep, to run into `out`.
@@ -508,14 +521,18 @@ impl Study {
                 failures,
             }));
         }
+        // Each ensemble's comparison with the measurements (in its folder's
+        // summary.json; the outcome carries a lone ensemble's).
+        let mut comparisons = Vec::new();
         let ensembles = if ensemble {
             let mut rows = Vec::new();
             for (group, members) in groups.iter().zip(&finished) {
                 if members.is_empty() {
                     continue;
                 }
-                let heights = self.write_ensemble(group, members)?;
+                let (heights, comparison) = self.write_ensemble(group, members)?;
                 rows.push((group.value.clone(), heights));
+                comparisons.push(comparison);
             }
             rows
         } else {
@@ -527,6 +544,7 @@ impl Study {
                 .next()
                 .map(|(_, h)| h)
                 .unwrap_or_default();
+            let comparison = comparisons.into_iter().next().flatten();
             return Ok(Outcome::Ensemble(EnsembleOutcome {
                 members: finished
                     .into_iter()
@@ -535,6 +553,7 @@ impl Study {
                     .collect(),
                 runs: units.len(),
                 heights,
+                comparison,
                 failures,
             }));
         };
@@ -571,7 +590,7 @@ impl Study {
         &self,
         group: &Variant,
         members: &[(Variant, Vec<HeightResult>)],
-    ) -> Result<Vec<HeightStatistics>, RunError> {
+    ) -> Result<(Vec<HeightStatistics>, Option<Comparison>), RunError> {
         let dir = self.out.join(&group.label);
         let results: Vec<&[HeightResult]> = members.iter().map(|(_, r)| r.as_slice()).collect();
         let heights = ensemble::statistics(&results);
@@ -583,9 +602,23 @@ impl Study {
         let csv = csvfiles::ensemble_csv(None, &[(String::new(), heights.clone())]);
         write_atomic(&dir.join("ensemble.csv"), csv.as_bytes())
             .map_err(|e| RunError::write(&dir.join("ensemble.csv"), e))?;
-        crate::io::outputs::ensemble_outputs(&dir, &group.case, &heights, &results)
-            .map_err(|e| RunError::Runtime(e.to_string()))?;
-        let summary = serde_json::json!({
+        let measured = self.outputs.measured.as_ref();
+        let comparison = measured.map(|m| ensemble_comparison(&heights, m));
+        let source = measured.map(|m| crate::io::outputs::source_name(&m.path));
+        let points: Vec<(f64, f64)> = results
+            .iter()
+            .flat_map(|r| r.iter().map(|r| (r.h_mm, r.spread_mm)))
+            .collect();
+        crate::io::outputs::ensemble_outputs(
+            &dir,
+            &crate::io::outputs::EnsembleInfo::from_case(&group.case),
+            &heights,
+            results.len(),
+            &points,
+            measured.map(|m| m.points.as_slice()).zip(source.as_deref()),
+        )
+        .map_err(|e| RunError::Runtime(e.to_string()))?;
+        let mut summary = serde_json::json!({
             "name": group.case.name,
             "ensemble": {
                 "seeds": seeds,
@@ -595,12 +628,15 @@ impl Study {
             "heights": heights,
             "complete": complete,
         });
+        if let Some(c) = &comparison {
+            summary["measurements"] = serde_json::to_value(c).map_err(RunError::runtime)?;
+        }
         let text = serde_json::to_string_pretty(&summary).map_err(RunError::runtime)? + "\n";
         write_atomic(&dir.join("summary.json"), text.as_bytes())
             .map_err(|e| RunError::write(&dir.join("summary.json"), e))?;
         if self.outputs.report || group.case.output.report {
             crate::io::report::write_report(&dir).map_err(RunError::Runtime)?;
         }
-        Ok(heights)
+        Ok((heights, comparison))
     }
 }
