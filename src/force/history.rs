@@ -43,10 +43,19 @@ impl ContactState for () {
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct PairHistory {
     stateless: ContactStore<()>,
+    /// The Cundall–Strack tangential stretch of each contact.
+    stretch: ContactStore<super::tangential::Stretch>,
     /// The store of the force loop's wiring test (a law that counts the
     /// evaluations each contact has been touching).
     #[cfg(test)]
     pub(crate) age: ContactStore<u32>,
+}
+
+impl PairHistory {
+    /// The store of the tangential stretches.
+    pub fn stretch_mut(&mut self) -> &mut ContactStore<super::tangential::Stretch> {
+        &mut self.stretch
+    }
 }
 
 /// A contact's age in force evaluations while touching (the wiring test's

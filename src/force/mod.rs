@@ -7,6 +7,7 @@ pub mod contacts;
 pub mod history;
 pub mod law;
 pub mod pairs;
+pub mod tangential;
 pub mod tension;
 pub mod wall;
 
