@@ -277,5 +277,21 @@ fn an_ensemble_reports_its_statistics_and_members() {
     assert!(again.report.is_file());
     let measured = tmp.path().join("m.csv");
     std::fs::write(&measured, "h_mm,spread_mm,sd_mm\n10,1.9,0.1\n").unwrap();
-    assert!(towspread::runner::rewrite_report(&out, Some(&measured)).is_err());
+    // The measurements compare with the ensemble's mean and its seed sd.
+    let compared = towspread::runner::rewrite_report(&out, Some(&measured)).unwrap();
+    let c = compared.comparison.expect("a comparison");
+    let h = e
+        .heights
+        .iter()
+        .find(|h| h.h_mm == 10.0)
+        .expect("h = 10 mm");
+    assert_eq!(c.rows[0].model_mm, Some(h.spread_mm.mean));
+    assert_eq!(c.rows[0].model_sd_mm, Some(h.spread_mm.sd));
+    let html = std::fs::read_to_string(out.join("report.html")).unwrap();
+    assert!(html.contains("Comparison with measurements") && html.contains("model sd mm"));
+    // A measurements file that cannot be read is refused, naming it.
+    let e = towspread::runner::rewrite_report(&out, Some(&tmp.path().join("none.csv")))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("none.csv"), "{e}");
 }
