@@ -155,6 +155,8 @@ def cell(r):
     if r is None:
         return "–"
     s = f"{float(r['spread_mean_mm']):.3f} ± {float(r['spread_sd_mm']):.3f}"
+    if int(r["members"]) < SEEDS:
+        s += f" ({r['members']} of {SEEDS} members)"
     if int(r["converged"]) < int(r["members"]):
         s += f" ({r['converged']}/{r['members']} conv.)"
     return s
