@@ -1,6 +1,5 @@
 #!/usr/bin/env python3
-"""How far the relaxer moves each shipped case (docs/validation.md,
-"Every shipped case under each relaxer").
+"""How far the relaxer moves each shipped case (docs/relaxers.md).
 
 Runs every distinct variant of the shipped cases (a sweep's values one by
 one; a value that repeats another case's variant is left out) as an ensemble of
