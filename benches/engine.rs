@@ -17,7 +17,7 @@ fn step(c: &mut Criterion) {
         group.throughput(Throughput::Elements(n as u64));
         group.bench_with_input(BenchmarkId::from_parameter(n), &n, |b, _| {
             b.iter(|| {
-                stepper.step(&mut TowModel::new(
+                stepper.step::<_, 2>(&mut TowModel::new(
                     &mut field,
                     &mut sim.particles,
                     &mut sim.list,

@@ -15,18 +15,36 @@ pub mod lammps;
 /// The case behind [`synthetic_pile`]: the default case at N particles
 /// (with enough filaments that any N is allowed).
 pub fn synthetic_case(n: usize) -> Case {
-    Case::default_case(&[
+    synthetic_case_with(n, &[])
+}
+
+/// [`synthetic_case`] with further `--set` overrides.
+pub fn synthetic_case_with(n: usize, sets: &[&str]) -> Case {
+    let mut all = vec![
         format!("model.particles={n}"),
         "tow.filaments=100000000".into(),
-    ])
-    .expect("bench case")
+    ];
+    all.extend(sets.iter().map(|s| s.to_string()));
+    Case::default_case(&all).expect("bench case")
 }
+
+/// The frictional bench pile's friction (docs/friction.md): Cundall–Strack
+/// μ = 0.2 between filaments and on the bar.
+pub const FRICTIONAL: [&str; 2] = ["model.friction=0.2", "model.bar_friction=0.2"];
 
 /// A synthetic pile on the bar: N particles of the default tow scaled to N,
 /// on a hexagonal slab about √(N/40) layers thick (≈ 2.4 mm wide for any N),
 /// ready for stepping at h = 10 mm.
 pub fn synthetic_pile(n: usize) -> (Simulation, crate::force::ForceField, DampedDynamics) {
-    let mut spec = synthetic_case(n).spec();
+    synthetic_pile_with(n, &[])
+}
+
+/// [`synthetic_pile`] of [`synthetic_case_with`]`(n, sets)`.
+pub fn synthetic_pile_with(
+    n: usize,
+    sets: &[&str],
+) -> (Simulation, crate::force::ForceField, DampedDynamics) {
+    let mut spec = synthetic_case_with(n, sets).spec();
     // Keep the real tow's radius scaling: a = a_f √(3000/N).
     spec.material.filament_radius *= (3000.0 / spec.material.filaments as Real).sqrt();
     let a = spec.material.particle_radius(n);
@@ -122,19 +140,34 @@ impl TeamProfile {
     }
 }
 
+/// One damped step of the pile: two degrees of freedom per disk, or three
+/// when the field turns the disks (friction).
+fn step_pile(stepper: &DampedDynamics, field: &mut crate::force::ForceField, sim: &mut Simulation) {
+    let turns = field.turns();
+    let mut tow = TowModel::new(field, &mut sim.particles, &mut sim.list);
+    if turns {
+        stepper.step::<_, 3>(&mut tow);
+    } else {
+        stepper.step::<_, 2>(&mut tow);
+    }
+}
+
 /// Step the synthetic pile `steps` times, `repeat` times over (one pile,
 /// one after the other); particle-steps per second of each.
 pub fn throughput(n: usize, steps: u64, repeat: usize) -> Throughput {
-    let (mut sim, mut field, stepper) = synthetic_pile(n);
+    throughput_with(n, steps, repeat, &[])
+}
+
+/// [`throughput`] of [`synthetic_pile_with`]`(n, sets)` (e.g. the
+/// frictional pile, [`FRICTIONAL`]).
+pub fn throughput_with(n: usize, steps: u64, repeat: usize, sets: &[&str]) -> Throughput {
+    let (mut sim, mut field, stepper) = synthetic_pile_with(n, sets);
     sim.list.rebuild(&mut sim.particles);
+    sim.particles.mark_positions();
     field.compute(&mut sim.particles, &sim.list);
     // Warm up (caches, first rebuilds).
     for _ in 0..(steps / 10).max(1) {
-        stepper.step(&mut TowModel::new(
-            &mut field,
-            &mut sim.particles,
-            &mut sim.list,
-        ));
+        step_pile(&stepper, &mut field, &mut sim);
     }
     let rebuilds = sim.list.rebuilds;
     let rebuild_time = sim.list.rebuild_time;
@@ -143,11 +176,7 @@ pub fn throughput(n: usize, steps: u64, repeat: usize) -> Throughput {
     for _ in 0..repeat.max(1) {
         let t = Instant::now();
         for _ in 0..steps {
-            stepper.step(&mut TowModel::new(
-                &mut field,
-                &mut sim.particles,
-                &mut sim.list,
-            ));
+            step_pile(&stepper, &mut field, &mut sim);
         }
         let s = t.elapsed().as_secs_f64();
         rates.push(n as Real * steps as Real / s);
@@ -160,11 +189,7 @@ pub fn throughput(n: usize, steps: u64, repeat: usize) -> Throughput {
         crate::team::clock(true);
         let t = Instant::now();
         for _ in 0..more {
-            stepper.step(&mut TowModel::new(
-                &mut field,
-                &mut sim.particles,
-                &mut sim.list,
-            ));
+            step_pile(&stepper, &mut field, &mut sim);
         }
         let seconds = t.elapsed().as_secs_f64();
         let timing = crate::team::clock(false);
@@ -387,6 +412,9 @@ pub struct BenchReport {
     pub vector_extensions: Vec<&'static str>,
     /// One throughput per pile size.
     pub throughput: Vec<Throughput>,
+    /// The same piles with friction ([`FRICTIONAL`]), each timed right
+    /// after its frictionless pile.
+    pub frictional: Vec<Throughput>,
     /// Time to equilibrium of the built-in cases.
     pub cases: Vec<CaseTiming>,
     /// The final-model study, when asked for.
@@ -437,6 +465,7 @@ pub fn run_with(
         threads,
         vector_extensions: vector_extensions(),
         throughput: Vec::new(),
+        frictional: Vec::new(),
         cases: Vec::new(),
         final_model_study: None,
     };
@@ -472,7 +501,16 @@ pub fn run_with(
                 println!("{}", team.line());
             }
         }
+        let f = throughput_with(n, steps, repeat, &FRICTIONAL);
+        if print {
+            println!(
+                "          with friction (Cundall–Strack μ = 0.2, turning disks): {:.2} M particle-steps/s, {:.2}x the frictionless step's cost",
+                f.particle_steps_per_second / 1e6,
+                t.particle_steps_per_second / f.particle_steps_per_second
+            );
+        }
         report.throughput.push(t);
+        report.frictional.push(f);
     }
     if cases {
         if print {

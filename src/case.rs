@@ -159,6 +159,17 @@ pub struct Model {
     pub cohesion: Real,
     /// Coulomb friction coefficient μ of the bar (§4.3.6).
     pub wall_friction: Real,
+    /// Cundall–Strack friction coefficient μ between filaments
+    /// (docs/friction.md).
+    pub friction: Real,
+    /// Cundall–Strack friction coefficient μ between filaments and the bar.
+    pub bar_friction: Real,
+    /// Rolling resistance coefficient μ_r of every contact.
+    pub rolling_friction: Real,
+    /// k_t/k_n of the tangential (and rolling) springs.
+    pub tangential_stiffness_ratio: Real,
+    /// γ_t/γ_n of the tangential (and rolling) dashpots.
+    pub tangential_damping_ratio: Real,
     /// Seed of every random draw.
     pub seed: u64,
     /// Random displacement of the initial bundle's disks, as a fraction
@@ -178,6 +189,10 @@ pub struct ProtocolKeys {
     pub amplitude: Real,
     /// Which side is pulled first in every cycle.
     pub first: Side,
+    /// The bar's speed along the tow's axis under the tow in every stage
+    /// after settling, mm/s (the sliding protocol, docs/friction.md; 0:
+    /// the static one).
+    pub slide_speed_mm_per_s: Real,
 }
 
 /// A side of the tow.
@@ -196,6 +211,7 @@ impl Default for ProtocolKeys {
             cycles: 0,
             amplitude: 0.5,
             first: Side::Left,
+            slide_speed_mm_per_s: 0.0,
         }
     }
 }
@@ -209,6 +225,12 @@ impl ProtocolKeys {
 
 /// Most tension cycles per height.
 pub const MAX_CYCLES: u32 = 100;
+
+/// The largest friction coefficient a case may set (μ, μ_r).
+pub const MAX_FRICTION: Real = 10.0;
+
+/// The fastest the bar may slide under the tow, mm/s.
+pub const MAX_SLIDE_SPEED_MM_PER_S: Real = 1e4;
 
 /// The initial bundle's jitter of an ensemble's members unless
 /// `model.bundle_jitter` says otherwise: enough that even a monodisperse
@@ -251,6 +273,11 @@ impl Default for Model {
             twist_deg: None,
             cohesion: 0.0,
             wall_friction: 0.0,
+            friction: 0.0,
+            bar_friction: 0.0,
+            rolling_friction: 0.0,
+            tangential_stiffness_ratio: crate::force::tangential::STIFFNESS_RATIO,
+            tangential_damping_ratio: crate::force::tangential::DAMPING_RATIO,
             seed: 1,
             bundle_jitter: None,
         }
@@ -861,6 +888,45 @@ impl Case {
         non_negative("model.extra_length_mm", m.extra_length_mm)?;
         non_negative("model.cohesion", m.cohesion)?;
         non_negative("model.wall_friction", m.wall_friction)?;
+        for (key, mu) in [
+            ("model.friction", m.friction),
+            ("model.bar_friction", m.bar_friction),
+            ("model.rolling_friction", m.rolling_friction),
+        ] {
+            if !(mu.is_finite() && (0.0..=MAX_FRICTION).contains(&mu)) {
+                return Err(invalid(
+                    key,
+                    mu,
+                    &format!("a friction coefficient in [0, {MAX_FRICTION}]"),
+                ));
+            }
+        }
+        if m.bar_friction > 0.0 && m.wall_friction > 0.0 {
+            return Err(invalid(
+                "model.bar_friction",
+                m.bar_friction,
+                &format!(
+                    "0 with the thesis's bar friction (model.wall_friction = {}): the bar has one friction law, set one of the two",
+                    m.wall_friction
+                ),
+            ));
+        }
+        fraction_open(
+            "model.tangential_stiffness_ratio",
+            m.tangential_stiffness_ratio,
+            0.0,
+            1.0,
+            "k_t/k_n in (0, 1]",
+        )?;
+        if !(m.tangential_damping_ratio.is_finite()
+            && (0.0..=1.0).contains(&m.tangential_damping_ratio))
+        {
+            return Err(invalid(
+                "model.tangential_damping_ratio",
+                m.tangential_damping_ratio,
+                "γ_t/γ_n in [0, 1]",
+            ));
+        }
         if let Some(j) = m.bundle_jitter
             && !(j.is_finite() && (0.0..=0.5).contains(&j))
         {
@@ -871,6 +937,24 @@ impl Case {
             ));
         }
         let p = &self.protocol;
+        if !(p.slide_speed_mm_per_s.is_finite()
+            && (0.0..=MAX_SLIDE_SPEED_MM_PER_S).contains(&p.slide_speed_mm_per_s))
+        {
+            return Err(invalid(
+                "protocol.slide_speed_mm_per_s",
+                p.slide_speed_mm_per_s,
+                &format!(
+                    "a speed of the bar under the tow in [0, {MAX_SLIDE_SPEED_MM_PER_S}] mm/s (0: static)"
+                ),
+            ));
+        }
+        if p.slide_speed_mm_per_s > 0.0 && m.wall_friction > 0.0 {
+            return Err(invalid(
+                "protocol.slide_speed_mm_per_s",
+                p.slide_speed_mm_per_s,
+                "0 with the thesis's bar friction (model.wall_friction): the sliding bar needs model.bar_friction (Cundall–Strack)",
+            ));
+        }
         if p.cycles > MAX_CYCLES {
             return Err(invalid(
                 "protocol.cycles",
@@ -1482,6 +1566,8 @@ impl Case {
             &Features {
                 cohesion: self.model.cohesion,
                 wall_friction: self.model.wall_friction,
+                friction: self.model.friction.max(self.model.bar_friction),
+                rolling_friction: self.model.rolling_friction,
                 polydisperse: self.distribution() != SizeDistribution::Monodisperse,
                 particles: self.model.particles,
                 fire_finish: self.solver.fire_finish,
@@ -1545,6 +1631,14 @@ impl Case {
             distribution: self.distribution(),
             cohesion: self.model.cohesion,
             wall_friction: self.model.wall_friction,
+            friction: crate::simulation::FrictionSpec {
+                filaments: self.model.friction,
+                bar: self.model.bar_friction,
+                rolling: self.model.rolling_friction,
+                stiffness_ratio: self.model.tangential_stiffness_ratio,
+                damping_ratio: self.model.tangential_damping_ratio,
+                slide_speed: self.protocol.slide_speed_mm_per_s * MM,
+            },
             solver: SolverSpec {
                 choice: self.solver_choice(),
                 numerics: NumericsInput {
@@ -1787,6 +1881,58 @@ mod tests {
             let e = Case::default_case(&[bad.into()]).unwrap_err().to_string();
             let key = bad.split('=').next().unwrap();
             assert!(e.contains(key), "{bad}: {e}");
+        }
+    }
+
+    /// The friction keys: each bad value is refused by its key with what
+    /// is allowed; the two bar laws and the sliding bar with the thesis's
+    /// law are refused together.
+    #[test]
+    fn friction_keys_are_checked() {
+        let c = Case::default_case(&[
+            "model.friction=0.2".into(),
+            "model.bar_friction=0.3".into(),
+            "protocol.slide_speed_mm_per_s=100".into(),
+        ])
+        .unwrap();
+        let f = c.spec().friction;
+        assert_eq!((f.filaments, f.bar, f.rolling), (0.2, 0.3, 0.0));
+        assert!((f.slide_speed - 0.1).abs() < 1e-15 && f.turns());
+        assert!((f.stiffness_ratio - 2.0 / 7.0).abs() < 1e-15 && f.damping_ratio == 0.5);
+        for (bad, allowed) in [
+            (
+                vec!["model.friction=-0.1"],
+                "a friction coefficient in [0, 10]",
+            ),
+            (
+                vec!["model.rolling_friction=nan"],
+                "a friction coefficient in [0, 10]",
+            ),
+            (
+                vec!["model.tangential_stiffness_ratio=0"],
+                "k_t/k_n in (0, 1]",
+            ),
+            (
+                vec!["model.tangential_damping_ratio=2"],
+                "γ_t/γ_n in [0, 1]",
+            ),
+            (
+                vec!["model.bar_friction=0.2", "model.wall_friction=0.1"],
+                "the bar has one friction law",
+            ),
+            (vec!["protocol.slide_speed_mm_per_s=-1"], "(0: static)"),
+            (
+                vec![
+                    "protocol.slide_speed_mm_per_s=10",
+                    "model.wall_friction=0.1",
+                ],
+                "needs model.bar_friction",
+            ),
+        ] {
+            let sets: Vec<String> = bad.iter().map(|s| s.to_string()).collect();
+            let e = Case::default_case(&sets).unwrap_err().to_string();
+            let key = bad[0].split('=').next().unwrap();
+            assert!(e.contains(key) && e.contains(allowed), "{bad:?}: {e}");
         }
     }
 

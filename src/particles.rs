@@ -41,6 +41,30 @@ pub struct Particles {
     pub clamp_right_x: Vec<Real>,
     /// Clamp offset y of the right end, m.
     pub clamp_right_y: Vec<Real>,
+    /// The rotational coordinate u = a θ / √2 of the disk's turn θ
+    /// (counter-clockwise), m: with it a disk's rotational inertia ½ m a²
+    /// becomes the mass m (½ m u̇² = ½ I θ̇²), so the turn is a third degree
+    /// of freedom beside x and y (docs/friction.md). Zero without friction.
+    pub turn: Vec<Real>,
+    /// u̇ = a ω / √2, m/s.
+    pub vturn: Vec<Real>,
+    /// The generalised force of u, √2 τ / a for the torque τ, N.
+    pub fturn: Vec<Real>,
+    /// x at the last force evaluation of a frictional run (the slip of a
+    /// contact is the motion since then), m.
+    pub last_x: Vec<Real>,
+    /// y at the last force evaluation, m.
+    pub last_y: Vec<Real>,
+    /// u at the last force evaluation, m.
+    pub last_turn: Vec<Real>,
+    /// The bar contact's tangential stretch along the bar's tangent
+    /// t = (−1, 0), m (docs/friction.md; 0 off the bar).
+    pub bar_slide: Vec<Real>,
+    /// The bar contact's tangential stretch along the tow's axis z (the
+    /// sliding protocol), m.
+    pub bar_slide_z: Vec<Real>,
+    /// The bar contact's rolling stretch, m.
+    pub bar_roll: Vec<Real>,
 }
 
 impl Particles {
@@ -69,6 +93,15 @@ impl Particles {
             clamp_left_y: vec![0.0; n],
             clamp_right_x: vec![0.0; n],
             clamp_right_y: vec![0.0; n],
+            turn: vec![0.0; n],
+            vturn: vec![0.0; n],
+            fturn: vec![0.0; n],
+            last_x: vec![0.0; n],
+            last_y: vec![0.0; n],
+            last_turn: vec![0.0; n],
+            bar_slide: vec![0.0; n],
+            bar_slide_z: vec![0.0; n],
+            bar_roll: vec![0.0; n],
         }
     }
 
@@ -84,7 +117,7 @@ impl Particles {
 
     /// The names of the float arrays, in the order of
     /// [`Particles::float_arrays`].
-    pub const FLOAT_ARRAYS: [&'static str; 14] = [
+    pub const FLOAT_ARRAYS: [&'static str; 23] = [
         "x",
         "y",
         "vx",
@@ -99,11 +132,20 @@ impl Particles {
         "clamp_left_y",
         "clamp_right_x",
         "clamp_right_y",
+        "turn",
+        "vturn",
+        "fturn",
+        "last_x",
+        "last_y",
+        "last_turn",
+        "bar_slide",
+        "bar_slide_z",
+        "bar_roll",
     ];
 
     /// Every float array (the one list of them: permutations, checks and
     /// checkpoints go through it).
-    pub fn float_arrays(&self) -> [&Vec<Real>; 14] {
+    pub fn float_arrays(&self) -> [&Vec<Real>; 23] {
         [
             &self.x,
             &self.y,
@@ -119,11 +161,20 @@ impl Particles {
             &self.clamp_left_y,
             &self.clamp_right_x,
             &self.clamp_right_y,
+            &self.turn,
+            &self.vturn,
+            &self.fturn,
+            &self.last_x,
+            &self.last_y,
+            &self.last_turn,
+            &self.bar_slide,
+            &self.bar_slide_z,
+            &self.bar_roll,
         ]
     }
 
     /// [`Particles::float_arrays`], to be changed.
-    pub fn float_arrays_mut(&mut self) -> [&mut Vec<Real>; 14] {
+    pub fn float_arrays_mut(&mut self) -> [&mut Vec<Real>; 23] {
         [
             &mut self.x,
             &mut self.y,
@@ -139,6 +190,15 @@ impl Particles {
             &mut self.clamp_left_y,
             &mut self.clamp_right_x,
             &mut self.clamp_right_y,
+            &mut self.turn,
+            &mut self.vturn,
+            &mut self.fturn,
+            &mut self.last_x,
+            &mut self.last_y,
+            &mut self.last_turn,
+            &mut self.bar_slide,
+            &mut self.bar_slide_z,
+            &mut self.bar_roll,
         ]
     }
 
@@ -181,13 +241,26 @@ impl Particles {
     pub fn stop(&mut self) {
         self.vx.fill(0.0);
         self.vy.fill(0.0);
+        self.vturn.fill(0.0);
+    }
+
+    /// Take the current positions as those of the last force evaluation
+    /// (a frictional contact then slips only by the motion from here on).
+    pub fn mark_positions(&mut self) {
+        self.last_x.clone_from(&self.x);
+        self.last_y.clone_from(&self.y);
+        self.last_turn.clone_from(&self.turn);
     }
 
     /// Kinetic energy Σ ½ m v², J.
     pub fn kinetic_energy(&self) -> Real {
         let mut e = 0.0;
         for i in 0..self.len() {
-            e += 0.5 * self.mass[i] * (self.vx[i] * self.vx[i] + self.vy[i] * self.vy[i]);
+            e += 0.5
+                * self.mass[i]
+                * (self.vx[i] * self.vx[i]
+                    + self.vy[i] * self.vy[i]
+                    + self.vturn[i] * self.vturn[i]);
         }
         e
     }

@@ -7,8 +7,9 @@ use std::time::Instant;
 
 use rand::SeedableRng;
 
+use crate::force::contact::LinearSpringDashpot;
 use crate::force::history::PairHistory;
-use crate::force::law::{Adhesion, Tangential};
+use crate::force::law::{Adhesion, CundallStrack, Rolling, Tangential};
 use crate::force::tension::{ClampModel, ClampPlacement, StrainTension, TensionModel};
 use crate::force::{Cohesion, ContactLaw, ForceField, WallFriction};
 use crate::geometry::{BarGeometry, GeometryError};
@@ -137,8 +138,63 @@ pub struct SimulationSpec {
     pub cohesion: Real,
     /// Bar friction coefficient μ (§4.3.6); 0 for none.
     pub wall_friction: Real,
+    /// Cundall–Strack friction and rolling resistance (docs/friction.md).
+    pub friction: FrictionSpec,
     /// Solver settings.
     pub solver: SolverSpec,
+}
+
+/// Cundall–Strack friction, rolling resistance and the sliding bar
+/// (docs/friction.md), in SI units.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct FrictionSpec {
+    /// μ between filaments (0: none).
+    pub filaments: Real,
+    /// μ between filaments and the bar (0: none).
+    pub bar: Real,
+    /// μ_r of every contact (0: none).
+    pub rolling: Real,
+    /// k_t/k_n of the tangential and rolling springs.
+    pub stiffness_ratio: Real,
+    /// γ_t/γ_n of their dashpots.
+    pub damping_ratio: Real,
+    /// The bar's speed along z under the tow after settling, m/s (0:
+    /// static).
+    pub slide_speed: Real,
+}
+
+impl FrictionSpec {
+    /// Whether any contact has friction or rolling resistance (the disks
+    /// turn).
+    pub fn turns(&self) -> bool {
+        self.filaments > 0.0 || self.bar > 0.0 || self.rolling > 0.0
+    }
+
+    /// The tangential and rolling slots of a law with normal spring k and
+    /// dashpot γ and friction coefficient `mu`.
+    fn slots(&self, law: &LinearSpringDashpot, mu: Real) -> (Tangential, Rolling) {
+        let capped = |mu: Real| {
+            CundallStrack::from_normal(
+                law.stiffness,
+                law.damping,
+                self.stiffness_ratio,
+                self.damping_ratio,
+                mu,
+            )
+        };
+        (
+            if mu > 0.0 {
+                Tangential::CundallStrack(capped(mu))
+            } else {
+                Tangential::None
+            },
+            if self.rolling > 0.0 {
+                Rolling::Resistance(capped(self.rolling))
+            } else {
+                Rolling::None
+            },
+        )
+    }
 }
 
 /// Why a simulation could not run or finish.
@@ -253,6 +309,10 @@ pub struct Stage {
     pub tolerance: Option<Real>,
     /// A height of the results (false: a preparation, e.g. settling).
     pub reported: bool,
+    /// The bar's speed along the tow's axis under the tow, m/s (the
+    /// sliding protocol, docs/friction.md; 0: static).
+    #[serde(default)]
+    pub slide_speed: Real,
 }
 
 impl Stage {
@@ -263,6 +323,10 @@ impl Stage {
             Some(w) => Err(format!(
                 "{}: weight {w} (a multiple of the case's weight): must be positive and finite",
                 self.label
+            )),
+            None if !(self.slide_speed.is_finite() && self.slide_speed >= 0.0) => Err(format!(
+                "{}: slide speed {} m/s: must be finite and not negative",
+                self.label, self.slide_speed
             )),
             None => Ok(()),
         }
@@ -288,6 +352,7 @@ impl Protocol {
             weights: [1.0; 2],
             tolerance: None,
             reported: false,
+            slide_speed: 0.0,
         };
         let mut stages = vec![settle];
         let c = spec.cycles;
@@ -299,6 +364,7 @@ impl Protocol {
                 weights,
                 tolerance: None,
                 reported,
+                slide_speed: spec.friction.slide_speed,
             };
             let name = format!("height {} mm", h * 1e3);
             stages.push(at(name.clone(), [1.0; 2], c.count == 0));
@@ -373,6 +439,9 @@ pub struct SimState {
     pub list_rebuilds: u64,
     /// F_a of the cohesion model (docs/model.md §4.9), N.
     pub cohesion_reference: Real,
+    /// What the contacts remember (the frictional stretches by pair ids,
+    /// docs/friction.md).
+    pub history: PairHistory,
 }
 
 /// Everything reported for one height (docs/model.md §7).
@@ -575,6 +644,8 @@ impl Simulation {
             &crate::solver::Features {
                 cohesion: spec.cohesion,
                 wall_friction: spec.wall_friction,
+                friction: spec.friction.filaments.max(spec.friction.bar),
+                rolling_friction: spec.friction.rolling,
                 // Polydisperse: any two radii differ.
                 polydisperse: particles.radius.iter().any(|&a| a != particles.radius[0]),
                 particles: spec.particles,
@@ -687,6 +758,11 @@ impl Simulation {
             });
         }
         let mut wall = ContactLaw::spring_dashpot(self.numerics.wall);
+        let fr = &spec.friction;
+        if fr.turns() {
+            (contact.tangential, contact.rolling) = fr.slots(&self.numerics.contact, fr.filaments);
+            (wall.tangential, wall.rolling) = fr.slots(&self.numerics.wall, fr.bar);
+        }
         if spec.wall_friction > 0.0 {
             wall.tangential = Tangential::ThesisClip(WallFriction {
                 coefficient: spec.wall_friction,
@@ -705,12 +781,16 @@ impl Simulation {
                 .virtual_damping(damping, mean_tension, g.free_length),
         );
         field.symmetric_clamps = crate::force::tension::clamps_symmetric(&self.particles);
+        field.time_step = self.numerics.time_step;
+        // What the contacts remember now (the frictional stretches), for
+        // the forces the outputs show.
+        field.history = self.history.clone();
         Ok(field)
     }
 
     /// Run one stage from the current state and measure its result.
     pub fn run_stage(&mut self, stage: &Stage) -> Result<HeightResult, SimulationError> {
-        let (h, damping) = (stage.height, stage.damping);
+        let (h, damping, slide_speed) = (stage.height, stage.damping, stage.slide_speed);
         stage.check().map_err(SimulationError::Protocol)?;
         self.weights = stage.weights;
         let relaxer = match stage.tolerance {
@@ -721,6 +801,8 @@ impl Simulation {
         let started = Instant::now();
         let geometry = BarGeometry::new(self.spec.clamp_distance, self.spec.bar_radius, h)?;
         let mut field = self.field(h, damping)?;
+        field.slide_speed = slide_speed;
+        self.particles.mark_positions();
         self.list.update(&mut self.particles);
         field.update_tension(&mut self.particles);
         let (before, _) = observables::balance(&field, &self.particles, &self.list);
@@ -739,8 +821,13 @@ impl Simulation {
         };
         field.history = std::mem::take(&mut self.history);
         let mut tow = TowModel::new(&mut field, &mut self.particles, &mut self.list);
-        let outcome = relaxer.relax(&mut tow, &ctx);
-        self.history = std::mem::take(&mut field.history);
+        let outcome = if tow.field.turns() {
+            relaxer.relax::<_, 3>(&mut tow, &ctx)
+        } else {
+            relaxer.relax::<_, 2>(&mut tow, &ctx)
+        };
+        // The field keeps its copy for the balance below.
+        self.history = field.history.clone();
         let outcome = outcome.map_err(|source| SimulationError::Diverged {
             stage: stage.to_string(),
             source,
@@ -803,6 +890,7 @@ impl Simulation {
             list_y_ref: y_ref.to_vec(),
             list_rebuilds: self.list.rebuilds,
             cohesion_reference: self.cohesion_reference,
+            history: self.history.clone(),
         }
     }
 
@@ -834,6 +922,7 @@ impl Simulation {
         )?;
         self.particles = s.particles;
         self.cohesion_reference = s.cohesion_reference;
+        self.history = s.history;
         Ok(())
     }
 

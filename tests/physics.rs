@@ -60,7 +60,7 @@ fn two_disk_impact_matches_contact_time_and_restitution() {
         let overlap = |p: &Particles| 2.0 - (p.x[1] - p.x[0]).abs();
         let mut prev = overlap(&p);
         for _ in 0..200_000 {
-            stepper.step(&mut TowModel::new(&mut field, &mut p, &mut list));
+            stepper.step::<_, 2>(&mut TowModel::new(&mut field, &mut p, &mut list));
             t += dt;
             let now = overlap(&p);
             // Interpolate the crossing times of δ = 0.
@@ -227,7 +227,7 @@ fn thread_count_does_not_change_a_bit() {
             );
             field.compute(&mut sim.particles, &sim.list);
             for _ in 0..300 {
-                stepper.step(&mut TowModel::new(
+                stepper.step::<_, 2>(&mut TowModel::new(
                     &mut field,
                     &mut sim.particles,
                     &mut sim.list,
@@ -397,11 +397,11 @@ fn bar_friction_holds_below_mu_n_and_slides_above() {
         // Settle onto the bar (the first steps, before the normal force
         // builds up, let it drift a little), then watch it.
         for _ in 0..10_000 {
-            stepper.step(&mut TowModel::new(&mut field, &mut p, &mut list));
+            stepper.step::<_, 2>(&mut TowModel::new(&mut field, &mut p, &mut list));
         }
         let x0 = p.x[0];
         for _ in 0..10_000 {
-            stepper.step(&mut TowModel::new(&mut field, &mut p, &mut list));
+            stepper.step::<_, 2>(&mut TowModel::new(&mut field, &mut p, &mut list));
         }
         (x0 / a, (p.x[0] - x0) / a)
     };
@@ -785,7 +785,7 @@ fn fire_holds_a_settled_cohesion_reference_and_checks_it_at_the_stop() {
             ..Fire::with_defaults(sim.numerics.time_step, 10.0, 1e-3, 400_000, 1.0)
         };
         let out = fire
-            .relax(
+            .relax::<_, 2>(
                 &mut TowModel::new(&mut field, &mut sim.particles, &mut sim.list),
                 &ctx,
             )

@@ -55,6 +55,7 @@ fn a_stage_stops_at_its_own_tolerance() {
         weights: [1.0; 2],
         tolerance,
         reported: true,
+        slide_speed: 0.0,
     };
     let mut results = Vec::new();
     for tolerance in [None, Some(1e-5)] {
@@ -91,6 +92,7 @@ fn a_heavier_stage_presses_harder_and_spreads_alike() {
                 weights: [weight_factor; 2],
                 tolerance: None,
                 reported: true,
+                slide_speed: 0.0,
             })
             .unwrap();
         assert!(
@@ -132,6 +134,7 @@ fn unequal_weights_pull_each_side_with_its_share() {
                 weights,
                 tolerance: None,
                 reported: true,
+                slide_speed: 0.0,
             })
             .unwrap();
         let mean = 0.5 * (weights[0] + weights[1]);
@@ -168,6 +171,7 @@ fn a_stage_without_weight_is_refused() {
             weights: [0.0, 1.0],
             tolerance: None,
             reported: true,
+            slide_speed: 0.0,
         })
         .unwrap_err()
         .to_string();

@@ -413,7 +413,7 @@ pub fn export(dir: &Path, n: usize, check_steps: u64) -> Result<ExportedFiles, E
     sim.list.rebuild(&mut sim.particles);
     field.compute(&mut sim.particles, &sim.list);
     for _ in 0..check_steps {
-        stepper.step(&mut TowModel::new(
+        stepper.step::<_, 2>(&mut TowModel::new(
             &mut field,
             &mut sim.particles,
             &mut sim.list,

@@ -52,6 +52,11 @@ pub struct PairHistory {
 }
 
 impl PairHistory {
+    /// The tangential and rolling stretches of the contacts.
+    pub fn stretch(&self) -> &ContactStore<super::tangential::Stretch> {
+        &self.stretch
+    }
+
     /// The store of the tangential stretches.
     pub fn stretch_mut(&mut self) -> &mut ContactStore<super::tangential::Stretch> {
         &mut self.stretch
@@ -71,7 +76,7 @@ impl ContactState for u32 {
 }
 
 /// The states of every listed pair, aligned with the list's pairs.
-#[derive(Clone, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default)]
 pub struct ContactStore<S> {
     states: Vec<S>,
     /// The (id_i, id_j) of every slot, in the list's order (only for a
@@ -79,6 +84,15 @@ pub struct ContactStore<S> {
     keys: Vec<(u32, u32)>,
     /// The list's rebuild count when the slots were last matched to it.
     synced_at: Option<u64>,
+}
+
+/// Two stores are equal when they hold the same states for the same pairs
+/// (whenever they were last matched to a list; a state without data holds
+/// nothing to compare).
+impl<S: ContactState> PartialEq for ContactStore<S> {
+    fn eq(&self, other: &Self) -> bool {
+        std::mem::size_of::<S>() == 0 || (self.keys == other.keys && self.states == other.states)
+    }
 }
 
 impl<S: ContactState> ContactStore<S> {
@@ -110,6 +124,43 @@ impl<S: ContactState> ContactStore<S> {
                 head
             })
             .collect()
+    }
+
+    /// Every stored state by the pair's ids (as last matched to a list).
+    pub fn by_ids(&self) -> HashMap<(u32, u32), S> {
+        self.keys
+            .iter()
+            .copied()
+            .zip(self.states.iter().copied())
+            .collect()
+    }
+
+    /// The state of the pair (`id_i`, `id_j`) in `by_ids` (a map of
+    /// [`ContactStore::by_ids`]), seen from `id_i`; the default when the
+    /// pair has none.
+    pub fn lookup(by_ids: &HashMap<(u32, u32), S>, id_i: u32, id_j: u32) -> S {
+        match by_ids.get(&(id_i, id_j)) {
+            Some(&s) => s,
+            None => by_ids
+                .get(&(id_j, id_i))
+                .map_or_else(S::default, |s| s.reversed()),
+        }
+    }
+
+    /// The states and their pairs' ids, for a checkpoint.
+    pub fn entries(&self) -> (&[(u32, u32)], &[S]) {
+        (&self.keys, &self.states)
+    }
+
+    /// A store of the given pairs' states (a checkpoint's), matched to
+    /// the next list it is synced to.
+    pub fn from_entries(keys: Vec<(u32, u32)>, states: Vec<S>) -> Self {
+        assert_eq!(keys.len(), states.len(), "one state per pair");
+        Self {
+            states,
+            keys,
+            synced_at: None,
+        }
     }
 
     /// Match the slots to `list` (built for `p`) after a rebuild: every

@@ -8,14 +8,17 @@
 //! The families today:
 //! - normal: linear spring `k δ` (thesis eq. 4.1);
 //! - damping: none, or a viscous dashpot `γ (−v_ij·n)` (eq. 4.2);
-//! - tangential: none, or the thesis's one-step Coulomb limiter on the bar
-//!   ([`WallFriction`], §4.10; bar contacts only);
-//! - rolling: none (no particle rotation yet, docs/model.md §9);
+//! - tangential: none, the thesis's one-step Coulomb limiter on the bar
+//!   ([`WallFriction`], §4.10; bar contacts only), or Cundall–Strack
+//!   friction ([`CundallStrack`], docs/friction.md; the disks rotate);
+//! - rolling: none, or a capped spring–dashpot on the rolling displacement
+//!   (the same law as Cundall–Strack's, docs/friction.md);
 //! - adhesion: none, or the thesis's constant attraction `s F_a` while in
 //!   contact ([`Cohesion`], §4.9).
 
 use super::contact::{LinearSpring, LinearSpringDashpot, NormalForce};
 use super::history::ContactState;
+pub use super::tangential::CundallStrack;
 use crate::math::Real;
 
 /// The elastic normal force.
@@ -50,14 +53,21 @@ pub enum Tangential {
     None,
     /// The thesis's bar friction (bar contacts only, §4.10).
     ThesisClip(WallFriction),
+    /// Cundall–Strack: a spring and dashpot on the stored tangential
+    /// displacement, capped at μ |F_n| (docs/friction.md).
+    CundallStrack(CundallStrack),
 }
 
 /// The rolling resistance.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 #[serde(tag = "law", rename_all = "snake_case")]
 pub enum Rolling {
-    /// None (the disks do not rotate, docs/model.md §9).
+    /// None.
     None,
+    /// A spring and dashpot on the relative rolling displacement, the
+    /// resisting force capped at μ_r |F_n| (a torque a_eff times it,
+    /// docs/friction.md).
+    Resistance(CundallStrack),
 }
 
 /// The attraction between touching surfaces.
@@ -229,12 +239,46 @@ impl ContactLaw {
         }
     }
 
-    /// The same law without its dashpot.
+    /// The same law without its dashpots (normal, tangential, rolling).
     pub fn without_damping(self) -> Self {
+        let undamped = |law: CundallStrack| CundallStrack {
+            damping: 0.0,
+            ..law
+        };
         Self {
             damping: Damping::None,
+            tangential: match self.tangential {
+                Tangential::CundallStrack(t) => Tangential::CundallStrack(undamped(t)),
+                other => other,
+            },
+            rolling: match self.rolling {
+                Rolling::Resistance(r) => Rolling::Resistance(undamped(r)),
+                Rolling::None => Rolling::None,
+            },
             ..self
         }
+    }
+
+    /// The Cundall–Strack law of the tangential slot, if any.
+    pub fn friction(&self) -> Option<CundallStrack> {
+        match self.tangential {
+            Tangential::CundallStrack(t) => Some(t),
+            _ => None,
+        }
+    }
+
+    /// The rolling resistance of the rolling slot, if any.
+    pub fn rolling_resistance(&self) -> Option<CundallStrack> {
+        match self.rolling {
+            Rolling::Resistance(r) => Some(r),
+            Rolling::None => None,
+        }
+    }
+
+    /// Whether the law makes the disks turn (a tangential force at the
+    /// contact point or a rolling torque: docs/friction.md).
+    pub fn turns(&self) -> bool {
+        self.friction().is_some() || self.rolling_resistance().is_some()
     }
 
     /// The law `factor` times softer, restitution kept (k/factor,
@@ -280,25 +324,26 @@ impl ContactLaw {
     pub fn wall_friction(&self) -> Option<WallFriction> {
         match self.tangential {
             Tangential::ThesisClip(f) => Some(f),
-            Tangential::None => None,
+            _ => None,
         }
     }
 
-    /// Run `code` with the concrete pair law of this choice of slots: a
-    /// spring, a spring–dashpot (γ ≠ 0), each with a constant attraction
-    /// when the adhesion slot holds a non-zero one. A zero γ or attraction
-    /// takes the law without it, which gives the same bits for any finite
-    /// state and skips the arithmetic.
+    /// Run `code` with the concrete pair law of this choice of normal and
+    /// adhesion slots: a spring, a spring–dashpot (γ ≠ 0), each with a
+    /// constant attraction when the adhesion slot holds a non-zero one. A
+    /// zero γ or attraction takes the law without it, which gives the same
+    /// bits for any finite state and skips the arithmetic. The tangential
+    /// and rolling slots (Cundall–Strack) are the frictional pair loop's
+    /// ([`super::friction`]).
     ///
     /// # Panics
-    /// On a tangential law in a particle–particle law: the thesis's
-    /// limiter acts on bar contacts only.
+    /// On the thesis's limiter in a particle–particle law: it acts on bar
+    /// contacts only.
     pub fn with_pair_law<U: WithPairLaw>(&self, code: U) -> U::Output {
         assert!(
-            self.tangential == Tangential::None,
+            !matches!(self.tangential, Tangential::ThesisClip(_)),
             "the thesis's bar friction acts on bar contacts only"
         );
-        let Rolling::None = self.rolling;
         let attraction = self.attraction();
         let law = self.normal_law();
         match (law.damping == 0.0, attraction == 0.0) {

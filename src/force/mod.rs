@@ -4,6 +4,7 @@
 
 pub mod contact;
 pub mod contacts;
+pub mod friction;
 pub mod history;
 pub mod law;
 pub mod pairs;
@@ -53,9 +54,18 @@ pub struct ForceField {
     /// Buffers of the strain model's update.
     #[serde(skip)]
     strain_scratch: tension::StrainScratch,
+    /// The bar's speed along the tow's axis z under the tow, m/s (the
+    /// sliding protocol, docs/friction.md; 0: the bar stands still).
+    pub slide_speed: Real,
+    /// The integrator's current time step (the sliding bar's displacement
+    /// per evaluation), s.
+    pub time_step: Real,
     /// Per-chunk pair-force buffers of the parallel loop.
     #[serde(skip)]
     local: Vec<Buffers>,
+    /// The same with the turn, for the frictional loop.
+    #[serde(skip)]
+    local_turn: Vec<friction::TurnBuffers>,
 }
 
 /// How the per-particle pass finds the tension's direction: the two
@@ -112,7 +122,10 @@ impl ForceField {
             extension: Real::NAN,
             symmetric_clamps: false,
             strain_scratch: Default::default(),
+            slide_speed: 0.0,
+            time_step: 0.0,
             local: Vec::new(),
+            local_turn: Vec::new(),
         }
     }
 
@@ -155,8 +168,14 @@ impl ForceField {
         );
     }
 
-    /// Evaluate all forces into `p.fx`, `p.fy`. `list` must be up to date.
+    /// Evaluate all forces into `p.fx`, `p.fy` (and the turns' into
+    /// `p.fturn` for a frictional field). `list` must be up to date.
     pub fn compute(&mut self, p: &mut Particles, list: &VerletList) -> ForceTotals {
+        if self.turns() {
+            return self
+                .compute_turning_then::<_, 3>(p, list, |_, _, _, _| [0.0; 4], true)
+                .0;
+        }
         self.compute_then(p, list, |_, _, _, _| [0.0; 4]).0
     }
 
@@ -168,7 +187,9 @@ impl ForceField {
     /// The hot loop of the engine. Two parallel passes over fixed chunks:
     /// the pair loop into per-chunk buffers, then per particle the sum of
     /// the buffers (in chunk order: bit-identical for any thread count),
-    /// the bar, tension, damping and friction, and `finish`.
+    /// the bar, tension, damping and friction, and `finish`. A frictional
+    /// field ([`ForceField::turns`]) evaluates with the turns, which
+    /// `finish` does not see.
     pub fn compute_then<F>(
         &mut self,
         p: &mut Particles,
@@ -178,6 +199,9 @@ impl ForceField {
     where
         F: Finish<2>,
     {
+        if self.turns() {
+            return self.compute_turning_then::<_, 3>(p, list, in_plane(&finish), true);
+        }
         self.evaluate(p, list, finish, true)
     }
 
@@ -188,10 +212,18 @@ impl ForceField {
     where
         F: Finish<2>,
     {
+        if self.turns() {
+            return self
+                .compute_turning_then::<_, 3>(p, list, in_plane(&finish), false)
+                .1;
+        }
         self.evaluate(p, list, finish, false).1
     }
 
-    fn evaluate<F>(
+    /// [`ForceField::compute_then`] for a model of `D` degrees of freedom
+    /// per disk: the frictionless pass for `D` = 2, the frictional one
+    /// ([`ForceField::compute_turning_then`]) for `D` = 3.
+    pub fn compute_dofs_then<F, const D: usize>(
         &mut self,
         p: &mut Particles,
         list: &VerletList,
@@ -199,8 +231,30 @@ impl ForceField {
         energy: bool,
     ) -> (ForceTotals, Acc)
     where
-        F: Finish<2>,
+        F: Finish<D>,
     {
+        if D == 3 {
+            self.compute_turning_then::<F, D>(p, list, finish, energy)
+        } else {
+            self.evaluate::<F, D>(p, list, finish, energy)
+        }
+    }
+
+    fn evaluate<F, const D: usize>(
+        &mut self,
+        p: &mut Particles,
+        list: &VerletList,
+        finish: F,
+        energy: bool,
+    ) -> (ForceTotals, Acc)
+    where
+        F: Finish<D>,
+    {
+        assert_eq!(
+            D, 2,
+            "a frictionless tow has two degrees of freedom per disk"
+        );
+        assert!(!self.turns(), "a frictional field turns the disks");
         assert_eq!(
             list.start().len(),
             p.len() + 1,
@@ -245,9 +299,9 @@ impl ForceField {
         };
         let w = self.wall.normal_law();
         let parts = if self.wall.wall_friction().is_some() {
-            self.particle_pass_pulling::<_, _, true>(pull, &w, p, list, arrays, &finish)
+            self.particle_pass_pulling::<_, _, true, D>(pull, &w, p, list, arrays, &finish)
         } else {
-            self.particle_pass_pulling::<_, _, false>(pull, &w, p, list, arrays, &finish)
+            self.particle_pass_pulling::<_, _, false, D>(pull, &w, p, list, arrays, &finish)
         };
         (p.fx, p.fy, p.vx, p.vy, p.tension) = (fx, fy, vx, vy, tension);
         let wall_energy: Real = parts.iter().map(|(e, _)| e).sum();
@@ -263,7 +317,7 @@ impl ForceField {
     }
 
     /// [`Self::particle_pass`] with `pull` (one of `PULL_*`) made a constant.
-    fn particle_pass_pulling<W: NormalForce, F, const FRICTION: bool>(
+    fn particle_pass_pulling<W: NormalForce, F, const FRICTION: bool, const D: usize>(
         &self,
         pull: u8,
         wall: &W,
@@ -273,18 +327,16 @@ impl ForceField {
         finish: &F,
     ) -> parallel::Parts<(Real, Acc)>
     where
-        F: Finish<2>,
+        F: Finish<D>,
     {
         match pull {
             PULL_STORED => {
-                self.particle_pass::<_, _, PULL_STORED, FRICTION>(wall, p, list, arrays, finish)
+                self.particle_pass::<_, _, PULL_STORED, FRICTION, D>(wall, p, list, arrays, finish)
             }
-            PULL_ONE_POINT => {
-                self.particle_pass::<_, _, PULL_ONE_POINT, FRICTION>(wall, p, list, arrays, finish)
-            }
-            _ => {
-                self.particle_pass::<_, _, PULL_TWO_POINTS, FRICTION>(wall, p, list, arrays, finish)
-            }
+            PULL_ONE_POINT => self
+                .particle_pass::<_, _, PULL_ONE_POINT, FRICTION, D>(wall, p, list, arrays, finish),
+            _ => self
+                .particle_pass::<_, _, PULL_TWO_POINTS, FRICTION, D>(wall, p, list, arrays, finish),
         }
     }
 
@@ -293,7 +345,7 @@ impl ForceField {
     /// bar's elastic energy and `finish`'s accumulators.
     /// `PULL`: how the tension's direction is found (`PULL_*`);
     /// `FRICTION`: bar friction is on.
-    fn particle_pass<W: NormalForce, F, const PULL: u8, const FRICTION: bool>(
+    fn particle_pass<W: NormalForce, F, const PULL: u8, const FRICTION: bool, const D: usize>(
         &self,
         wall: &W,
         p: &Particles,
@@ -302,7 +354,7 @@ impl ForceField {
         finish: &F,
     ) -> parallel::Parts<(Real, Acc)>
     where
-        F: Finish<2>,
+        F: Finish<D>,
     {
         let chunks = list.chunks();
         let local = &self.local;
@@ -392,9 +444,11 @@ impl ForceField {
                 }
                 fx[l] = fxk;
                 fy[l] = fyk;
-                let mut v = [vx[l], vy[l]];
-                let done = finish(&[fxk, fyk], &mut v, inv_mass[l], mass[l]);
-                [vx[l], vy[l]] = v;
+                // D = 2 (asserted by the caller).
+                let force: [Real; D] = std::array::from_fn(|c| [fxk, fyk][c]);
+                let mut v: [Real; D] = std::array::from_fn(|c| [vx[l], vy[l]][c]);
+                let done = finish(&force, &mut v, inv_mass[l], mass[l]);
+                (vx[l], vy[l]) = (v[0], v[1]);
                 acc = parallel::combine(acc, done);
             }
             (energy, acc)
@@ -473,6 +527,9 @@ impl ForceField {
             if let Some((_, stored)) = wall::bar_force(&wall, p.y[i], 0.0, p.radius[i]) {
                 e.elastic += stored;
             }
+        }
+        if self.turns() {
+            e.elastic += self.friction_energy(p);
         }
         e.tension = self.tension.potential(
             p,
@@ -566,6 +623,22 @@ impl ForceField {
                 c.force.x = b.wall_x[c.i];
             }
         }
+        if self.turns() {
+            let lookup = friction::FrictionLookup::new(self);
+            for c in &mut out {
+                match c.partner {
+                    contacts::Partner::Bar => c.force.x += self.static_bar_friction(p, c.i),
+                    contacts::Partner::Particle { j, .. } => {
+                        // n from j to i: −branch of i over its length.
+                        let len = c.branch.x.hypot(c.branch.y);
+                        let n = (-c.branch.x / len, -c.branch.y / len);
+                        let (fx, fy) = self.static_pair_friction(&lookup, p, (c.i, j), n);
+                        c.force.x += fx;
+                        c.force.y += fy;
+                    }
+                }
+            }
+        }
         out
     }
 
@@ -591,6 +664,23 @@ impl ForceField {
             Some(&mut b.contacts),
         );
         self.add_wall(p, &mut b.wall_y);
+        if self.turns() {
+            // The static Cundall–Strack forces of the stored stretches.
+            let lookup = friction::FrictionLookup::new(self);
+            pairs::for_each_touching(p, list, |pair, t| {
+                let (fx, fy) =
+                    self.static_pair_friction(&lookup, p, (pair.i, pair.j), (t.nx, t.ny));
+                b.contact_x[pair.i] += fx;
+                b.contact_y[pair.i] += fy;
+                b.contact_x[pair.j] -= fx;
+                b.contact_y[pair.j] -= fy;
+            });
+            for i in 0..n {
+                if p.y[i] < p.radius[i] {
+                    b.wall_x[i] += self.static_bar_friction(p, i);
+                }
+            }
+        }
         tension::add_tension_forces(p, &self.clamp, &mut b.tension_x, &mut b.tension_y);
         self.add_damping(p, &mut b.damping_x, &mut b.damping_y);
         if self.wall.wall_friction().is_some() {
@@ -614,6 +704,17 @@ impl ForceField {
 
 /// One chunk's pair-force buffers (x, y).
 type Buffers = (Vec<Real>, Vec<Real>);
+
+/// A finish of the plane (x, y) called from the frictional pass, which
+/// leaves the turn as it is.
+fn in_plane<F: Finish<2>>(finish: &F) -> impl Finish<3> + '_ {
+    move |f: &[Real; 3], v: &mut [Real; 3], inv_m: Real, m: Real| {
+        let mut plane = [v[0], v[1]];
+        let done = finish(&[f[0], f[1]], &mut plane, inv_m, m);
+        (v[0], v[1]) = (plane[0], plane[1]);
+        done
+    }
+}
 
 /// The pair loop over every chunk into its buffer, each chunk with its
 /// slice of the contacts' states; returns the elastic energy (0 unless

@@ -16,6 +16,12 @@
 use super::history::{ContactState, ContactStore, PairHistory};
 use crate::math::Real;
 
+/// The default k_t/k_n (LAMMPS's granular default, docs/friction.md).
+pub const STIFFNESS_RATIO: Real = 2.0 / 7.0;
+
+/// The default γ_t/γ_n (LAMMPS's granular default).
+pub const DAMPING_RATIO: Real = 0.5;
+
 /// The spring, dashpot and Coulomb limit of one kind of contact
 /// (filament–filament or filament–bar).
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
@@ -28,15 +34,25 @@ pub struct CundallStrack {
     pub coefficient: Real,
 }
 
-/// The tangential displacement ξ of a contact along its tangent t, m.
+/// What one particle–particle contact remembers: its tangential
+/// displacement ξ along its tangent t and its rolling displacement, m.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct Stretch(pub Real);
+pub struct Stretch {
+    /// ξ along t (the Cundall–Strack spring).
+    pub slide: Real,
+    /// The relative rolling displacement (the rolling spring).
+    pub roll: Real,
+}
 
 impl ContactState for Stretch {
     /// Seen from the other disk both ξ and t change sign, so ξ·t (what is
-    /// stored) does not.
+    /// stored) does not; the rolling displacement a_eff (θ_i − θ_j)
+    /// changes sign.
     fn reversed(self) -> Self {
-        self
+        Self {
+            slide: self.slide,
+            roll: -self.roll,
+        }
     }
 
     fn store_in(history: &mut PairHistory) -> &mut ContactStore<Self> {
@@ -54,6 +70,13 @@ pub struct TangentialForce {
 }
 
 impl CundallStrack {
+    /// No friction: a law whose force is always zero.
+    pub const NONE: Self = Self {
+        stiffness: 0.0,
+        damping: 0.0,
+        coefficient: 0.0,
+    };
+
     /// The law with k_t = `stiffness_ratio` · k_n and γ_t = `damping_ratio`
     /// · γ_n.
     pub fn from_normal(
@@ -70,45 +93,72 @@ impl CundallStrack {
         }
     }
 
-    /// Advance the contact's stretch by `slip` (the tangential displacement
-    /// of i's contact point relative to j's along t since the last
-    /// evaluation, m), and return the tangential force for the slip speed
-    /// `slip_speed` (m/s, for the dashpot) and the normal force `normal`
-    /// (N; the limit is μ |normal|).
+    /// Advance the contact's stretch `xi` by `slip` (the tangential
+    /// displacement of i's contact point relative to j's along t since the
+    /// last evaluation, m), and return the tangential force for the slip
+    /// speed `slip_speed` (m/s, for the dashpot) and the normal force
+    /// `normal` (N; the limit is μ |normal|).
     ///
     /// Trial force −k_t ξ − γ_t v_t; above the limit the force is the limit
     /// in the trial's direction and ξ is rescaled so that k_t |ξ| = μ |F_n|
-    /// (docs/friction.md).
+    /// (docs/friction.md). A law of zero μ gives no force and keeps no
+    /// stretch.
     #[inline(always)]
     pub fn force(
         &self,
-        state: &mut Stretch,
+        xi: &mut Real,
         slip: Real,
         slip_speed: Real,
         normal: Real,
     ) -> TangentialForce {
-        let xi = state.0 + slip;
-        let trial = -self.stiffness * xi - self.damping * slip_speed;
+        let (force, sliding) =
+            self.force_vec(std::slice::from_mut(xi), &[slip], &[slip_speed], normal);
+        TangentialForce {
+            force: force[0],
+            sliding,
+        }
+    }
+
+    /// [`CundallStrack::force`] for a stretch of one or two components
+    /// (the bar's contact in the sliding protocol: along the bar's tangent
+    /// and along the tow's axis z); the Coulomb limit caps the force
+    /// vector's length. Returns the force's components (the first
+    /// `xi.len()` entries) and whether the contact slid.
+    #[inline(always)]
+    pub fn force_vec(
+        &self,
+        xi: &mut [Real],
+        slip: &[Real],
+        slip_speed: &[Real],
+        normal: Real,
+    ) -> ([Real; 2], bool) {
         let limit = self.coefficient * normal.abs();
-        if trial.abs() <= limit {
-            state.0 = xi;
-            TangentialForce {
-                force: trial,
-                sliding: false,
-            }
+        if limit == 0.0 || self.stiffness == 0.0 {
+            xi.fill(0.0);
+            return ([0.0; 2], false);
+        }
+        let mut trial = [0.0; 2];
+        let mut size2 = 0.0;
+        for k in 0..xi.len() {
+            xi[k] += slip[k];
+            trial[k] = -self.stiffness * xi[k] - self.damping * slip_speed[k];
+            size2 += trial[k] * trial[k];
+        }
+        if size2 <= limit * limit {
+            (trial, false)
         } else {
-            let force = limit.copysign(trial);
-            state.0 = -force / self.stiffness;
-            TangentialForce {
-                force,
-                sliding: true,
+            let scale = limit / size2.sqrt();
+            for k in 0..xi.len() {
+                trial[k] *= scale;
+                xi[k] = -trial[k] / self.stiffness;
             }
+            (trial, true)
         }
     }
 
     /// The energy the tangential spring stores, ½ k_t ξ², J.
-    pub fn energy(&self, state: &Stretch) -> Real {
-        0.5 * self.stiffness * state.0 * state.0
+    pub fn energy(&self, xi: Real) -> Real {
+        0.5 * self.stiffness * xi * xi
     }
 }
 
@@ -150,24 +200,42 @@ mod tests {
             damping: 0.0,
             coefficient: 0.2,
         };
-        let mut s = Stretch::default();
+        let mut s: Real = 0.0;
         // 0.1 mm of slip: −0.1 N, under μN = 0.2 N.
         let f = law.force(&mut s, 1e-4, 0.0, 1.0);
         assert_eq!((f.force, f.sliding), (-0.1, false));
-        assert_eq!(s, Stretch(1e-4));
+        assert_eq!(s, 1e-4);
         // Another 0.2 mm: the trial −0.3 N is capped at −0.2 N and ξ
         // rescaled to 0.2 mm (k_t ξ = μ N).
         let f = law.force(&mut s, 2e-4, 0.0, 1.0);
         assert_eq!((f.force, f.sliding), (-0.2, true));
-        assert!((s.0 - 2e-4).abs() < 1e-18);
+        assert!((s - 2e-4).abs() < 1e-18);
         // Back the other way: the spring unloads from the cap at once.
         let f = law.force(&mut s, -1e-4, 0.0, 1.0);
         assert!((f.force + 0.1).abs() < 1e-12 && !f.sliding);
         // The limit uses |F_n| and nothing at zero normal force.
-        let f = law.force(&mut Stretch(1e-3), 0.0, 0.0, 0.0);
-        assert_eq!((f.force, f.sliding), (0.0, true));
-        assert_eq!(Stretch(3.0).reversed(), Stretch(3.0));
-        assert!((law.energy(&Stretch(1e-3)) - 5e-4).abs() < 1e-15);
+        let mut loose = 1e-3;
+        let f = law.force(&mut loose, 0.0, 0.0, 0.0);
+        assert_eq!((f.force, loose), (0.0, 0.0));
+        let s = Stretch {
+            slide: 3.0,
+            roll: 2.0,
+        };
+        assert_eq!(
+            s.reversed(),
+            Stretch {
+                slide: 3.0,
+                roll: -2.0
+            }
+        );
+        assert!((law.energy(1e-3) - 5e-4).abs() < 1e-15);
+        // Two components: the cap is on the vector's length, ξ rescaled
+        // along it.
+        let mut xi = [0.0, 0.0];
+        let (f, sliding) = law.force_vec(&mut xi, &[3e-4, 4e-4], &[0.0, 0.0], 1.0);
+        assert!(sliding);
+        assert!((f[0] + 0.12).abs() < 1e-12 && (f[1] + 0.16).abs() < 1e-12);
+        assert!((xi[0] - 1.2e-4).abs() < 1e-16 && (xi[1] - 1.6e-4).abs() < 1e-16);
     }
 
     /// The same motion in one step or in a hundred builds the same stretch
@@ -179,7 +247,7 @@ mod tests {
             damping: 0.0,
             coefficient: 0.3,
         };
-        let (mut one, mut many) = (Stretch::default(), Stretch::default());
+        let (mut one, mut many): (Real, Real) = (0.0, 0.0);
         let f1 = law.force(&mut one, 1e-5, 0.0, 1.0).force;
         let mut f100 = 0.0;
         for _ in 0..100 {
@@ -205,7 +273,7 @@ mod tests {
         let dt = 0.02 * (m / k_t).sqrt();
         // The disk does not rotate here (a block): its slip is its own motion.
         let run = |pull: Real, steps: usize| {
-            let (mut x, mut v, mut s) = (0.0, 0.0, Stretch::default());
+            let (mut x, mut v, mut s): (Real, Real, Real) = (0.0, 0.0, 0.0);
             let mut f = law.force(&mut s, 0.0, 0.0, n_load).force;
             let mut max_x: Real = 0.0;
             for _ in 0..steps {
@@ -265,7 +333,7 @@ mod tests {
         let mut pos = [(0.0, 2.0 * a + 1e-9), (0.0, 0.0)];
         let mut vel = [(vt, -vn), (-vt, vn)];
         let mut omega = [0.0, 0.0];
-        let mut s = Stretch::default();
+        let mut s: Real = 0.0;
         let kinetic = |vel: &[(Real, Real); 2], omega: &[Real; 2]| {
             vel.iter()
                 .map(|(x, y)| 0.5 * m * (x * x + y * y))
@@ -282,13 +350,13 @@ mod tests {
         let eval = |pos: &[(Real, Real); 2],
                     vel: &[(Real, Real); 2],
                     omega: &[Real; 2],
-                    s: &mut Stretch,
+                    s: &mut Real,
                     step: Real| {
             let (dx, dy) = (pos[0].0 - pos[1].0, pos[0].1 - pos[1].1);
             let r = dx.hypot(dy);
             let overlap = 2.0 * a - r;
             if overlap <= 0.0 {
-                *s = Stretch::default();
+                *s = 0.0;
                 return (([(0.0, 0.0); 2], [0.0; 2]), None);
             }
             let n = (dx / r, dy / r);

@@ -30,7 +30,7 @@ use crate::simulation::{HeightResult, SimState};
 pub const FILE_NAME: &str = "checkpoint.bin";
 
 /// The format this version writes and the only one it reads.
-pub const FORMAT_VERSION: u32 = 2;
+pub const FORMAT_VERSION: u32 = 3;
 
 /// The header line starts with this, the version follows (`1\n` in the
 /// files of the first format, which had no checksum).
@@ -40,7 +40,7 @@ const MAGIC: &[u8] = b"TOWSPREAD-CHECKPOINT-";
 const VERSION_DIGITS: usize = 9;
 
 /// The names of the float arrays of [`Particles`], in payload order.
-pub const FLOAT_ARRAYS: [&str; 14] = Particles::FLOAT_ARRAYS;
+pub const FLOAT_ARRAYS: [&str; 23] = Particles::FLOAT_ARRAYS;
 
 /// A run's progress: the stages done and the state after the last one.
 #[derive(Clone, Debug, PartialEq)]
@@ -73,6 +73,10 @@ struct State<'a> {
     list_y_ref: Cow<'a, [Real]>,
     list_rebuilds: u64,
     cohesion_reference: Real,
+    /// The frictional contacts' pairs (ids) and stretches.
+    contact_ids: Cow<'a, [(u32, u32)]>,
+    contact_slide: Vec<Real>,
+    contact_roll: Vec<Real>,
 }
 
 /// Why a file's bytes are not a checkpoint this version can resume.
@@ -182,6 +186,33 @@ fn payload(bytes: &[u8]) -> Result<&[u8], Refusal> {
 /// Everything a restore needs to hold, checked without the case (the
 /// checksum guards against damage; this against a file that was written
 /// wrong or made by hand).
+/// The contacts' history from a checkpoint's columns.
+fn contact_history(
+    ids: Vec<(u32, u32)>,
+    slide: Vec<Real>,
+    roll: Vec<Real>,
+) -> Result<crate::force::history::PairHistory, String> {
+    if slide.len() != ids.len() || roll.len() != ids.len() {
+        return Err(format!(
+            "{} contact pairs with {} and {} stretches",
+            ids.len(),
+            slide.len(),
+            roll.len()
+        ));
+    }
+    if let Some(v) = slide.iter().chain(&roll).find(|v| !v.is_finite()) {
+        return Err(format!("a non-finite contact stretch ({v})"));
+    }
+    let states = slide
+        .into_iter()
+        .zip(roll)
+        .map(|(slide, roll)| crate::force::tangential::Stretch { slide, roll })
+        .collect();
+    let mut history = crate::force::history::PairHistory::default();
+    *history.stretch_mut() = crate::force::history::ContactStore::from_entries(ids, states);
+    Ok(history)
+}
+
 fn check_state(s: &SimState) -> Result<(), String> {
     let p = &s.particles;
     let n = p.id.len();
@@ -257,6 +288,21 @@ impl Checkpoint {
                 list_y_ref: Cow::Borrowed(&s.list_y_ref),
                 list_rebuilds: s.list_rebuilds,
                 cohesion_reference: s.cohesion_reference,
+                contact_ids: Cow::Borrowed(s.history.stretch().entries().0),
+                contact_slide: s
+                    .history
+                    .stretch()
+                    .states()
+                    .iter()
+                    .map(|t| t.slide)
+                    .collect(),
+                contact_roll: s
+                    .history
+                    .stretch()
+                    .states()
+                    .iter()
+                    .map(|t| t.roll)
+                    .collect(),
             },
         };
         let data = rmp_serde::to_vec_named(&payload).expect("a checkpoint serialises");
@@ -304,6 +350,12 @@ impl Checkpoint {
             list_y_ref: st.list_y_ref.into_owned(),
             list_rebuilds: st.list_rebuilds,
             cohesion_reference: st.cohesion_reference,
+            history: contact_history(
+                st.contact_ids.into_owned(),
+                st.contact_slide,
+                st.contact_roll,
+            )
+            .map_err(corrupted)?,
         };
         check_state(&state).map_err(|e| corrupted(format!("the saved state has {e}")))?;
         Ok(Self {
@@ -365,6 +417,35 @@ mod tests {
         }
     }
 
+    /// A frictional run's checkpoint keeps every contact's stretches, the
+    /// disks' turns and the bar contacts' stretches, bit for bit.
+    #[test]
+    fn a_frictional_checkpoint_keeps_its_stretches() {
+        let case = Case::default_case(&[
+            "model.particles=40".into(),
+            "setup.heights_mm=[5]".into(),
+            "model.friction=0.3".into(),
+            "model.bar_friction=0.3".into(),
+            "model.rolling_friction=0.05".into(),
+        ])
+        .unwrap();
+        let mut sim = Simulation::new(case.spec()).unwrap();
+        let settled = sim.settle().unwrap();
+        let state = sim.state();
+        let stretches = state.history.stretch().states();
+        assert!(stretches.iter().filter(|s| s.slide != 0.0).count() > 10);
+        assert!(stretches.iter().any(|s| s.roll != 0.0));
+        assert!(state.particles.turn.iter().any(|&u| u != 0.0));
+        assert!(state.particles.bar_slide.iter().any(|&s| s != 0.0));
+        let c = Checkpoint {
+            settled,
+            results: vec![],
+            state,
+        };
+        let back = Checkpoint::decode(&c.encode(), "t").unwrap();
+        assert_eq!(back.state, c.state);
+    }
+
     fn json(r: &[HeightResult]) -> String {
         serde_json::to_string(r).unwrap()
     }
@@ -373,7 +454,7 @@ mod tests {
     fn a_checkpoint_round_trips_bit_for_bit() {
         let c = real();
         let bytes = c.encode();
-        assert!(bytes.starts_with(b"TOWSPREAD-CHECKPOINT-2\n"));
+        assert!(bytes.starts_with(b"TOWSPREAD-CHECKPOINT-3\n"));
         let back = Checkpoint::decode(&bytes, "t").unwrap();
         assert_eq!(back.state, c.state);
         // Everything but the (unsaved) relaxation history.
@@ -467,10 +548,10 @@ mod tests {
             "{e}"
         );
         let mut future = real().encode();
-        future[MAGIC.len()] = b'3';
+        future[MAGIC.len()] = b'4';
         let e = Checkpoint::decode(&future, "new").unwrap_err();
         assert!(
-            e.contains("written by a newer version of towspread") && e.contains("format 3"),
+            e.contains("written by a newer version of towspread") && e.contains("format 4"),
             "{e}"
         );
         let e = Checkpoint::decode(b"TOWSPREAD-CHECKPOINT-17\nanything", "new").unwrap_err();

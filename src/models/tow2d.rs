@@ -8,7 +8,7 @@
 pub mod coarse;
 
 use crate::force::ForceField;
-use crate::force::law::{Damping, Normal, Tangential};
+use crate::force::law::{Damping, Normal, Rolling, Tangential};
 use crate::math::Real;
 use crate::neighbor::VerletList;
 use crate::observables;
@@ -37,9 +37,10 @@ pub struct TowModel<'a> {
 }
 
 /// The parts of the field that [`Model::set_dissipation`] switches: the
-/// contacts' and the bar's damping slots, the virtual damping and the
-/// bar's tangential slot (whose time step the static relaxer sets).
-type Dissipative = (Damping, Damping, Real, Tangential);
+/// contacts' and the bar's damping slots, the virtual damping, and the
+/// tangential and rolling slots of both (their dashpots; the thesis's
+/// bar friction's time step, which the static relaxer sets).
+type Dissipative = (Damping, Damping, Real, [(Tangential, Rolling); 2]);
 
 /// What the energy watch keeps of the tow between two looks: the work of
 /// the strain model's wrap term (see [`TowModel::energy`]).
@@ -70,7 +71,10 @@ impl<'a> TowModel<'a> {
     }
 }
 
-impl Model<2> for TowModel<'_> {
+/// The tow relaxes its disks' positions (`D` = 2) or, with friction
+/// ([`ForceField::turns`]), their positions and turns (`D` = 3,
+/// docs/friction.md).
+impl<const D: usize> Model<D> for TowModel<'_> {
     type WatchMemory = WrapWork;
 
     fn len(&self) -> usize {
@@ -82,7 +86,8 @@ impl Model<2> for TowModel<'_> {
     }
 
     #[inline]
-    fn dofs(&mut self) -> Dofs<'_, 2> {
+    fn dofs(&mut self) -> Dofs<'_, D> {
+        assert!(D == 2 || D == 3, "a disk moves in x, y and turns");
         let p = &mut *self.particles;
         debug_assert_eq!(
             self.list.chunks().last().map_or(0, |c| c.end),
@@ -90,14 +95,19 @@ impl Model<2> for TowModel<'_> {
             "list built for these particles"
         );
         let (xr, yr) = self.list.reference();
+        let mut x = [&mut p.x[..], &mut p.y[..], &mut p.turn[..]].into_iter();
+        let mut v = [&mut p.vx[..], &mut p.vy[..], &mut p.vturn[..]].into_iter();
+        let mut f = [&mut p.fx[..], &mut p.fy[..], &mut p.fturn[..]].into_iter();
+        let mut reference = [xr, yr, &p.last_turn[..]].into_iter();
         Dofs {
-            x: [&mut p.x, &mut p.y],
-            v: [&mut p.vx, &mut p.vy],
-            f: [&mut p.fx, &mut p.fy],
+            x: std::array::from_fn(|_| x.next().expect("D ≤ 3")),
+            v: std::array::from_fn(|_| v.next().expect("D ≤ 3")),
+            f: std::array::from_fn(|_| f.next().expect("D ≤ 3")),
             mass: &p.mass,
             inv_mass: &p.inv_mass,
             chunks: self.list.chunks(),
-            reference: [xr, yr],
+            reference: std::array::from_fn(|_| reference.next().expect("D ≤ 3")),
+            spatial: 2,
             rebuild_limit2: self.list.displacement_limit2(),
         }
     }
@@ -111,17 +121,11 @@ impl Model<2> for TowModel<'_> {
     }
 
     #[inline]
-    fn forces_then<F: Finish<2>>(&mut self, with_energy: bool, finish: F) -> (Real, Acc) {
-        if with_energy {
-            let (totals, acc) = self.field.compute_then(self.particles, self.list, finish);
-            (totals.potential, acc)
-        } else {
-            (
-                0.0,
-                self.field
-                    .compute_forces_then(self.particles, self.list, finish),
-            )
-        }
+    fn forces_then<F: Finish<D>>(&mut self, with_energy: bool, finish: F) -> (Real, Acc) {
+        let (totals, acc) =
+            self.field
+                .compute_dofs_then::<F, D>(self.particles, self.list, finish, with_energy);
+        (if with_energy { totals.potential } else { 0.0 }, acc)
     }
 
     fn refresh(&mut self) -> Real {
@@ -132,27 +136,35 @@ impl Model<2> for TowModel<'_> {
         if let Tangential::ThesisClip(f) = &mut self.field.wall.tangential {
             f.time_step = dt;
         }
+        self.field.time_step = dt;
     }
 
     fn set_dissipation(&mut self, on: bool) {
         let f = &mut *self.field;
         if on {
-            if let Some((contact, wall, damping, friction)) = self.dissipative.take() {
+            if let Some((contact, wall, damping, [cf, wf])) = self.dissipative.take() {
                 (f.contact.damping, f.wall.damping) = (contact, wall);
                 f.virtual_damping = damping;
-                // The friction's time step as it was (the static relaxer
-                // set its own).
-                f.wall.tangential = friction;
+                // The friction's dashpots and time step as they were (the
+                // static relaxer set its own).
+                (f.contact.tangential, f.contact.rolling) = cf;
+                (f.wall.tangential, f.wall.rolling) = wf;
             }
         } else if self.dissipative.is_none() {
             self.dissipative = Some((
                 f.contact.damping,
                 f.wall.damping,
                 f.virtual_damping,
-                f.wall.tangential,
+                [
+                    (f.contact.tangential, f.contact.rolling),
+                    (f.wall.tangential, f.wall.rolling),
+                ],
             ));
             // What `ForceField::without_dissipation` does, without its copy
-            // of the whole field.
+            // of the whole field (the cohesion it refreshes stays).
+            let (contact, wall) = (f.contact.without_damping(), f.wall.without_damping());
+            (f.contact.tangential, f.contact.rolling) = (contact.tangential, contact.rolling);
+            (f.wall.tangential, f.wall.rolling) = (wall.tangential, wall.rolling);
             (f.contact.damping, f.wall.damping, f.virtual_damping) =
                 (Damping::None, Damping::None, 0.0);
         }
@@ -161,8 +173,10 @@ impl Model<2> for TowModel<'_> {
     /// Cohesion keeps one stage: its reference force F_a builds up from
     /// zero over a fixed number of iterations (§4.3.5), so a pile that
     /// flows in fewer iterations spreads before the attraction holds it.
+    /// Friction keeps one stage too: the stretches a softer stage builds
+    /// hold the pile where the real contacts would have let it go.
     fn allows_soft_start(&self) -> bool {
-        self.field.contact.cohesion().is_none()
+        self.field.contact.cohesion().is_none() && !self.field.turns()
     }
 
     fn soften(&mut self, factor: Real) {
@@ -271,7 +285,12 @@ impl Model<2> for TowModel<'_> {
         observables::spread(self.particles)
     }
 
+    /// The coarse preconditioner moves the disks in the plane only: none
+    /// for a turning tow.
     fn start_preconditioner(&mut self, gain: Real) -> bool {
+        if D != 2 {
+            return false;
+        }
         self.coarse = Some(LateralCoarse::new(gain));
         true
     }

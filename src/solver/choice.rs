@@ -27,6 +27,11 @@ pub struct Features {
     pub cohesion: Real,
     /// The thesis's bar friction μ (docs/model.md §4.8).
     pub wall_friction: Real,
+    /// The largest Cundall–Strack μ, between filaments or on the bar
+    /// (docs/friction.md).
+    pub friction: Real,
+    /// The rolling resistance μ_r.
+    pub rolling_friction: Real,
     /// Radii drawn from a distribution (not all equal).
     pub polydisperse: bool,
     /// Particles in the cross-section.
@@ -84,15 +89,19 @@ fn fire_misleads(f: &Features) -> Option<String> {
 /// 10–30 times (docs/validation.md).
 pub fn choose(requested: MethodRequest, f: &Features) -> Choice {
     let misleads = fire_misleads(f);
-    let fire_finish = f.fire_finish.unwrap_or_else(|| {
-        crate::solver::damped::fire_finish_by_default(f.particles, f.wall_friction)
-    });
+    // Any friction: FIRE's preconditioner moves the disks without their
+    // turns, and FIRE's finish of damped dynamics is not known to keep
+    // its state under friction.
+    let friction = f.wall_friction.max(f.friction).max(f.rolling_friction);
+    let fire_finish = f
+        .fire_finish
+        .unwrap_or_else(|| crate::solver::damped::fire_finish_by_default(f.particles, friction));
     let coarse_gain = f.coarse_gain.unwrap_or_else(|| {
         crate::models::tow2d::coarse::gain_by_default(
             f.particles,
             f.polydisperse,
             f.cohesion,
-            f.wall_friction,
+            friction,
         )
     });
     let finish = if fire_finish > 0.0 {
@@ -165,6 +174,8 @@ mod tests {
         Features {
             cohesion,
             wall_friction,
+            friction: 0.0,
+            rolling_friction: 0.0,
             polydisperse: false,
             particles: 500,
             fire_finish: None,

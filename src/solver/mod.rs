@@ -437,6 +437,7 @@ where
             chunks,
             reference,
             rebuild_limit2,
+            spatial,
             ..
         } = model.dofs();
         let f: [&[Real]; D] = f.map(|f| &*f);
@@ -457,8 +458,10 @@ where
                 for k in 0..D {
                     v[k][l] = velocity(v[k][l], f[k][l], inv_m[l]);
                     x[k][l] += dt * v[k][l];
-                    let d = x[k][l] - xr[k][l];
-                    d2 += d * d;
+                    if k < spatial {
+                        let d = x[k][l] - xr[k][l];
+                        d2 += d * d;
+                    }
                 }
                 worst = worst.max(Real::to_bits(d2));
             }

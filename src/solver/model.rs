@@ -2,7 +2,8 @@
 //! trait. FIRE, damped dynamics and their combination are written against
 //! it alone; the 2D tow ([`crate::models::tow2d`]) is one implementation.
 //!
-//! A model has bodies with `D` translational degrees of freedom each,
+//! A model has bodies with `D` degrees of freedom each (translations,
+//! and a disk's turn in a frictional tow),
 //! stored as structure-of-arrays ([`Dofs`]), cut into the fixed chunks of
 //! the parallel passes ([`crate::parallel`]). The trait is called once per
 //! step (a force evaluation, a drift), never per pair: the pair loop stays
@@ -41,8 +42,13 @@ pub struct Dofs<'a, const D: usize> {
     pub inv_mass: &'a [Real],
     /// The fixed chunks of the parallel passes.
     pub chunks: &'a [Chunk],
-    /// Positions at the last neighbour-list build.
+    /// Positions at the last neighbour-list build (of the first
+    /// `spatial` components).
     pub reference: [&'a [Real]; D],
+    /// The components that move a body in space (the neighbour list's
+    /// displacement check): the first `spatial` of the `D`; a disk's turn
+    /// (docs/friction.md) does not.
+    pub spatial: usize,
     /// Largest squared displacement from `reference` before the neighbour
     /// list must be rebuilt, m².
     pub rebuild_limit2: Real,
