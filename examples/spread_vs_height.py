@@ -46,9 +46,14 @@ def main(argv=None):
         w, w_sd = t["spread_mm"], None
         w95, w95_sd = t["spread95_mm"], None
     wilson = t["wilson_mm"]
-    print("    h mm  spread mm  spread95 mm  Wilson mm")
-    for row in zip(h, w, w95, wilson):
-        print("{:>8.2f} {:>10.4f} {:>12.4f} {:>10.4f}".format(*row))
+    if w_sd is None:
+        print("    h mm  spread mm  spread95 mm  Wilson mm")
+        for row in zip(h, w, w95, wilson):
+            print("{:>8.2f} {:>10.4f} {:>12.4f} {:>10.4f}".format(*row))
+    else:
+        print(f"    h mm  spread mm (mean ± sd over {len(result.seeds)} seeds)  spread95 mm  Wilson mm")
+        for row in zip(h, w, w_sd, w95, wilson):
+            print("{:>8.2f} {:>10.4f} ± {:<8.4f}                 {:>12.4f} {:>10.4f}".format(*row))
 
     try:
         import matplotlib

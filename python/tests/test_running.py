@@ -35,7 +35,7 @@ def test_the_gil_is_released_while_the_engine_runs():
     assert elapsed > 0.1 and during > 1000, (elapsed, during)
 
 
-def test_ctrl_c_stops_the_run_cleanly_and_it_can_be_continued(tmp_path):
+def test_ctrl_c_stops_the_run_cleanly_and_says_how_to_continue(tmp_path):
     case = towspread.Case.default(["model.particles=1000"])  # several seconds
     out = tmp_path / "run"
     timer = threading.Timer(1.0, _thread.interrupt_main)

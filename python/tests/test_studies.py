@@ -112,3 +112,28 @@ def test_a_fit_with_seeds_has_an_uncertainty():
         towspread.fit(case, [(10, 1.6)], "setup.weight_g", (400, 100), progress=False)
     with pytest.raises(towspread.InputError, match="spread_mm"):
         towspread.fit(case, [(10, -1.6)], "setup.weight_g", (100, 400), progress=False)
+
+
+def test_a_case_with_its_own_sweep_runs_as_a_sweep():
+    text = towspread.Case.default(SMALL).to_toml() + '\n[sweep]\n"model.particles" = [40, 50]\n'
+    s = towspread.run(towspread.Case.from_toml(text, "swept"), progress=False)
+    assert isinstance(s, towspread.SweepResult) and s.values == ["40", "50"]
+    assert s[50][0].particles(frame=False)["x_mm"].shape == (50,)
+
+
+def test_measurements_initial_state_and_report(root, small, tmp_path):
+    measured = root / "data" / "thesis_desized_zc96.csv"
+    case = small.copy().set("setup.heights_mm", [5, 10])
+    r = towspread.run(case, progress=False, out=tmp_path / "first", measurements=measured, report=True)
+    c = r.comparison
+    assert c is not None and c["rows"][0]["h_mm"] == 10 and c["rows"][0]["model_mm"] == r.at(10).spread_mm
+    assert (r.out / "report.html").is_file() and (r.out / "measurements.csv").is_file()
+    # A run from the first one's equilibrium at 10 mm (`--initial`).
+    start = r.out / "h_10mm" / "particles.csv"
+    again = towspread.run(case, progress=False, initial=start)
+    assert (again.out / "initial.csv").read_bytes() == start.read_bytes()
+    assert again[0].particles(frame=False)["x_mm"].shape == (60,)
+    assert towspread.run(small, progress=False).comparison is None
+    # The ensemble's comparison comes with its result.
+    e = towspread.run(case, seeds=2, progress=False, measurements=measured)
+    assert e.comparison is not None and e.comparison["rows"][0]["model_sd_mm"] is not None

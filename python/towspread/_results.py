@@ -265,6 +265,14 @@ class RunResult(_Folder):
         """The protocol that made these numbers: fire, damped or damped_then_fire."""
         return str(self.protocol.get("solver", ""))
 
+    @property
+    def comparison(self) -> Optional[Dict[str, Any]]:
+        """The comparison with the measurements given to the run
+        (`summary.json`'s `measurements`: source, rows with the deviation
+        per measured height, mean absolute % error), or None."""
+        c: Optional[Dict[str, Any]] = self.summary().get("measurements")
+        return c
+
     def __len__(self) -> int:
         return len(self.heights)
 
