@@ -51,9 +51,10 @@ def main(argv=None):
         for row in zip(h, w, w95, wilson):
             print("{:>8.2f} {:>10.4f} {:>12.4f} {:>10.4f}".format(*row))
     else:
-        print(f"    h mm  spread mm (mean ± sd over {len(result.seeds)} seeds)  spread95 mm  Wilson mm")
+        print(f"means over {len(result.seeds)} seeds")
+        print("    h mm  spread mm    sd mm  spread95 mm  Wilson mm")
         for row in zip(h, w, w_sd, w95, wilson):
-            print("{:>8.2f} {:>10.4f} ± {:<8.4f}                 {:>12.4f} {:>10.4f}".format(*row))
+            print("{:>8.2f} {:>10.4f} {:>8.4f} {:>12.4f} {:>10.4f}".format(*row))
 
     try:
         import matplotlib
