@@ -18,7 +18,7 @@ const DEFAULT_ORIGIN: &str = "built-in default case";
 /// overrides applied to it in order (the case is always
 /// `Case::from_toml(text, origin, sets)`, as `towspread run CASE --set …`
 /// builds it).
-#[pyclass(module = "towspread._towspread", name = "Case")]
+#[pyclass(module = "towspread", name = "Case")]
 #[derive(Clone)]
 pub struct PyCase {
     text: String,
@@ -211,6 +211,19 @@ impl PyCase {
 
     fn __deepcopy__(&self, _memo: &Bound<'_, PyAny>) -> Self {
         self.clone()
+    }
+
+    /// Pickling: the case is rebuilt from its text, origin and overrides.
+    #[allow(clippy::type_complexity)]
+    fn __reduce__<'py>(
+        slf: &Bound<'py, Self>,
+    ) -> PyResult<(Bound<'py, PyAny>, (String, String, Vec<String>))> {
+        let rebuild = slf.get_type().getattr("from_toml")?;
+        let me = slf.borrow();
+        Ok((
+            rebuild,
+            (me.text.clone(), me.origin.clone(), me.sets.clone()),
+        ))
     }
 
     /// The case's `name`.

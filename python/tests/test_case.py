@@ -98,3 +98,12 @@ def test_copies_and_text():
     assert other.to_dict()["model"]["particles"] == 80
     assert towspread.Case.from_toml(towspread.DEFAULT_CASE) == case
     assert "built-in default case" in repr(case)
+
+
+def test_a_case_pickles():
+    import pickle
+
+    case = towspread.Case.default(["model.particles=70"]).set("setup.heights_mm", [5])
+    again = pickle.loads(pickle.dumps(case))
+    assert again == case and again.sets == case.sets and again.origin == case.origin
+    assert type(again).__module__ == "towspread" and isinstance(again, towspread.Case)
