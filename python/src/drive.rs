@@ -34,12 +34,7 @@ fn pool() -> &'static rayon::ThreadPool {
 /// Hand what the runs said since the last look to `progress` (a callable
 /// `(done, total, status, lines, warnings)`, `lines` as `(done, line)`
 /// pairs), if anything changed.
-fn report(
-    py: Python<'_>,
-    shared: &Shared,
-    progress: &Bound<'_, PyAny>,
-    seen: &mut u64,
-) -> PyResult<()> {
+fn report(shared: &Shared, progress: &Bound<'_, PyAny>, seen: &mut u64) -> PyResult<()> {
     let (done, total, status, lines, warnings) = {
         let mut p = shared.progress();
         if p.version == *seen {
@@ -54,7 +49,6 @@ fn report(
             std::mem::take(&mut p.warnings),
         )
     };
-    let _ = py;
     progress.call1((done, total, status, lines, warnings))?;
     Ok(())
 }
@@ -98,7 +92,7 @@ pub fn drive<R: Send>(
             match got {
                 Ok(outcome) => {
                     if pending.is_none()
-                        && let Err(e) = report(py, shared, progress, &mut seen)
+                        && let Err(e) = report(shared, progress, &mut seen)
                     {
                         pending = Some(e);
                     }
@@ -122,7 +116,7 @@ pub fn drive<R: Send>(
                     }
                     let looked = py
                         .check_signals()
-                        .and_then(|()| report(py, shared, progress, &mut seen));
+                        .and_then(|()| report(shared, progress, &mut seen));
                     if let Err(e) = looked {
                         stop.set();
                         pending = Some(e);

@@ -120,9 +120,9 @@ fn run_to_py<'py>(py: Python<'py>, run: RunCapture) -> PyResult<Bound<'py, PyDic
 /// CASE --out OUT [--measurements M] [--initial I] [--report]` does.
 /// `progress(done, total, status, lines, warnings)` is called from this
 /// thread while it runs; `follow` asks for the solver's progress and the
-/// lines of each stage, `capture` for every height's arrays.
+/// lines of each stage.
 #[pyfunction]
-#[pyo3(signature = (case, out, progress, measurements = None, initial = None, report = false, follow = true, capture = true))]
+#[pyo3(signature = (case, out, progress, measurements = None, initial = None, report = false, follow = true))]
 #[allow(clippy::too_many_arguments)]
 fn _run<'py>(
     py: Python<'py>,
@@ -133,7 +133,6 @@ fn _run<'py>(
     initial: Option<PathBuf>,
     report: bool,
     follow: bool,
-    capture: bool,
 ) -> PyResult<Bound<'py, PyDict>> {
     // The study as `towspread run` builds it (cli/src/main.rs `study`).
     let mut study = Study::new(case.case.clone(), &out);
@@ -160,7 +159,7 @@ fn _run<'py>(
         .map(|v| v.case.members().len() * (1 + v.case.setup.heights_mm.len()))
         .sum();
     let stop = StopFlag::default();
-    let shared = Shared::new(capture, follow, total, true, stop.clone());
+    let shared = Shared::new(true, follow, total, true, stop.clone());
     let study = study.stop(stop.clone());
     let observer = StudyCapture(shared.clone());
     let (outcome, pending) = drive::drive(py, &shared, &progress, &stop, || study.run(&observer))?;

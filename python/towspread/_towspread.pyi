@@ -78,7 +78,6 @@ def _run(
     initial: Optional[_Path] = None,
     report: bool = False,
     follow: bool = True,
-    capture: bool = True,
 ) -> Dict[str, Any]:
     """Run a case's study into `out` (towspread.run wraps it)."""
 
