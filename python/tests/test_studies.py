@@ -137,3 +137,12 @@ def test_measurements_initial_state_and_report(root, small, tmp_path):
     # The ensemble's comparison comes with its result.
     e = towspread.run(case, seeds=2, progress=False, measurements=measured)
     assert e.comparison is not None and e.comparison["rows"][0]["model_sd_mm"] is not None
+
+
+def test_a_sweep_of_ensembles_compares_each_value(root, small):
+    measured = root / "data" / "thesis_desized_zc96.csv"
+    case = small.copy().set("setup.heights_mm", [5, 10])
+    s = towspread.sweep(case, {"setup.weight_g": [100, 300]}, seeds=2, progress=False, measurements=measured)
+    for v in s:
+        c = s[v].comparison
+        assert c is not None and c["rows"][0]["model_mm"] == s[v].spread_mean_mm[1]

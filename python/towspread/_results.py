@@ -243,7 +243,8 @@ class RunResult(_Folder):
     protocol (`summary.json`'s) and the run's folder."""
 
     def __init__(self, raw: Mapping[str, Any], case: Case, out: Path, keep: Any, label: str = "") -> None:
-        #: The case run.
+        #: The case given to the run (for an ensemble's member or a sweep's
+        #: value, the ensemble's or the sweep's case).
         self.case = case
         #: The run's folder.
         self.out = out
@@ -365,13 +366,21 @@ class EnsembleResult(_Folder):
         #: spread95_mm, thickness_mm each a dict of mean, sd, min, max (as
         #: `summary.json`'s `heights`), wilson_mm.
         self.statistics: List[Dict[str, Any]] = statistics
-        #: The mean's comparison with measurements (given `measurements`).
-        self.comparison = comparison
+        self._comparison = comparison
         #: "seed=<s>: why" of each member that failed.
         self.failures: List[str] = list(failures)
         #: `key=value` of a sweep's value ("" otherwise).
         self.label = label
         self._keep = keep
+
+    @property
+    def comparison(self) -> Optional[Dict[str, Any]]:
+        """The mean's comparison with the measurements given (each row with
+        the seeds' sd, `model_sd_mm`), or None."""
+        if self._comparison is not None:
+            return self._comparison
+        c: Optional[Dict[str, Any]] = self.summary().get("measurements")
+        return c
 
     def table(self) -> Dict[str, np.ndarray]:
         """The statistics per height (the columns of `ensemble.csv`,
