@@ -93,7 +93,13 @@ impl ForceField {
             slide: self.slide_speed,
             slide_step: self.slide_speed * self.time_step,
         };
-        let parts = self.turning_particle_pass::<F, D>(p, list, &bar, &finish);
+        let parts = if self.tension.is_dynamic() {
+            self.turning_particle_pass::<F, D, PULL_STORED>(p, list, &bar, &finish)
+        } else if self.symmetric_clamps {
+            self.turning_particle_pass::<F, D, PULL_ONE_POINT>(p, list, &bar, &finish)
+        } else {
+            self.turning_particle_pass::<F, D, { super::PULL_TWO_POINTS }>(p, list, &bar, &finish)
+        };
         let wall_energy: Real = parts.iter().map(|(e, _)| e).sum();
         let acc = parts
             .iter()
@@ -111,7 +117,7 @@ impl ForceField {
     /// damping; the forces stored, `finish` called, the positions marked
     /// for the next slip. Returns per chunk the bar's elastic energy and
     /// `finish`'s accumulators.
-    fn turning_particle_pass<F, const D: usize>(
+    fn turning_particle_pass<F, const D: usize, const PULL: u8>(
         &self,
         p: &mut Particles,
         list: &VerletList,
@@ -128,13 +134,6 @@ impl ForceField {
         let extension = self.extension;
         let b = self.virtual_damping;
         let wall = self.wall.normal_law();
-        let pull = if self.tension.is_dynamic() {
-            PULL_STORED
-        } else if self.symmetric_clamps {
-            PULL_ONE_POINT
-        } else {
-            super::PULL_TWO_POINTS
-        };
         let Particles {
             x,
             y,
@@ -235,7 +234,7 @@ impl ForceField {
                     }
                     None => (slide[l], slide_z[l], roll[l]) = (0.0, 0.0, 0.0),
                 }
-                let (tx, ty) = match pull {
+                let (tx, ty) = match PULL {
                     PULL_STORED => {
                         let t = tension::taut_tension(parts.1[k], parts.0[k], extension);
                         tension[l] = t;
@@ -497,6 +496,33 @@ impl<L: PairLaw> FrictionKernel<'_, L> {
     ) -> Real {
         let slots = list.start()[c.start] as usize..list.start()[c.end] as usize;
         assert!(slots.start == self.first_slot && slots.len() == self.states.len());
+        // What the unchecked accesses below rely on: every array of the N
+        // particles, every neighbour of the rows below the chunk's reach,
+        // which the buffers cover.
+        let p = self.p;
+        let n = p.len();
+        assert!(
+            [
+                &p.x,
+                &p.y,
+                &p.turn,
+                &p.last_x,
+                &p.last_y,
+                &p.last_turn,
+                &p.vx,
+                &p.vy,
+                &p.vturn,
+                &p.radius
+            ]
+            .iter()
+            .all(|a| a.len() == n)
+        );
+        assert!(c.end <= c.reach && c.reach <= n && c.start == self.offset);
+        assert!(
+            [&self.fx, &self.fy, &self.fu]
+                .iter()
+                .all(|b| b.len() >= c.reach - c.start)
+        );
         let mut visitor = Visit::<'_, '_, L, ROLL, ENERGY>(self);
         pairs::visit_pairs(
             visitor.0.p,
@@ -508,17 +534,26 @@ impl<L: PairLaw> FrictionKernel<'_, L> {
         self.energy
     }
 
+    /// The motion of particle `i` since the last evaluation and its
+    /// velocity: ((Δx, Δy, Δu), (v_x, v_y, u̇)).
+    ///
+    /// # Safety
+    /// `i` < N (asserted for every array's length in [`Self::walk`]).
     #[inline(always)]
-    fn motion(&self, i: usize) -> ([Real; 3], [Real; 3]) {
+    unsafe fn motion(&self, i: usize) -> ([Real; 3], [Real; 3]) {
         let p = self.p;
-        (
-            [
-                p.x[i] - p.last_x[i],
-                p.y[i] - p.last_y[i],
-                p.turn[i] - p.last_turn[i],
-            ],
-            [p.vx[i], p.vy[i], p.vturn[i]],
-        )
+        // SAFETY: the caller's i < N, the length of every array.
+        unsafe {
+            let at = |a: &[Real]| *a.get_unchecked(i);
+            (
+                [
+                    at(&p.x) - at(&p.last_x),
+                    at(&p.y) - at(&p.last_y),
+                    at(&p.turn) - at(&p.last_turn),
+                ],
+                [at(&p.vx), at(&p.vy), at(&p.vturn)],
+            )
+        }
     }
 }
 
@@ -532,7 +567,8 @@ impl<L: PairLaw, const ROLL: bool, const ENERGY: bool> PairVisitor
     #[inline(always)]
     fn begin_row(&mut self, i: usize) {
         let k = &mut *self.0;
-        let (moved, speed) = k.motion(i);
+        // SAFETY: i is a row of the chunk, < N.
+        let (moved, speed) = unsafe { k.motion(i) };
         k.row = Row {
             moved,
             speed,
@@ -544,22 +580,25 @@ impl<L: PairLaw, const ROLL: bool, const ENERGY: bool> PairVisitor
     fn pair(&mut self, pair: &Pair) {
         let k = &mut *self.0;
         let slot = pair.slot - k.first_slot;
+        // SAFETY (every unchecked access below): the slot is one of the
+        // rows' (asserted in `walk`: the states cover them), j < reach ≤ N
+        // and j − offset < reach − offset ≤ the buffers' length.
         if !pair.touching() {
-            k.states[slot] = Stretch::default();
+            unsafe { *k.states.get_unchecked_mut(slot) = Stretch::default() };
             return;
         }
         let (i, j) = (pair.i, pair.j);
         let t = pair.touch();
-        let (moved_j, speed_j) = k.motion(j);
-        let state = &mut k.states[slot];
+        let (moved_j, speed_j) = unsafe { k.motion(j) };
+        let state = unsafe { k.states.get_unchecked_mut(slot) };
         let (mi, si) = (k.row.moved, k.row.speed);
         // Along n: the approach speed; along t = (−n_y, n_x): the slip of
         // i's contact point relative to j's (docs/friction.md).
-        let approach = -((si[0] - speed_j[0]) * t.nx + (si[1] - speed_j[1]) * t.ny);
+        let dv = [si[0] - speed_j[0], si[1] - speed_j[1]];
+        let approach = -(dv[0] * t.nx + dv[1] * t.ny);
         let slip = -(mi[0] - moved_j[0]) * t.ny + (mi[1] - moved_j[1]) * t.nx
             - SQRT2 * (mi[2] + moved_j[2]);
-        let slip_speed = -(si[0] - speed_j[0]) * t.ny + (si[1] - speed_j[1]) * t.nx
-            - SQRT2 * (si[2] + speed_j[2]);
+        let slip_speed = -dv[0] * t.ny + dv[1] * t.nx - SQRT2 * (si[2] + speed_j[2]);
         let f_n = k.law.force(t.overlap, approach);
         let repulsion = f_n + k.attraction;
         let f_t = k
@@ -575,7 +614,7 @@ impl<L: PairLaw, const ROLL: bool, const ENERGY: bool> PairVisitor
         }
         if ROLL {
             // a_eff (θ_i − θ_j) with θ = √2 u / a.
-            let (ai, aj) = (k.p.radius[i], k.p.radius[j]);
+            let (ai, aj) = unsafe { (*k.p.radius.get_unchecked(i), *k.p.radius.get_unchecked(j)) };
             let a_eff = ai * aj / (ai + aj);
             let (ci, cj) = (SQRT2 * a_eff / ai, SQRT2 * a_eff / aj);
             let f_r = k
@@ -598,9 +637,11 @@ impl<L: PairLaw, const ROLL: bool, const ENERGY: bool> PairVisitor
         k.row.force[1] += cy;
         k.row.force[2] += ui;
         let o = j - k.offset;
-        k.fx[o] -= cx;
-        k.fy[o] -= cy;
-        k.fu[o] += uj;
+        unsafe {
+            *k.fx.get_unchecked_mut(o) -= cx;
+            *k.fy.get_unchecked_mut(o) -= cy;
+            *k.fu.get_unchecked_mut(o) += uj;
+        }
     }
 
     #[inline(always)]

@@ -111,11 +111,29 @@ impl CundallStrack {
         slip_speed: Real,
         normal: Real,
     ) -> TangentialForce {
-        let (force, sliding) =
-            self.force_vec(std::slice::from_mut(xi), &[slip], &[slip_speed], normal);
-        TangentialForce {
-            force: force[0],
-            sliding,
+        let limit = self.coefficient * normal.abs();
+        if limit == 0.0 || self.stiffness == 0.0 {
+            *xi = 0.0;
+            return TangentialForce {
+                force: 0.0,
+                sliding: false,
+            };
+        }
+        let stretched = *xi + slip;
+        let trial = -self.stiffness * stretched - self.damping * slip_speed;
+        if trial.abs() <= limit {
+            *xi = stretched;
+            TangentialForce {
+                force: trial,
+                sliding: false,
+            }
+        } else {
+            let force = limit.copysign(trial);
+            *xi = -force / self.stiffness;
+            TangentialForce {
+                force,
+                sliding: true,
+            }
         }
     }
 
