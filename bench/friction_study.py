@@ -2,17 +2,20 @@
 """Spread against Cundall–Strack friction on the final model (docs/validation.md).
 
 The final model of table 4.3 (z_c = 96.2 mm, L_e = 0) at h = 10 and 20 mm
-as ensembles of SEEDS seeds under `auto`: μ = 0.05, 0.1, 0.2, 0.4 between
+as ensembles of SEEDS seeds under FIRE: μ = 0.05, 0.1, 0.2, 0.4 between
 filaments only, on the bar only and both, static and (with bar friction)
-sliding at SLIDE mm/s; the frictionless model; the thesis's bar friction
-μ = 0.1; one variant at half the time step.
+sliding at SLIDE mm/s; the frictionless model; one variant at half the
+time step; then under damped dynamics (what `auto` runs with friction,
+SEEDS_DAMPED seeds): the frictionless model, μ = 0.2 on both static and
+sliding, and the thesis's bar friction μ = 0.1.
 
     cargo build --release
     python3 bench/friction_study.py run
     python3 bench/friction_study.py table > table.md
 
 Environment: TOWSPREAD (the binary), OUT (default out/friction_study),
-SEEDS (default 8), SLIDE (default 100). Finished ensembles are kept.
+SEEDS (default 8), SEEDS_DAMPED (default 4), SLIDE (default 100).
+Finished ensembles are kept.
 """
 
 import csv
@@ -27,12 +30,30 @@ ROOT = pathlib.Path(__file__).resolve().parent.parent
 BIN = os.environ.get("TOWSPREAD", str(ROOT / "target/release/towspread"))
 OUT = pathlib.Path(os.environ.get("OUT", ROOT / "out/friction_study"))
 SEEDS = int(os.environ.get("SEEDS", "8"))
+SEEDS_DAMPED = int(os.environ.get("SEEDS_DAMPED", "4"))
 SLIDE = os.environ.get("SLIDE", "100")
 BASE = ["setup.heights_mm=[10,20]", "model.extra_length_mm=0"]
 MUS = ["0.05", "0.1", "0.2", "0.4"]
 
 
+FIRE = ["solver.method=fire"]
+DAMPED = ["solver.method=damped"]
+
+
 def variants():
+    """(label, --set overrides); the damped ones end in "damped"."""
+    for label, sets in fire_variants():
+        yield label, FIRE + sets
+    yield "frictionless damped", DAMPED
+    both = ["model.friction=0.2", "model.bar_friction=0.2"]
+    yield "both mu=0.2 damped", DAMPED + both
+    yield "both mu=0.2 sliding damped", DAMPED + both + [
+        f"protocol.slide_speed_mm_per_s={SLIDE}"
+    ]
+    yield "thesis bar friction mu=0.1 damped", DAMPED + ["model.wall_friction=0.1"]
+
+
+def fire_variants():
     yield "frictionless", []
     for mu in MUS:
         yield f"filaments mu={mu}", [f"model.friction={mu}"]
@@ -51,7 +72,6 @@ def variants():
         "model.bar_friction=0.2",
         "solver.time_step_fraction=0.01",
     ]
-    yield "thesis bar friction mu=0.1", ["model.wall_friction=0.1"]
 
 
 def slug(s):
@@ -82,7 +102,8 @@ def run():
         d = OUT / slug(label)
         if (d / "ensemble.csv").exists():
             continue
-        args = [BIN, "run", str(case), "--seeds", str(SEEDS), "--quiet", "--out", str(d)]
+        seeds = SEEDS_DAMPED if label.endswith("damped") else SEEDS
+        args = [BIN, "run", str(case), "--seeds", str(seeds), "--quiet", "--out", str(d)]
         for s in BASE + sets:
             args += ["--set", s]
         t = time.time()

@@ -7,10 +7,9 @@
 //! overlap test and calls the same [`NormalForce`] law, so the forces it
 //! lists are the forces the simulation applied (a test checks they sum to
 //! the pair loop's per-particle totals). Cohesion comes in through its law
-//! (the pair loop's `Cohesive` law), bar friction in
-//! [`super::ForceField::contacts`];
-//! a future tangential particle–particle force adds its part to
-//! [`Contact::force`] here.
+//! (the pair loop's `Cohesive` law); the thesis's bar friction and the
+//! static Cundall–Strack forces (docs/friction.md) are added to
+//! [`Contact::force`] in [`super::ForceField::contacts`].
 
 use super::contact::NormalForce;
 use crate::math::{Real, Vec2};

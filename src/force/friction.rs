@@ -114,7 +114,7 @@ impl ForceField {
 
     /// Per particle: the pair buffers reduced in chunk order, the bar's
     /// normal, tangential and rolling forces, the tension, the virtual
-    /// damping; the forces stored, `finish` called, the positions marked
+    /// damping (of x, y and the turn); the forces stored, `finish` called, the positions marked
     /// for the next slip. Returns per chunk the bar's elastic energy and
     /// `finish`'s accumulators.
     fn turning_particle_pass<F, const D: usize, const PULL: u8>(
@@ -258,6 +258,9 @@ impl ForceField {
                 };
                 fxk += tx - b * vx[l];
                 fyk += ty - b * vy[l];
+                // The virtual damping acts on the turn too: a disk that
+                // touches nothing would otherwise spin for ever.
+                fuk -= b * vu[l];
                 (fx[l], fy[l], fu[l]) = (fxk, fyk, fuk);
                 let force: [Real; D] = std::array::from_fn(|c| [fxk, fyk, fuk][c]);
                 let mut v: [Real; D] = std::array::from_fn(|c| [vx[l], vy[l], vu[l]][c]);

@@ -79,13 +79,20 @@ fn fire_misleads(f: &Features) -> Option<String> {
              thesis's bar friction, barely spread",
             f.wall_friction
         ))
+    } else if f.friction > 0.0 || f.rolling_friction > 0.0 {
+        Some(format!(
+            "Cundall–Strack friction (μ up to {}, μ_r = {}) makes the state depend on the \
+             path, and damped dynamics follows a physical one: FIRE stopped the static \
+             final model at μ = 0.2 about 14 % narrower (docs/validation.md, friction)",
+            f.friction, f.rolling_friction
+        ))
     } else {
         None
     }
 }
 
 /// The relaxer for a model (docs/model.md §6): damped dynamics where
-/// FIRE misleads (cohesion, bar friction), else FIRE, the cheaper one by
+/// FIRE misleads (cohesion, friction), else FIRE, the cheaper one by
 /// 10–30 times (docs/validation.md).
 pub fn choose(requested: MethodRequest, f: &Features) -> Choice {
     let misleads = fire_misleads(f);
@@ -194,6 +201,20 @@ mod tests {
         assert!(auto(0.0, 0.1).reason.contains("model.wall_friction = 0.1"));
         for (c, w) in [(0.0, 0.0), (4.0, 0.0), (0.0, 0.1)] {
             assert_eq!(auto(c, w).warning, None);
+        }
+        // Cundall–Strack friction or rolling resistance: damped dynamics,
+        // without a FIRE finish or the preconditioner.
+        for (mu, mu_r) in [(0.2, 0.0), (0.0, 0.05)] {
+            let f = Features {
+                friction: mu,
+                rolling_friction: mu_r,
+                particles: 3000,
+                ..features(0.0, 0.0)
+            };
+            let c = choose(MethodRequest::Auto, &f);
+            assert_eq!(c.method, Method::Damped);
+            assert!(c.reason.contains("Cundall–Strack"), "{}", c.reason);
+            assert_eq!((c.fire_finish, c.coarse_gain), (0.0, 0.0));
         }
     }
 
