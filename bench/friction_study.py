@@ -26,6 +26,8 @@ import subprocess
 import sys
 import time
 
+from relaxer_table import without_sweep
+
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 BIN = os.environ.get("TOWSPREAD", str(ROOT / "target/release/towspread"))
 OUT = pathlib.Path(os.environ.get("OUT", ROOT / "out/friction_study"))
@@ -81,18 +83,9 @@ def slug(s):
 def case_file():
     """The final model's case without its sweep."""
     text = (ROOT / "cases/table4_3_final_zc96.toml").read_text()
-    out, skip = [], False
-    for line in text.splitlines():
-        if re.match(r"^\s*\[sweep\]", line):
-            skip = True
-            continue
-        if skip and re.match(r"^\s*\[", line):
-            skip = False
-        if not skip:
-            out.append(line)
     path = OUT / "final_zc96.toml"
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text("\n".join(out) + "\n")
+    path.write_text(without_sweep(text))
     return path
 
 

@@ -288,3 +288,31 @@ fn the_stretches_survive_rebuilds_and_threads() {
     );
     assert_eq!(trajectory(50, 2).0, every_50, "two threads");
 }
+
+/// Cohesion and friction together (a sized tow has both): the glued,
+/// frictional tow relaxes under damped dynamics, friction narrows it
+/// well below the frictionless cohesive tow, and sliding the bar under it
+/// through a tension cycle lets it spread again.
+#[test]
+fn cohesion_and_friction_work_together() {
+    let spread = |extra: &[&str]| {
+        let mut sets = vec!["model.cohesion=1", "solver.method=damped"];
+        sets.extend_from_slice(extra);
+        let case = common::small_case(&sets);
+        let mut sim = towspread::simulation::Simulation::new(case.spec()).unwrap();
+        let r = sim.run().unwrap().pop().unwrap();
+        assert!(r.converged, "{extra:?}");
+        r.spread_mm
+    };
+    let glued = spread(&[]);
+    let rough = ["model.friction=0.3", "model.bar_friction=0.3"];
+    let held = spread(&rough);
+    let slid = spread(&[
+        rough[0],
+        rough[1],
+        "protocol.cycles=1",
+        "protocol.slide_speed_mm_per_s=100",
+    ]);
+    assert!(held < 0.8 * glued, "friction: {held} mm against {glued} mm");
+    assert!(slid > 1.1 * held, "sliding: {slid} mm against {held} mm");
+}
