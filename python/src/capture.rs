@@ -96,8 +96,10 @@ pub struct Shared {
     runs: Mutex<BTreeMap<String, RunCapture>>,
     progress: Mutex<Progress>,
     /// Set to stop: the runs' observers end their run at the next stage
-    /// (for a fit, whose runs have no stop flag of their own).
-    stop: StopFlag,
+    /// (for a fit, whose runs have no stop flag of their own; None for a
+    /// study, whose relaxers stop on the flag themselves and say how to
+    /// continue).
+    stop: Option<StopFlag>,
 }
 
 fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
@@ -112,7 +114,7 @@ impl Shared {
         follow: bool,
         total: usize,
         count_stages: bool,
-        stop: StopFlag,
+        stop: Option<StopFlag>,
     ) -> Arc<Self> {
         Arc::new(Self {
             capture,
@@ -154,7 +156,7 @@ impl Shared {
 
     /// An error that ends the run once a stop was asked for.
     fn stopped(&self) -> Result<(), RunError> {
-        if self.stop.is_set() {
+        if self.stop.as_ref().is_some_and(StopFlag::is_set) {
             return Err(RunError::Interrupted("interrupted".into()));
         }
         Ok(())

@@ -159,7 +159,8 @@ fn _run<'py>(
         .map(|v| v.case.members().len() * (1 + v.case.setup.heights_mm.len()))
         .sum();
     let stop = StopFlag::default();
-    let shared = Shared::new(true, follow, total, true, stop.clone());
+    // The study's relaxers watch the flag (and say how to continue).
+    let shared = Shared::new(true, follow, total, true, None);
     let study = study.stop(stop.clone());
     let observer = StudyCapture(shared.clone());
     let (outcome, pending) = drive::drive(py, &shared, &progress, &stop, || study.run(&observer))?;
@@ -266,7 +267,7 @@ fn _fit<'py>(
     let stop = StopFlag::default();
     // Brent's search may make one evaluation more than its iterations: no
     // total is shown.
-    let shared = Shared::new(false, follow, 0, false, stop.clone());
+    let shared = Shared::new(false, follow, 0, false, Some(stop.clone()));
     let observer = StudyCapture(shared.clone());
     let said = {
         let shared = shared.clone();
