@@ -163,7 +163,7 @@ pub fn throughput(n: usize, steps: u64, repeat: usize) -> Throughput {
 pub fn throughput_with(n: usize, steps: u64, repeat: usize, sets: &[&str]) -> Throughput {
     let (mut sim, mut field, stepper) = synthetic_pile_with(n, sets);
     sim.list.rebuild(&mut sim.particles);
-    sim.particles.mark_positions();
+
     field.compute(&mut sim.particles, &sim.list);
     // Warm up (caches, first rebuilds).
     for _ in 0..(steps / 10).max(1) {

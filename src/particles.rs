@@ -50,13 +50,6 @@ pub struct Particles {
     pub vturn: Vec<Real>,
     /// The generalised force of u, √2 τ / a for the torque τ, N.
     pub fturn: Vec<Real>,
-    /// x at the last force evaluation of a frictional run (the slip of a
-    /// contact is the motion since then), m.
-    pub last_x: Vec<Real>,
-    /// y at the last force evaluation, m.
-    pub last_y: Vec<Real>,
-    /// u at the last force evaluation, m.
-    pub last_turn: Vec<Real>,
     /// The bar contact's tangential stretch along the bar's tangent
     /// t = (−1, 0), m (docs/friction.md; 0 off the bar).
     pub bar_slide: Vec<Real>,
@@ -96,9 +89,6 @@ impl Particles {
             turn: vec![0.0; n],
             vturn: vec![0.0; n],
             fturn: vec![0.0; n],
-            last_x: vec![0.0; n],
-            last_y: vec![0.0; n],
-            last_turn: vec![0.0; n],
             bar_slide: vec![0.0; n],
             bar_slide_z: vec![0.0; n],
             bar_roll: vec![0.0; n],
@@ -117,7 +107,7 @@ impl Particles {
 
     /// The names of the float arrays, in the order of
     /// [`Particles::float_arrays`].
-    pub const FLOAT_ARRAYS: [&'static str; 23] = [
+    pub const FLOAT_ARRAYS: [&'static str; 20] = [
         "x",
         "y",
         "vx",
@@ -135,9 +125,6 @@ impl Particles {
         "turn",
         "vturn",
         "fturn",
-        "last_x",
-        "last_y",
-        "last_turn",
         "bar_slide",
         "bar_slide_z",
         "bar_roll",
@@ -145,7 +132,7 @@ impl Particles {
 
     /// Every float array (the one list of them: permutations, checks and
     /// checkpoints go through it).
-    pub fn float_arrays(&self) -> [&Vec<Real>; 23] {
+    pub fn float_arrays(&self) -> [&Vec<Real>; 20] {
         [
             &self.x,
             &self.y,
@@ -164,9 +151,6 @@ impl Particles {
             &self.turn,
             &self.vturn,
             &self.fturn,
-            &self.last_x,
-            &self.last_y,
-            &self.last_turn,
             &self.bar_slide,
             &self.bar_slide_z,
             &self.bar_roll,
@@ -174,7 +158,7 @@ impl Particles {
     }
 
     /// [`Particles::float_arrays`], to be changed.
-    pub fn float_arrays_mut(&mut self) -> [&mut Vec<Real>; 23] {
+    pub fn float_arrays_mut(&mut self) -> [&mut Vec<Real>; 20] {
         [
             &mut self.x,
             &mut self.y,
@@ -193,9 +177,6 @@ impl Particles {
             &mut self.turn,
             &mut self.vturn,
             &mut self.fturn,
-            &mut self.last_x,
-            &mut self.last_y,
-            &mut self.last_turn,
             &mut self.bar_slide,
             &mut self.bar_slide_z,
             &mut self.bar_roll,
@@ -242,14 +223,6 @@ impl Particles {
         self.vx.fill(0.0);
         self.vy.fill(0.0);
         self.vturn.fill(0.0);
-    }
-
-    /// Take the current positions as those of the last force evaluation
-    /// (a frictional contact then slips only by the motion from here on).
-    pub fn mark_positions(&mut self) {
-        self.last_x.clone_from(&self.x);
-        self.last_y.clone_from(&self.y);
-        self.last_turn.clone_from(&self.turn);
     }
 
     /// Kinetic energy Σ ½ m v², J.

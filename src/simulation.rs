@@ -802,7 +802,7 @@ impl Simulation {
         let geometry = BarGeometry::new(self.spec.clamp_distance, self.spec.bar_radius, h)?;
         let mut field = self.field(h, damping)?;
         field.slide_speed = slide_speed;
-        self.particles.mark_positions();
+
         self.list.update(&mut self.particles);
         field.update_tension(&mut self.particles);
         let (before, _) = observables::balance(&field, &self.particles, &self.list);

@@ -66,7 +66,7 @@ impl DiskOnBar {
         p.clamp_right_x[0] = distance * theta.sin();
         field.symmetric_clamps = true;
         field.update_tension(&mut p);
-        p.mark_positions();
+
         let mut list = VerletList::new(0.1 * a);
         list.rebuild(&mut p);
         let dt = 0.02 * (mass / k_n).sqrt();
@@ -235,7 +235,7 @@ fn the_stretches_survive_rebuilds_and_threads() {
         pool.install(|| {
             let mut sim = towspread::simulation::Simulation::new(case.spec()).unwrap();
             let mut field = sim.field(10e-3, 0.5).unwrap();
-            sim.particles.mark_positions();
+
             field.update_tension(&mut sim.particles);
             let stepper = DampedDynamics {
                 time_step: sim.numerics.time_step,

@@ -12,10 +12,11 @@
 //! turn, and a tangential force F_t on the disk (torque −a F_t) is the
 //! generalised force −√2 F_t on u.
 //!
-//! A contact slips by the motion of its two contact points since the last
-//! force evaluation (positions, not velocities times a step: FIRE's
-//! changing step and its step back build the same stretch for the same
-//! motion).
+//! A contact slips by its slip speed times the step just taken: both
+//! relaxers evaluate the forces with the velocity of the drift that led
+//! there (velocity Verlet's half-step velocity, FIRE's mixed one), so this
+//! is the contact points' relative displacement over the step (FIRE's
+//! step back after an uphill step is not taken off the stretch).
 
 use super::history::ContactState;
 use super::law::{PairLaw, WithPairLaw};
@@ -85,13 +86,14 @@ impl ForceField {
             attraction: self.contact.attraction(),
             tangential,
             rolling,
+            step: self.time_step,
             energy,
         });
         let bar = BarFriction {
             tangential: self.wall.friction().unwrap_or(CundallStrack::NONE),
             rolling: self.wall.rolling_resistance(),
             slide: self.slide_speed,
-            slide_step: self.slide_speed * self.time_step,
+            step: self.time_step,
         };
         let parts = if self.tension.is_dynamic() {
             self.turning_particle_pass::<F, D, PULL_STORED>(p, list, &bar, &finish)
@@ -114,8 +116,8 @@ impl ForceField {
 
     /// Per particle: the pair buffers reduced in chunk order, the bar's
     /// normal, tangential and rolling forces, the tension, the virtual
-    /// damping (of x, y and the turn); the forces stored, `finish` called, the positions marked
-    /// for the next slip. Returns per chunk the bar's elastic energy and
+    /// damping (of x, y and the turn); the forces stored and `finish`
+    /// called. Returns per chunk the bar's elastic energy and
     /// `finish`'s accumulators.
     fn turning_particle_pass<F, const D: usize, const PULL: u8>(
         &self,
@@ -149,18 +151,14 @@ impl ForceField {
             clamp_left_y,
             clamp_right_x,
             clamp_right_y,
-            turn,
             vturn,
             fturn,
-            last_x,
-            last_y,
-            last_turn,
             bar_slide,
             bar_slide_z,
             bar_roll,
             ..
         } = p;
-        let (x, y, turn, radius) = (&x[..], &y[..], &turn[..], &radius[..]);
+        let (x, y, radius) = (&x[..], &y[..], &radius[..]);
         let arrays = [
             &mut fx[..],
             &mut fy[..],
@@ -172,9 +170,6 @@ impl ForceField {
             &mut bar_slide[..],
             &mut bar_slide_z[..],
             &mut bar_roll[..],
-            &mut last_x[..],
-            &mut last_y[..],
-            &mut last_turn[..],
         ];
         parallel::for_chunks(chunks, arrays, |chunk, arrays| {
             let me = chunks
@@ -182,21 +177,8 @@ impl ForceField {
                 .position(|c| c.start == chunk.start)
                 .unwrap_or(0);
             let len = chunk.len();
-            let [
-                fx,
-                fy,
-                fu,
-                vx,
-                vy,
-                vu,
-                tension,
-                slide,
-                slide_z,
-                roll,
-                lx,
-                ly,
-                lu,
-            ] = arrays.map(|a| &mut a[..len]);
+            let [fx, fy, fu, vx, vy, vu, tension, slide, slide_z, roll] =
+                arrays.map(|a| &mut a[..len]);
             fx.copy_from_slice(&local[me].0[..len]);
             fy.copy_from_slice(&local[me].1[..len]);
             fu.copy_from_slice(&local[me].2[..len]);
@@ -210,12 +192,7 @@ impl ForceField {
             let mut energy = 0.0;
             let mut acc = [0.0; 4];
             let r = chunk.start..chunk.end;
-            let (x, y, u, a) = (
-                &x[r.clone()],
-                &y[r.clone()],
-                &turn[r.clone()],
-                &radius[r.clone()],
-            );
+            let (x, y, a) = (&x[r.clone()], &y[r.clone()], &radius[r.clone()]);
             let (mass, inv_mass) = (&mass[r.clone()], &inv_mass[r.clone()]);
             for l in 0..len {
                 let k = chunk.start + l;
@@ -224,10 +201,8 @@ impl ForceField {
                     Some((normal, e)) => {
                         fyk += normal;
                         energy += e;
-                        let moved = [x[l] - lx[l], u[l] - lu[l]];
-                        let speed = [vx[l], vu[l]];
                         let state = [&mut slide[l], &mut slide_z[l], &mut roll[l]];
-                        let (tx, tu, stored) = bar.force(state, moved, speed, normal);
+                        let (tx, tu, stored) = bar.force(state, [vx[l], vu[l]], normal);
                         fxk += tx;
                         fuk += tu;
                         energy += stored;
@@ -266,7 +241,6 @@ impl ForceField {
                 let mut v: [Real; D] = std::array::from_fn(|c| [vx[l], vy[l], vu[l]][c]);
                 let done = finish(&force, &mut v, inv_mass[l], mass[l]);
                 (vx[l], vy[l], vu[l]) = (v[0], v[1], v[2]);
-                (lx[l], ly[l], lu[l]) = (x[l], y[l], u[l]);
                 acc = parallel::combine(acc, done);
             }
             (energy, acc)
@@ -345,38 +319,32 @@ struct BarFriction {
     rolling: Option<CundallStrack>,
     /// The bar's speed along z under the tow, m/s (0: static).
     slide: Real,
-    /// The bar's displacement along z since the last evaluation, m.
-    slide_step: Real,
+    /// The step just taken, s.
+    step: Real,
 }
 
 impl BarFriction {
     /// The bar's tangential and rolling force on a disk touching it with
-    /// normal force `normal`, which moved by `moved` = (Δx, Δu) since the
-    /// last evaluation at speed (v_x, u̇): (F_x, F_u, stored energy).
-    /// The bar's normal is (0, 1), its tangent t = (−1, 0); the contact
-    /// point slips along t by −Δx − √2 Δu and along z by −(the bar's
-    /// displacement).
+    /// normal force `normal`, moving at (v_x, u̇): (F_x, F_u, stored
+    /// energy). The bar's normal is (0, 1), its tangent t = (−1, 0); the
+    /// contact point slips along t at −v_x − √2 u̇ and along z at −(the
+    /// bar's speed).
     #[inline(always)]
     fn force(
         &self,
         [slide, slide_z, roll]: [&mut Real; 3],
-        [dx, du]: [Real; 2],
         [vx, vu]: [Real; 2],
         normal: Real,
     ) -> (Real, Real, Real) {
-        let slip = -dx - SQRT2 * du;
         let speed = -vx - SQRT2 * vu;
         let law = &self.tangential;
         let ft = if self.slide == 0.0 {
-            law.force(slide, slip, speed, normal).force
+            law.force(slide, speed * self.step, speed, normal).force
         } else {
             let mut xi = [*slide, *slide_z];
-            let (f, _) = law.force_vec(
-                &mut xi,
-                &[slip, -self.slide_step],
-                &[speed, -self.slide],
-                normal,
-            );
+            let along = [speed, -self.slide];
+            let moved = along.map(|v| v * self.step);
+            let (f, _) = law.force_vec(&mut xi, &moved, &along, normal);
             (*slide, *slide_z) = (xi[0], xi[1]);
             f[0]
         };
@@ -385,7 +353,8 @@ impl BarFriction {
         let (fx, mut fu) = (-ft, -SQRT2 * ft);
         if let Some(r) = &self.rolling {
             // a_eff = a: the rolling speed a ω = √2 u̇ and the torque a F_r.
-            let fr = r.force(roll, SQRT2 * du, SQRT2 * vu, normal).force;
+            let rolling = SQRT2 * vu;
+            let fr = r.force(roll, rolling * self.step, rolling, normal).force;
             fu += SQRT2 * fr;
             energy += r.energy(*roll);
         }
@@ -405,6 +374,8 @@ struct FrictionPass<'a> {
     attraction: Real,
     tangential: CundallStrack,
     rolling: Option<CundallStrack>,
+    /// The step just taken, s.
+    step: Real,
     energy: bool,
 }
 
@@ -420,6 +391,7 @@ impl WithPairLaw for FrictionPass<'_> {
             attraction,
             tangential,
             rolling,
+            step,
             energy,
         } = self;
         store.sync(p, list);
@@ -437,6 +409,7 @@ impl WithPairLaw for FrictionPass<'_> {
                     attraction,
                     tangential,
                     rolling: rolling.unwrap_or(CundallStrack::NONE),
+                    step,
                     p,
                     offset: c.start,
                     fx: bx,
@@ -461,11 +434,9 @@ impl WithPairLaw for FrictionPass<'_> {
     }
 }
 
-/// The row particle's motion and accumulated forces.
+/// The row particle's velocity and accumulated forces.
 #[derive(Clone, Copy, Default)]
 struct Row {
-    /// (Δx, Δy, Δu) since the last evaluation.
-    moved: [Real; 3],
     /// (v_x, v_y, u̇).
     speed: [Real; 3],
     /// Force (x, y, turn) on the row's particle so far.
@@ -478,6 +449,8 @@ struct FrictionKernel<'a, L> {
     attraction: Real,
     tangential: CundallStrack,
     rolling: CundallStrack,
+    /// The step just taken, s.
+    step: Real,
     p: &'a Particles,
     offset: usize,
     fx: &'a mut [Real],
@@ -505,20 +478,9 @@ impl<L: PairLaw> FrictionKernel<'_, L> {
         let p = self.p;
         let n = p.len();
         assert!(
-            [
-                &p.x,
-                &p.y,
-                &p.turn,
-                &p.last_x,
-                &p.last_y,
-                &p.last_turn,
-                &p.vx,
-                &p.vy,
-                &p.vturn,
-                &p.radius
-            ]
-            .iter()
-            .all(|a| a.len() == n)
+            [&p.vx, &p.vy, &p.vturn, &p.radius]
+                .iter()
+                .all(|a| a.len() == n)
         );
         assert!(c.end <= c.reach && c.reach <= n && c.start == self.offset);
         assert!(
@@ -537,25 +499,20 @@ impl<L: PairLaw> FrictionKernel<'_, L> {
         self.energy
     }
 
-    /// The motion of particle `i` since the last evaluation and its
-    /// velocity: ((Δx, Δy, Δu), (v_x, v_y, u̇)).
+    /// The velocity (v_x, v_y, u̇) of particle `i`.
     ///
     /// # Safety
     /// `i` < N (asserted for every array's length in [`Self::walk`]).
     #[inline(always)]
-    unsafe fn motion(&self, i: usize) -> ([Real; 3], [Real; 3]) {
+    unsafe fn speed(&self, i: usize) -> [Real; 3] {
         let p = self.p;
         // SAFETY: the caller's i < N, the length of every array.
         unsafe {
-            let at = |a: &[Real]| *a.get_unchecked(i);
-            (
-                [
-                    at(&p.x) - at(&p.last_x),
-                    at(&p.y) - at(&p.last_y),
-                    at(&p.turn) - at(&p.last_turn),
-                ],
-                [at(&p.vx), at(&p.vy), at(&p.vturn)],
-            )
+            [
+                *p.vx.get_unchecked(i),
+                *p.vy.get_unchecked(i),
+                *p.vturn.get_unchecked(i),
+            ]
         }
     }
 }
@@ -571,10 +528,8 @@ impl<L: PairLaw, const ROLL: bool, const ENERGY: bool> PairVisitor
     fn begin_row(&mut self, i: usize) {
         let k = &mut *self.0;
         // SAFETY: i is a row of the chunk, < N.
-        let (moved, speed) = unsafe { k.motion(i) };
         k.row = Row {
-            moved,
-            speed,
+            speed: unsafe { k.speed(i) },
             force: [0.0; 3],
         };
     }
@@ -592,16 +547,16 @@ impl<L: PairLaw, const ROLL: bool, const ENERGY: bool> PairVisitor
         }
         let (i, j) = (pair.i, pair.j);
         let t = pair.touch();
-        let (moved_j, speed_j) = unsafe { k.motion(j) };
+        let speed_j = unsafe { k.speed(j) };
         let state = unsafe { k.states.get_unchecked_mut(slot) };
-        let (mi, si) = (k.row.moved, k.row.speed);
-        // Along n: the approach speed; along t = (−n_y, n_x): the slip of
-        // i's contact point relative to j's (docs/friction.md).
+        let si = k.row.speed;
+        // Along n: the approach speed; along t = (−n_y, n_x): the slip
+        // speed of i's contact point relative to j's, and its slip over
+        // the step (docs/friction.md).
         let dv = [si[0] - speed_j[0], si[1] - speed_j[1]];
         let approach = -(dv[0] * t.nx + dv[1] * t.ny);
-        let slip = -(mi[0] - moved_j[0]) * t.ny + (mi[1] - moved_j[1]) * t.nx
-            - SQRT2 * (mi[2] + moved_j[2]);
         let slip_speed = -dv[0] * t.ny + dv[1] * t.nx - SQRT2 * (si[2] + speed_j[2]);
+        let slip = slip_speed * k.step;
         let f_n = k.law.force(t.overlap, approach);
         let repulsion = f_n + k.attraction;
         let f_t = k
@@ -620,14 +575,10 @@ impl<L: PairLaw, const ROLL: bool, const ENERGY: bool> PairVisitor
             let (ai, aj) = unsafe { (*k.p.radius.get_unchecked(i), *k.p.radius.get_unchecked(j)) };
             let a_eff = ai * aj / (ai + aj);
             let (ci, cj) = (SQRT2 * a_eff / ai, SQRT2 * a_eff / aj);
+            let rolling = ci * si[2] - cj * speed_j[2];
             let f_r = k
                 .rolling
-                .force(
-                    &mut state.roll,
-                    ci * mi[2] - cj * moved_j[2],
-                    ci * si[2] - cj * speed_j[2],
-                    repulsion,
-                )
+                .force(&mut state.roll, rolling * k.step, rolling, repulsion)
                 .force;
             // Torques a_eff F_r on i and −a_eff F_r on j.
             ui += ci * f_r;

@@ -8,10 +8,10 @@
 //! stored that way it turns with the contact, which is the projection onto
 //! the current tangent plane with its length kept (what LAMMPS does in 3D).
 //!
-//! The stretch advances by the contact's tangential slip since the last
-//! force evaluation (a displacement, not a speed times a step), so a static
-//! relaxer whose step changes as it goes (FIRE) builds the same stretch
-//! for the same motion as damped dynamics does.
+//! The stretch advances by the contact's tangential slip over the step
+//! just taken (the slip speed of the drift's velocity times that step:
+//! the displacement), so a static relaxer whose step changes as it goes
+//! (FIRE) builds the same stretch for the same motion as damped dynamics.
 
 use super::history::{ContactState, ContactStore, PairHistory};
 use crate::math::Real;

@@ -40,7 +40,7 @@ const MAGIC: &[u8] = b"TOWSPREAD-CHECKPOINT-";
 const VERSION_DIGITS: usize = 9;
 
 /// The names of the float arrays of [`Particles`], in payload order.
-pub const FLOAT_ARRAYS: [&str; 23] = Particles::FLOAT_ARRAYS;
+pub const FLOAT_ARRAYS: [&str; 20] = Particles::FLOAT_ARRAYS;
 
 /// A run's progress: the stages done and the state after the last one.
 #[derive(Clone, Debug, PartialEq)]

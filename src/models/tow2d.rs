@@ -98,7 +98,8 @@ impl<const D: usize> Model<D> for TowModel<'_> {
         let mut x = [&mut p.x[..], &mut p.y[..], &mut p.turn[..]].into_iter();
         let mut v = [&mut p.vx[..], &mut p.vy[..], &mut p.vturn[..]].into_iter();
         let mut f = [&mut p.fx[..], &mut p.fy[..], &mut p.fturn[..]].into_iter();
-        let mut reference = [xr, yr, &p.last_turn[..]].into_iter();
+        // The turn is not spatial (`spatial: 2`): no reference of its own.
+        let mut reference = [xr, yr, xr].into_iter();
         Dofs {
             x: std::array::from_fn(|_| x.next().expect("D ≤ 3")),
             v: std::array::from_fn(|_| v.next().expect("D ≤ 3")),
