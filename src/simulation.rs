@@ -819,15 +819,12 @@ impl Simulation {
             progress: self.progress.clone(),
             stop: self.stop.clone(),
         };
-        field.history = std::mem::take(&mut self.history);
         let mut tow = TowModel::new(&mut field, &mut self.particles, &mut self.list);
         let outcome = if tow.field.turns() {
             relaxer.relax::<_, 3>(&mut tow, &ctx)
         } else {
             relaxer.relax::<_, 2>(&mut tow, &ctx)
         };
-        // The field keeps its copy for the balance below.
-        self.history = field.history.clone();
         let outcome = outcome.map_err(|source| SimulationError::Diverged {
             stage: stage.to_string(),
             source,
@@ -841,6 +838,9 @@ impl Simulation {
         self.cohesion_reference = field.contact.cohesion().map_or(0.0, |c| c.reference_force);
         self.list.update(&mut self.particles);
         let (balance, _) = observables::balance(&field, &self.particles, &self.list);
+        // What the contacts remember now, for the next stage (the field
+        // took a copy in `Simulation::field`).
+        self.history = std::mem::take(&mut field.history);
         let p = &self.particles;
         let tension = observables::tension_stats(p);
         let filaments_per_particle = self.spec.material.filaments as Real / p.len() as Real;

@@ -61,19 +61,7 @@ impl ForceField {
         F: Finish<D>,
     {
         assert_eq!(D, 3, "a turning tow has three degrees of freedom per disk");
-        assert_eq!(
-            list.start().len(),
-            p.len() + 1,
-            "neighbour list is out of date"
-        );
-        if self.tension.is_dynamic() {
-            self.tension.prepare(
-                p,
-                &self.clamp,
-                &mut self.extension,
-                &mut self.strain_scratch,
-            );
-        }
+        self.begin_evaluation(p, list);
         let chunks = list.chunks().len();
         self.local_turn.resize_with(chunks, Default::default);
         let tangential = self.contact.friction().unwrap_or(CundallStrack::NONE);
@@ -95,23 +83,15 @@ impl ForceField {
             slide: self.slide_speed,
             step: self.time_step,
         };
-        let parts = if self.tension.is_dynamic() {
-            self.turning_particle_pass::<F, D, PULL_STORED>(p, list, &bar, &finish)
-        } else if self.symmetric_clamps {
-            self.turning_particle_pass::<F, D, PULL_ONE_POINT>(p, list, &bar, &finish)
-        } else {
-            self.turning_particle_pass::<F, D, { super::PULL_TWO_POINTS }>(p, list, &bar, &finish)
+        let parts = match self.pull() {
+            PULL_STORED => self.turning_particle_pass::<F, D, PULL_STORED>(p, list, &bar, &finish),
+            PULL_ONE_POINT => {
+                self.turning_particle_pass::<F, D, PULL_ONE_POINT>(p, list, &bar, &finish)
+            }
+            _ => self
+                .turning_particle_pass::<F, D, { super::PULL_TWO_POINTS }>(p, list, &bar, &finish),
         };
-        let wall_energy: Real = parts.iter().map(|(e, _)| e).sum();
-        let acc = parts
-            .iter()
-            .fold([0.0; 4], |acc, (_, a)| parallel::combine(acc, *a));
-        (
-            ForceTotals {
-                potential: pair_energy + wall_energy,
-            },
-            acc,
-        )
+        super::totals(pair_energy, &parts)
     }
 
     /// Per particle: the pair buffers reduced in chunk order, the bar's

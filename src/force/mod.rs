@@ -255,20 +255,7 @@ impl ForceField {
             "a frictionless tow has two degrees of freedom per disk"
         );
         assert!(!self.turns(), "a frictional field turns the disks");
-        assert_eq!(
-            list.start().len(),
-            p.len() + 1,
-            "neighbour list is out of date"
-        );
-        if self.tension.is_dynamic() {
-            // The tensions themselves come in the per-particle pass.
-            self.tension.prepare(
-                p,
-                &self.clamp,
-                &mut self.extension,
-                &mut self.strain_scratch,
-            );
-        }
+        self.begin_evaluation(p, list);
         self.local
             .resize_with(list.chunks().len(), Default::default);
         let pair_energy = self.contact.with_pair_law(PairPass {
@@ -288,15 +275,8 @@ impl ForceField {
             &mut vy[..],
             &mut tension[..],
         ];
-        // The loop-invariant choices become constants of the loop. The
-        // strain model's update has just stored the clamp directions.
-        let pull = if self.tension.is_dynamic() {
-            PULL_STORED
-        } else if self.symmetric_clamps {
-            PULL_ONE_POINT
-        } else {
-            PULL_TWO_POINTS
-        };
+        // The loop-invariant choices become constants of the loop.
+        let pull = self.pull();
         let w = self.wall.normal_law();
         let parts = if self.wall.wall_friction().is_some() {
             self.particle_pass_pulling::<_, _, true, D>(pull, &w, p, list, arrays, &finish)
@@ -304,16 +284,39 @@ impl ForceField {
             self.particle_pass_pulling::<_, _, false, D>(pull, &w, p, list, arrays, &finish)
         };
         (p.fx, p.fy, p.vx, p.vy, p.tension) = (fx, fy, vx, vy, tension);
-        let wall_energy: Real = parts.iter().map(|(e, _)| e).sum();
-        let acc = parts
-            .iter()
-            .fold([0.0; 4], |acc, (_, a)| parallel::combine(acc, *a));
-        (
-            ForceTotals {
-                potential: pair_energy + wall_energy,
-            },
-            acc,
-        )
+        totals(pair_energy, &parts)
+    }
+
+    /// What every force evaluation starts with: the list checked against
+    /// the particles, and the strain model's update (the tensions
+    /// themselves come in the per-particle pass).
+    fn begin_evaluation(&mut self, p: &mut Particles, list: &VerletList) {
+        assert_eq!(
+            list.start().len(),
+            p.len() + 1,
+            "neighbour list is out of date"
+        );
+        if self.tension.is_dynamic() {
+            self.tension.prepare(
+                p,
+                &self.clamp,
+                &mut self.extension,
+                &mut self.strain_scratch,
+            );
+        }
+    }
+
+    /// How the per-particle pass finds the tension's direction (`PULL_*`):
+    /// the directions the strain model's update has just stored, one
+    /// clamp point, or two.
+    fn pull(&self) -> u8 {
+        if self.tension.is_dynamic() {
+            PULL_STORED
+        } else if self.symmetric_clamps {
+            PULL_ONE_POINT
+        } else {
+            PULL_TWO_POINTS
+        }
     }
 
     /// [`Self::particle_pass`] with `pull` (one of `PULL_*`) made a constant.
@@ -704,6 +707,21 @@ impl ForceField {
 
 /// One chunk's pair-force buffers (x, y).
 type Buffers = (Vec<Real>, Vec<Real>);
+
+/// An evaluation's totals: the pair energy and the chunks' bar energies,
+/// and the chunks' accumulators combined in chunk order.
+fn totals(pair_energy: Real, parts: &parallel::Parts<(Real, Acc)>) -> (ForceTotals, Acc) {
+    let wall_energy: Real = parts.iter().map(|(e, _)| e).sum();
+    let acc = parts
+        .iter()
+        .fold([0.0; 4], |acc, (_, a)| parallel::combine(acc, *a));
+    (
+        ForceTotals {
+            potential: pair_energy + wall_energy,
+        },
+        acc,
+    )
+}
 
 /// A finish of the plane (x, y) called from the frictional pass, which
 /// leaves the turn as it is.
