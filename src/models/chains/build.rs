@@ -1,0 +1,231 @@
+//! Where the chains start (docs/chains.md §1): each chain runs from its
+//! notch in the left side bar, straight to where it meets the spreader bar
+//! tangentially, round the bar at its own height, and straight on to its
+//! notch in the right side bar. Its nodes sit at the stations of a graded
+//! division of the bar's centre line: fine over the wrap and a margin on
+//! both sides, growing geometrically to the coarse length on the free
+//! spans. Every chain has the same stations, so the k-th segments of all
+//! chains lie side by side (what the neighbour search relies on).
+
+use crate::geometry::BarGeometry;
+use crate::math::Real;
+
+/// How the chains are cut into segments along the bar's centre line.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Grading {
+    /// Segment length over the wrap and the margin, m.
+    pub fine: Real,
+    /// Longest segment on the free spans, m.
+    pub coarse: Real,
+    /// Ratio of one segment's length to the next one's, from fine to coarse.
+    pub growth: Real,
+    /// Length beyond each end of the wrap that stays fine, m.
+    pub margin: Real,
+}
+
+/// The piece of the path a station lies on, and where along it (0…1).
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Piece {
+    /// The left free span, from the notch (0) to the tangent point (1).
+    Left(Real),
+    /// The wrap, from the left tangent point (0) to the right one (1).
+    Wrap(Real),
+    /// The right free span, from the tangent point (0) to the notch (1).
+    Right(Real),
+}
+
+/// The graded division of the bar's centre line (radius R, free length d
+/// on both sides, wrap 2βR): the arc length of every station from the
+/// left notch, symmetric about the top of the bar, which is a station.
+pub fn stations(geometry: &BarGeometry, grading: &Grading) -> Vec<Real> {
+    let d = geometry.free_length;
+    let half_wrap = geometry.beta * geometry.bar_radius;
+    let half = d + half_wrap;
+    // From the top outwards.
+    let fine_end = (half_wrap + grading.margin).min(half);
+    let mut out = vec![0.0];
+    let mut at = 0.0;
+    let mut step = grading.fine;
+    while at < half - 1e-12 * half {
+        if at + 0.5 * step >= fine_end {
+            step = (step * grading.growth).min(grading.coarse);
+        }
+        let mut next = at + step;
+        // Do not leave a sliver at the notch.
+        if half - next < 0.5 * step {
+            next = half;
+        }
+        out.push(next.min(half));
+        at = next;
+    }
+    let mut all: Vec<Real> = out.iter().rev().map(|s| half - s).collect();
+    all.extend(out.iter().skip(1).map(|s| half + s));
+    all
+}
+
+impl Piece {
+    fn of(sigma: Real, d: Real, wrap: Real) -> Self {
+        if sigma <= d {
+            Piece::Left(sigma / d)
+        } else if sigma <= d + wrap {
+            Piece::Wrap((sigma - d) / wrap)
+        } else {
+            Piece::Right(((sigma - d - wrap) / d).min(1.0))
+        }
+    }
+}
+
+/// One chain's path: its height above the bar's top where it crosses it,
+/// and its notches' offsets (x, y) from the clamp bundle's centroid.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ChainPath {
+    /// Lateral position over the bar, m.
+    pub x: Real,
+    /// Height of the chain's axis above the bar's top over the bar, m
+    /// (at least its radius).
+    pub height: Real,
+    /// (x, y) offset of the left notch from the clamp centroid, m.
+    pub left: [Real; 2],
+    /// (x, y) offset of the right notch, m.
+    pub right: [Real; 2],
+}
+
+/// The angle θ from the top of a circle of radius `r` about the bar's
+/// axis at which the tangent from the point (z, y) (relative to the axis,
+/// y up) touches it, going over the top: z sin θ + y cos θ = r.
+fn tangent_angle(z: Real, y: Real, r: Real) -> Real {
+    let rho = z.hypot(y);
+    (r / rho).asin() - y.atan2(z)
+}
+
+/// The nodes of one chain at the `stations` (arc lengths on the centre
+/// line, [`stations`]): (x, y, z) each.
+pub fn chain_nodes(geometry: &BarGeometry, path: &ChainPath, stations: &[Real]) -> Vec<[Real; 3]> {
+    let r_bar = geometry.bar_radius;
+    let d = geometry.free_length;
+    let wrap = 2.0 * geometry.beta * r_bar;
+    // The clamp centroid relative to the bar's axis (y up, z along the tow).
+    let clamp_y = r_bar * geometry.beta.cos() - geometry.height;
+    let zc = geometry.clamp_distance;
+    let r = r_bar + path.height;
+    let notch_l = [-zc, clamp_y + path.left[1]];
+    let notch_r = [zc, clamp_y + path.right[1]];
+    let theta_l = tangent_angle(zc, notch_l[1], r);
+    let theta_r = tangent_angle(zc, notch_r[1], r);
+    let tangent_l = [-r * theta_l.sin(), r * theta_l.cos()];
+    let tangent_r = [r * theta_r.sin(), r * theta_r.cos()];
+    stations
+        .iter()
+        .map(|&sigma| {
+            let (x, zy) = match Piece::of(sigma, d, wrap) {
+                Piece::Left(u) => (
+                    path.left[0] + u * (path.x - path.left[0]),
+                    [
+                        notch_l[0] + u * (tangent_l[0] - notch_l[0]),
+                        notch_l[1] + u * (tangent_l[1] - notch_l[1]),
+                    ],
+                ),
+                Piece::Wrap(u) => {
+                    let theta = -theta_l + u * (theta_l + theta_r);
+                    (path.x, [r * theta.sin(), r * theta.cos()])
+                }
+                Piece::Right(u) => (
+                    path.x + u * (path.right[0] - path.x),
+                    [
+                        tangent_r[0] + u * (notch_r[0] - tangent_r[0]),
+                        tangent_r[1] + u * (notch_r[1] - tangent_r[1]),
+                    ],
+                ),
+            };
+            // Back to the model's frame: the bar's axis at y = −R.
+            [x, zy[1] - r_bar, zy[0]]
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::math::MM;
+
+    fn geometry() -> BarGeometry {
+        BarGeometry::new(96.2 * MM, 3.0 * MM, 10.0 * MM).expect("geometry")
+    }
+
+    #[test]
+    fn the_stations_are_fine_over_the_wrap_and_graded_to_coarse() {
+        let g = geometry();
+        let grading = Grading {
+            fine: 0.05 * MM,
+            coarse: 2.0 * MM,
+            growth: 1.2,
+            margin: 1.0 * MM,
+        };
+        let s = stations(&g, &grading);
+        let l0 = 2.0 * (g.free_length + g.beta * g.bar_radius);
+        assert!(s[0] == 0.0 && (s[s.len() - 1] - l0).abs() < 1e-12);
+        let lengths: Vec<Real> = s.windows(2).map(|w| w[1] - w[0]).collect();
+        // Symmetric about the top, which is a station.
+        assert_eq!(s.len() % 2, 1);
+        assert!((s[s.len() / 2] - l0 / 2.0).abs() < 1e-12);
+        for (a, b) in lengths.iter().zip(lengths.iter().rev()) {
+            assert!((a - b).abs() < 1e-12);
+        }
+        // Fine over the wrap and margin, never longer than coarse, never
+        // growing faster than the ratio (but the last, trimmed segment).
+        let fine_half = g.beta * g.bar_radius + grading.margin;
+        for (k, l) in lengths.iter().enumerate() {
+            let mid = 0.5 * (s[k] + s[k + 1]) - l0 / 2.0;
+            if mid.abs() < fine_half - grading.fine {
+                assert!((l - grading.fine).abs() < 1e-12, "{k}: {l}");
+            }
+            assert!(*l <= 1.5 * grading.coarse + 1e-12);
+        }
+        for w in lengths[lengths.len() / 2..lengths.len() - 1].windows(2) {
+            assert!(w[1] <= w[0] * 1.2 + 1e-12 || w[1] < w[0]);
+        }
+    }
+
+    #[test]
+    fn a_centre_chain_follows_the_bar_and_ends_at_the_clamps() {
+        let g = geometry();
+        let grading = Grading {
+            fine: 0.05 * MM,
+            coarse: 2.0 * MM,
+            growth: 1.2,
+            margin: 0.5 * MM,
+        };
+        let s = stations(&g, &grading);
+        let path = ChainPath {
+            x: 0.0,
+            height: 0.0,
+            left: [0.0, 0.0],
+            right: [0.0, 0.0],
+        };
+        let nodes = chain_nodes(&g, &path, &s);
+        let first = nodes[0];
+        let last = nodes[nodes.len() - 1];
+        let clamp_y = -g.bar_radius * (1.0 - g.beta.cos()) - g.height;
+        assert!((first[2] + g.clamp_distance).abs() < 1e-12 && (first[1] - clamp_y).abs() < 1e-12);
+        assert!((last[2] - g.clamp_distance).abs() < 1e-12 && (last[1] - clamp_y).abs() < 1e-12);
+        // The top of the bar is the middle station; the wrap nodes lie on the bar.
+        let top = nodes[nodes.len() / 2];
+        assert!(top[1].abs() < 1e-12 && top[2].abs() < 1e-12);
+        for n in &nodes {
+            let r = ((n[1] + g.bar_radius).powi(2) + n[2].powi(2)).sqrt();
+            assert!(r >= g.bar_radius - 1e-9, "{n:?} inside the bar");
+        }
+        // The path's length is the centre line's, L_0 = 2(d + βR).
+        let length: Real = nodes
+            .windows(2)
+            .map(|w| {
+                (0..3)
+                    .map(|c| (w[1][c] - w[0][c]).powi(2))
+                    .sum::<Real>()
+                    .sqrt()
+            })
+            .sum();
+        let l0 = 2.0 * (g.free_length + g.beta * g.bar_radius);
+        assert!((length - l0).abs() < 1e-6 * l0, "{length} vs {l0}");
+    }
+}

@@ -1,0 +1,223 @@
+//! Capsule geometry of the chain model (docs/chains.md §3): the distance
+//! between two segments (for the neighbour search), and the line contact
+//! between two capsules and between a capsule and the bar, integrated
+//! along the segments so that the force of two side-by-side filaments is a
+//! force per unit length that does not jump as their nodes slide past
+//! each other.
+
+use crate::math::Real;
+
+/// A 3D vector as the hot loop uses it.
+pub type V3 = [Real; 3];
+
+/// a − b.
+#[inline(always)]
+pub fn sub(a: V3, b: V3) -> V3 {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+
+/// a + s b.
+#[inline(always)]
+pub fn add_scaled(a: V3, s: Real, b: V3) -> V3 {
+    [a[0] + s * b[0], a[1] + s * b[1], a[2] + s * b[2]]
+}
+
+/// a · b.
+#[inline(always)]
+pub fn dot(a: V3, b: V3) -> Real {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+/// The smallest distance between the segments p0–p1 and q0–q1 (Ericson,
+/// Real-Time Collision Detection §5.1.9; degenerate and parallel segments
+/// included). Used only to decide which pairs the neighbour list keeps.
+pub fn segment_distance(p0: V3, p1: V3, q0: V3, q1: V3) -> Real {
+    let d1 = sub(p1, p0);
+    let d2 = sub(q1, q0);
+    let r = sub(p0, q0);
+    let a = dot(d1, d1);
+    let e = dot(d2, d2);
+    let f = dot(d2, r);
+    let eps = 1e-30;
+    let (s, t) = if a <= eps && e <= eps {
+        (0.0, 0.0)
+    } else if a <= eps {
+        (0.0, (f / e).clamp(0.0, 1.0))
+    } else {
+        let c = dot(d1, r);
+        if e <= eps {
+            ((-c / a).clamp(0.0, 1.0), 0.0)
+        } else {
+            let b = dot(d1, d2);
+            let denom = a * e - b * b;
+            let mut s = if denom > eps * a * e {
+                ((b * f - c * e) / denom).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+            let mut t = (b * s + f) / e;
+            if t < 0.0 {
+                t = 0.0;
+                s = (-c / a).clamp(0.0, 1.0);
+            } else if t > 1.0 {
+                t = 1.0;
+                s = ((b - c) / a).clamp(0.0, 1.0);
+            }
+            (s, t)
+        }
+    };
+    let cp = add_scaled(p0, s, d1);
+    let cq = add_scaled(q0, t, d2);
+    let d = sub(cp, cq);
+    dot(d, d).sqrt()
+}
+
+/// One quadrature point of a line contact: the point at `s` along the
+/// first segment touches the second segment's axis at `t`, with unit
+/// normal `n` (from the second towards the first) and overlap `overlap`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LinePoint {
+    /// Where along the first segment (0 at its first node).
+    pub s: Real,
+    /// Where along the second segment's axis.
+    pub t: Real,
+    /// Unit normal from the second axis to the first's point.
+    pub n: V3,
+    /// Overlap: the sum of the radii minus the distance, m (> 0).
+    pub overlap: Real,
+}
+
+/// The point at `s` along p0–p1 against the axis q0–q1 of a capsule, with
+/// contact distance `reach` (the sum of the radii): `Some` where the point
+/// projects inside the second segment (0 ≤ t < 1: each point of a chain
+/// belongs to exactly one segment of the other chain, so a straight
+/// neighbour chain is counted once, whichever of its segments faces the
+/// point) and lies closer than `reach`.
+#[inline(always)]
+pub fn line_point(p0: V3, p1: V3, q0: V3, q1: V3, s: Real, reach: Real) -> Option<LinePoint> {
+    let p = add_scaled(p0, s, sub(p1, p0));
+    let dq = sub(q1, q0);
+    let len2 = dot(dq, dq);
+    if len2 <= 0.0 {
+        return None;
+    }
+    let t = dot(sub(p, q0), dq) / len2;
+    if !(0.0..1.0).contains(&t) {
+        return None;
+    }
+    let r = sub(p, add_scaled(q0, t, dq));
+    let d2 = dot(r, r);
+    if d2 >= reach * reach || d2 == 0.0 {
+        return None;
+    }
+    let d = d2.sqrt();
+    let inv = 1.0 / d;
+    Some(LinePoint {
+        s,
+        t,
+        n: [r[0] * inv, r[1] * inv, r[2] * inv],
+        overlap: reach - d,
+    })
+}
+
+/// The point at `s` along p0–p1 against the spreader bar, a cylinder of
+/// radius `bar_radius` with its axis along x through (y, z) = (−R, 0)
+/// (docs/chains.md §1), for a capsule of radius `radius`: the outward
+/// normal (0, n_y, n_z) and the overlap, where it touches.
+#[inline(always)]
+pub fn bar_point(p0: V3, p1: V3, s: Real, radius: Real, bar_radius: Real) -> Option<(V3, Real)> {
+    let p = add_scaled(p0, s, sub(p1, p0));
+    let (ry, rz) = (p[1] + bar_radius, p[2]);
+    let reach = radius + bar_radius;
+    let d2 = ry * ry + rz * rz;
+    if d2 >= reach * reach || d2 == 0.0 {
+        return None;
+    }
+    let d = d2.sqrt();
+    Some(([0.0, ry / d, rz / d], reach - d))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Brute force: the minimum over a fine grid of both parameters.
+    fn sampled_distance(p0: V3, p1: V3, q0: V3, q1: V3) -> Real {
+        let n = 400;
+        let mut best = Real::INFINITY;
+        for i in 0..=n {
+            let p = add_scaled(p0, i as Real / n as Real, sub(p1, p0));
+            for j in 0..=n {
+                let q = add_scaled(q0, j as Real / n as Real, sub(q1, q0));
+                best = best.min(dot(sub(p, q), sub(p, q)).sqrt());
+            }
+        }
+        best
+    }
+
+    #[test]
+    fn segment_distance_matches_brute_force_in_every_configuration() {
+        let cases: [[V3; 4]; 6] = [
+            // Crossing at right angles, 1 apart.
+            [[-1., 0., 0.], [1., 0., 0.], [0., -1., 1.], [0., 1., 1.]],
+            // Parallel, overlapping along their length.
+            [[0., 0., 0.], [2., 0., 0.], [1., 0.5, 0.], [3., 0.5, 0.]],
+            // Parallel, end to end with a gap.
+            [[0., 0., 0.], [1., 0., 0.], [2., 0., 0.], [3., 0., 0.]],
+            // Skew, closest points at the ends.
+            [[0., 0., 0.], [1., 0., 0.], [2., 1., 0.5], [3., 2., 0.3]],
+            // A degenerate segment (a point).
+            [[0.5, 0.3, 0.], [0.5, 0.3, 0.], [0., 0., 0.], [1., 0., 0.]],
+            // Nearly parallel.
+            [
+                [0., 0., 0.],
+                [1., 0., 0.],
+                [0.2, 0.1, 0.],
+                [1.2, 0.1000001, 0.],
+            ],
+        ];
+        for [p0, p1, q0, q1] in cases {
+            let exact = segment_distance(p0, p1, q0, q1);
+            let sampled = sampled_distance(p0, p1, q0, q1);
+            assert!(
+                exact <= sampled + 1e-12 && sampled - exact < 1e-4,
+                "{exact} vs sampled {sampled} for {p0:?}{p1:?} {q0:?}{q1:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn a_point_counts_against_exactly_one_segment_of_a_straight_chain() {
+        // A straight chain along z with nodes at 0, 1, 2; points of a
+        // parallel chain 0.5 away at every z in [0, 2) meet exactly one of
+        // its two segments, the node at z = 1 included.
+        let chain = [[0., 0., 0.], [0., 0., 1.], [0., 0., 2.]];
+        for k in 0..200 {
+            let z = k as Real / 100.0;
+            let (p0, p1) = ([0.5, 0., z], [0.5, 0., z + 1.0]);
+            let hits = (0..2)
+                .filter(|&m| line_point(p0, p1, chain[m], chain[m + 1], 0.0, 1.0).is_some())
+                .count();
+            assert_eq!(hits, 1, "z = {z}");
+            let lp = (0..2)
+                .find_map(|m| line_point(p0, p1, chain[m], chain[m + 1], 0.0, 1.0))
+                .expect("one hit");
+            assert!((lp.overlap - 0.5).abs() < 1e-15 && (lp.n[0] - 1.0).abs() < 1e-15);
+        }
+    }
+
+    #[test]
+    fn the_bar_point_is_radial_from_the_bar_axis() {
+        // The top of a bar of radius 3 is y = 0; a capsule of radius 0.1
+        // whose axis is at y = 0.05 overlaps by 0.05, pushed straight up.
+        let (n, overlap) =
+            bar_point([0., 0.05, -1.], [0., 0.05, 1.], 0.5, 0.1, 3.0).expect("touching");
+        assert!((overlap - 0.05).abs() < 1e-12 && (n[1] - 1.0).abs() < 1e-12);
+        // At 30° round the bar the normal turns with it.
+        let (y, z) = (3.05 * (30f64).to_radians().cos() - 3.0, 3.05 * 0.5);
+        let (n, overlap) = bar_point([0., y, z], [1., y, z], 0.3, 0.1, 3.0).expect("touching");
+        assert!((overlap - 0.05).abs() < 1e-12);
+        assert!((n[2] - 0.5).abs() < 1e-12 && n[0] == 0.0);
+        assert!(bar_point([0., 0.2, 0.], [0., 0.2, 1.], 0.0, 0.1, 3.0).is_none());
+    }
+}

@@ -1,0 +1,758 @@
+//! The 3D tow (docs/chains.md): every filament bundle a chain of capsules
+//! from side bar to side bar over a cylindrical spreader bar, relaxed by
+//! the same FIRE and damped dynamics as the 2D cross-section, through
+//! [`Model`] with three degrees of freedom per node (x, y, z).
+//!
+//! A chain stands for n/N filaments, as a 2D particle does. Its segments
+//! carry the tension (a constant one, or the strain model's, with the
+//! dead weight's common extension solved at every evaluation), its nodes
+//! a bending stiffness; capsules of different chains push on each other
+//! and on the bar with line contacts integrated along the segments
+//! ([`capsule`]). The chains' end nodes sit in the side bars' notches.
+
+pub mod build;
+pub mod capsule;
+pub mod search;
+
+use capsule::{V3, bar_point, dot, line_point, sub};
+use search::SegmentList;
+
+use crate::math::Real;
+use crate::parallel::{self, Acc, Chunk};
+use crate::solver::{Divergence, Dofs, Finish, Guard, MechanicalEnergy, Model};
+
+/// How the segments carry tension (docs/chains.md §2).
+#[derive(Clone, Debug, PartialEq)]
+pub enum Axial {
+    /// Every segment of chain i pulls with T_i whatever its length (the
+    /// 2D constant model: a string under a given tension).
+    Constant {
+        /// T_i per chain, N.
+        tension: Vec<Real>,
+    },
+    /// The 2D strain model along the chain (docs/chains.md §2.1): chain i
+    /// of length L_i pulls with one tension T_i = c_i·max(0, L_i − ℓ),
+    /// c_i = E A_i / (L_0 + L_e), along all its segments; ℓ = L_0 − ΔL is
+    /// the natural length at which the chains carry the dead weight
+    /// together (Σ_i T_i = load), solved at every evaluation. Exact
+    /// wherever the tension is uniform along a chain (no friction), and
+    /// stiff only in each chain's total length (c_i), not segment by
+    /// segment.
+    Strain {
+        /// c_i per chain, N/m.
+        stiffness: Vec<Real>,
+        /// The weight the chains carry together, N.
+        load: Real,
+    },
+    /// Elastic segments: segment s of chain i, of rest length w_s L_0
+    /// (L_0 the sum of the rest lengths), pulls with
+    /// (c_i / w_s)·max(0, l_s − w_s ℓ), c_i = E A_i / (L_0 + L_e), so the
+    /// tension may vary along the chain. With a `load`, ℓ is the one at
+    /// which the chains carry the dead weight (Σ_i T_i = load); without,
+    /// ℓ = L_0 (a plain elastic rod with the rest lengths it was built
+    /// with when L_e = 0). Each segment is as stiff as E A / l_s: the
+    /// relaxation is slower than [`Axial::Strain`]'s.
+    Elastic {
+        /// c_i = E A_i / (L_0 + L_e) per chain, N/m.
+        stiffness: Vec<Real>,
+        /// The weight the chains carry together, N (None: ℓ = L_0).
+        load: Option<Real>,
+    },
+}
+
+/// The spreader bar as the chains see it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Bar {
+    /// R, m (its axis along x through (y, z) = (−R, 0): its top is y = 0).
+    pub radius: Real,
+    /// Contact stiffness per unit length of capsule, N/m².
+    pub stiffness: Real,
+    /// Contact damping per unit length, N·s/m².
+    pub damping: Real,
+}
+
+/// The forces of the chain model, chosen once per run.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ChainLaw {
+    /// The segments' tension.
+    pub axial: Axial,
+    /// Bending stiffness B_i = E I of each chain, N·m² (0: none).
+    pub bending: Vec<Real>,
+    /// Capsule–capsule stiffness per unit length, N/m².
+    pub contact_stiffness: Real,
+    /// Capsule–capsule damping per unit length, N·s/m².
+    pub contact_damping: Real,
+    /// The spreader bar (None: no bar, for the analytic tests).
+    pub bar: Option<Bar>,
+    /// Virtual damping b_j per node, kg/s.
+    pub virtual_damping: Vec<Real>,
+    /// Quadrature points per segment of the line contacts.
+    pub quadrature: usize,
+}
+
+/// The 3D tow: nodes (structure of arrays), chains, law and neighbour list.
+#[derive(Clone, Debug)]
+pub struct ChainTow {
+    /// Number of chains.
+    pub chains: usize,
+    /// Nodes per chain (every chain has the same stations).
+    pub stations: usize,
+    /// Node positions by component, m (node chain · stations + k).
+    pub x: [Vec<Real>; 3],
+    /// Node velocities, m/s.
+    pub v: [Vec<Real>; 3],
+    /// Node forces of the last evaluation, N.
+    pub f: [Vec<Real>; 3],
+    /// Node masses (scaled, docs/chains.md §5), kg.
+    pub mass: Vec<Real>,
+    /// 1/m (0 for the fixed nodes), 1/kg.
+    pub inv_mass: Vec<Real>,
+    /// Nodes held in place (the notches of the side bars).
+    pub fixed: Vec<bool>,
+    /// Capsule radius of each chain, m.
+    pub radius: Vec<Real>,
+    /// Rest length of each station's segment (stations − 1 of them), m:
+    /// the lengths of the reference centre line as built. Their sum is L_0.
+    pub rest_length: Vec<Real>,
+    /// w_s = rest length / L_0 of each station's segment.
+    pub rest_fraction: Vec<Real>,
+    /// External loads on nodes (node, force in N): the analytic tests' tip loads.
+    pub loads: Vec<(usize, V3)>,
+    /// The forces.
+    pub law: ChainLaw,
+    /// The natural length ℓ of [`Axial::Strain`] and [`Axial::Elastic`], m.
+    pub natural_length: Real,
+    /// Tension of every segment at the last evaluation, N (chain · segments + k).
+    pub tension: Vec<Real>,
+    /// The bar's force on every segment at the last evaluation, N.
+    pub bar_force: Vec<V3>,
+    /// The segment pairs that may touch.
+    pub list: SegmentList,
+    chunks: Vec<Chunk>,
+    /// The dissipative terms while they are switched off.
+    saved_dissipation: Option<(Real, Option<Real>, Vec<Real>)>,
+    /// The real contact stiffnesses while softened.
+    saved_stiffness: Option<(Real, Option<Real>)>,
+}
+
+impl ChainTow {
+    /// Segments per chain.
+    pub fn segments(&self) -> usize {
+        self.stations - 1
+    }
+
+    /// Node index of station `k` of chain `c`.
+    pub fn node(&self, c: usize, k: usize) -> usize {
+        c * self.stations + k
+    }
+
+    /// Position of node `i`.
+    pub fn position(&self, i: usize) -> V3 {
+        [self.x[0][i], self.x[1][i], self.x[2][i]]
+    }
+
+    /// Put together a tow from its nodes (chain by chain, `stations` each,
+    /// the first and last of each fixed); velocities and forces zero.
+    #[allow(clippy::too_many_arguments)]
+    pub fn new(
+        chains: usize,
+        stations: usize,
+        x: [Vec<Real>; 3],
+        mass: Vec<Real>,
+        radius: Vec<Real>,
+        rest_length: Vec<Real>,
+        law: ChainLaw,
+        skin: Real,
+    ) -> Self {
+        let n = chains * stations;
+        assert!(stations >= 2 && x.iter().all(|c| c.len() == n) && mass.len() == n);
+        assert_eq!(radius.len(), chains);
+        assert_eq!(rest_length.len(), stations - 1);
+        let reference_length: Real = rest_length.iter().sum();
+        let rest_fraction = rest_length.iter().map(|l| l / reference_length).collect();
+        let fixed: Vec<bool> = (0..n)
+            .map(|i| i % stations == 0 || i % stations == stations - 1)
+            .collect();
+        let inv_mass = mass
+            .iter()
+            .zip(&fixed)
+            .map(|(&m, &f)| if f { 0.0 } else { 1.0 / m })
+            .collect();
+        let mut tow = Self {
+            chains,
+            stations,
+            v: std::array::from_fn(|_| vec![0.0; n]),
+            f: std::array::from_fn(|_| vec![0.0; n]),
+            x,
+            mass,
+            inv_mass,
+            fixed,
+            radius,
+            rest_length,
+            rest_fraction,
+            loads: Vec::new(),
+            law,
+            natural_length: reference_length,
+            tension: vec![0.0; chains * (stations - 1)],
+            bar_force: vec![[0.0; 3]; chains * (stations - 1)],
+            list: SegmentList::new(skin),
+            chunks: parallel::chunks_for(n),
+            saved_dissipation: None,
+            saved_stiffness: None,
+        };
+        tow.rebuild();
+        tow
+    }
+
+    /// Hold node `i` in place (`true`) or let it move.
+    pub fn set_fixed(&mut self, i: usize, fixed: bool) {
+        self.fixed[i] = fixed;
+        self.inv_mass[i] = if fixed { 0.0 } else { 1.0 / self.mass[i] };
+    }
+
+    /// Scale the node masses for relaxation (docs/chains.md §5):
+    /// m_j = K_j τ², with K_j an upper estimate of node j's stiffness
+    /// (its segments' axial stiffness, its hinges', six capsule neighbours
+    /// and the bar over its share of the chain), so that every node's
+    /// highest frequency is about 1/τ and one time step Δt = f π τ suits
+    /// them all. Only the static state is physical: the masses change
+    /// the path, not the equilibrium.
+    pub fn scale_masses(&mut self, tau: Real) {
+        let segments = self.segments();
+        let bar = self.law.bar.map_or(0.0, |b| b.stiffness);
+        for c in 0..self.chains {
+            for k in 0..self.stations {
+                let mut stiffness = 0.0;
+                let mut share = 0.0;
+                for s in [k.wrapping_sub(1), k] {
+                    if s >= segments {
+                        continue;
+                    }
+                    let l = self.rest_length[s];
+                    share += 0.5 * l;
+                    stiffness += match &self.law.axial {
+                        Axial::Constant { tension } => tension[c] / l,
+                        Axial::Strain { stiffness, .. } => stiffness[c] * l,
+                        Axial::Elastic { stiffness, .. } => stiffness[c] / self.rest_fraction[s],
+                    };
+                    stiffness += 16.0 * self.law.bending[c] / l.powi(3);
+                }
+                stiffness += share * (6.0 * self.law.contact_stiffness + bar);
+                let i = self.node(c, k);
+                self.mass[i] = stiffness * tau * tau;
+                self.inv_mass[i] = if self.fixed[i] {
+                    0.0
+                } else {
+                    1.0 / self.mass[i]
+                };
+            }
+        }
+    }
+
+    /// Rebuild the neighbour list now.
+    pub fn rebuild(&mut self) {
+        self.list
+            .build(&self.x, self.chains, self.stations, &self.radius);
+    }
+
+    /// The length of segment k of chain c, m.
+    pub fn segment_length(&self, c: usize, k: usize) -> Real {
+        let i = self.node(c, k);
+        let d = sub(self.position(i + 1), self.position(i));
+        dot(d, d).sqrt()
+    }
+
+    /// The length of chain c from clamp to clamp, m.
+    pub fn chain_length(&self, c: usize) -> Real {
+        (0..self.segments())
+            .map(|k| self.segment_length(c, k))
+            .sum()
+    }
+
+    /// Solve the natural length ℓ at which the chains carry the load
+    /// (docs/chains.md §2.1) exactly: Σ c_i (L − w ℓ) over the taut
+    /// chains ([`Axial::Strain`], w = 1) or segments ([`Axial::Elastic`])
+    /// equals the load. Newton on this piecewise linear, decreasing
+    /// function from the last ℓ: the set of taut terms settles in a step
+    /// or two.
+    fn solve_natural_length(&mut self) {
+        let terms: Vec<(Real, Real, Real)> = match &self.law.axial {
+            Axial::Strain { stiffness, load } => (0..self.chains)
+                .map(|c| (stiffness[c], self.chain_length(c), 1.0))
+                .chain(std::iter::once((0.0, 0.0, *load)))
+                .collect(),
+            Axial::Elastic {
+                stiffness,
+                load: Some(load),
+            } => (0..self.chains)
+                .flat_map(|c| (0..self.segments()).map(move |k| (c, k)))
+                .map(|(c, k)| {
+                    (
+                        stiffness[c],
+                        self.segment_length(c, k),
+                        self.rest_fraction[k],
+                    )
+                })
+                .chain(std::iter::once((0.0, 0.0, *load)))
+                .collect(),
+            _ => return,
+        };
+        let (load, terms) = (terms[terms.len() - 1].2, &terms[..terms.len() - 1]);
+        let mut ell = self.natural_length;
+        for _ in 0..50 {
+            let (mut num, mut den) = (0.0, 0.0);
+            for &(c, l, w) in terms {
+                if l > w * ell {
+                    num += c * l;
+                    den += c * w;
+                }
+            }
+            if den == 0.0 {
+                break;
+            }
+            let next = (num - load) / den;
+            let done = (next - ell).abs() <= 1e-15 * ell.abs();
+            ell = next;
+            if done {
+                break;
+            }
+        }
+        self.natural_length = ell;
+    }
+
+    /// Every force of the current state into `out` (overwritten), with the
+    /// natural length ℓ as it is; returns the energies (zero unless
+    /// `energy`).
+    fn evaluate(&self, out: &mut Evaluation, energy: bool) -> Energy {
+        let n = self.mass.len();
+        out.reset(n, self.chains * self.segments());
+        let mut e = Energy::default();
+        self.axial(out, energy, &mut e);
+        self.bending(out, energy, &mut e);
+        self.contacts(out, energy, &mut e);
+        self.bar(out, energy, &mut e);
+        let damping = &self.law.virtual_damping;
+        for i in 0..n {
+            for c in 0..3 {
+                out.f[c][i] -= damping[i] * self.v[c][i];
+            }
+        }
+        for &(i, load) in &self.loads {
+            for c in 0..3 {
+                out.f[c][i] += load[c];
+            }
+            if energy {
+                e.loads -= dot(load, self.position(i));
+            }
+        }
+        for i in 0..n {
+            if self.fixed[i] {
+                for c in 0..3 {
+                    out.f[c][i] = 0.0;
+                }
+            }
+        }
+        e
+    }
+
+    /// Tension along every segment.
+    fn axial(&self, out: &mut Evaluation, energy: bool, e: &mut Energy) {
+        let segments = self.segments();
+        for c in 0..self.chains {
+            let chain_tension = match &self.law.axial {
+                Axial::Strain { stiffness, .. } => {
+                    let stretch = (self.chain_length(c) - self.natural_length).max(0.0);
+                    if energy {
+                        e.springs += 0.5 * stiffness[c] * stretch * stretch;
+                    }
+                    stiffness[c] * stretch
+                }
+                _ => 0.0,
+            };
+            for k in 0..segments {
+                let i = self.node(c, k);
+                let d = sub(self.position(i + 1), self.position(i));
+                let l = dot(d, d).sqrt();
+                let t = match &self.law.axial {
+                    Axial::Constant { tension } => {
+                        if energy {
+                            e.tension += tension[c] * l;
+                        }
+                        tension[c]
+                    }
+                    Axial::Strain { .. } => chain_tension,
+                    Axial::Elastic { stiffness, .. } => {
+                        let w = self.rest_fraction[k];
+                        let stretch = (l - w * self.natural_length).max(0.0);
+                        if energy {
+                            e.springs += 0.5 * stiffness[c] / w * stretch * stretch;
+                        }
+                        stiffness[c] / w * stretch
+                    }
+                };
+                out.tension[c * segments + k] = t;
+                for a in 0..3 {
+                    let fa = t * d[a] / l;
+                    out.f[a][i] += fa;
+                    out.f[a][i + 1] -= fa;
+                }
+            }
+        }
+        if energy {
+            match &self.law.axial {
+                Axial::Strain { load, .. }
+                | Axial::Elastic {
+                    load: Some(load), ..
+                } => {
+                    e.tension += load * self.natural_length;
+                }
+                _ => {}
+            }
+        }
+    }
+
+    /// Bending at every inner node: E = (B / l̄)(1 − û₁·û₂) with l̄ the
+    /// mean rest length of the two segments (docs/chains.md §2.2), ½ B κ²
+    /// l̄ for small angles.
+    fn bending(&self, out: &mut Evaluation, energy: bool, e: &mut Energy) {
+        let segments = self.segments();
+        for c in 0..self.chains {
+            let b = self.law.bending[c];
+            if b == 0.0 {
+                continue;
+            }
+            for k in 1..segments {
+                let i = self.node(c, k);
+                let e1 = sub(self.position(i), self.position(i - 1));
+                let e2 = sub(self.position(i + 1), self.position(i));
+                let (l1, l2) = (dot(e1, e1).sqrt(), dot(e2, e2).sqrt());
+                let kb = 2.0 * b / (self.rest_length[k - 1] + self.rest_length[k]);
+                let u1 = e1.map(|x| x / l1);
+                let u2 = e2.map(|x| x / l2);
+                let cos = dot(u1, u2);
+                if energy {
+                    e.springs += kb * (1.0 - cos);
+                }
+                for a in 0..3 {
+                    let g1 = (u2[a] - cos * u1[a]) / l1;
+                    let g2 = (u1[a] - cos * u2[a]) / l2;
+                    out.f[a][i - 1] -= kb * g1;
+                    out.f[a][i] += kb * (g1 - g2);
+                    out.f[a][i + 1] += kb * g2;
+                }
+            }
+        }
+    }
+
+    /// The velocity of the point at `s` along the segment from node `i`.
+    #[inline(always)]
+    fn velocity_at(&self, i: usize, s: Real) -> V3 {
+        std::array::from_fn(|c| (1.0 - s) * self.v[c][i] + s * self.v[c][i + 1])
+    }
+
+    /// The line contacts of every listed pair: each segment's quadrature
+    /// points against the other's axis, half the weight each way
+    /// (docs/chains.md §3).
+    fn contacts(&self, out: &mut Evaluation, energy: bool, e: &mut Energy) {
+        let segments = self.segments();
+        let m = self.law.quadrature;
+        let (k, gamma) = (self.law.contact_stiffness, self.law.contact_damping);
+        for &(sa, sb) in &self.list.pairs {
+            let (sa, sb) = (sa as usize, sb as usize);
+            let (ca, ka, cb, kb) = (sa / segments, sa % segments, sb / segments, sb % segments);
+            let (ia, ib) = (self.node(ca, ka), self.node(cb, kb));
+            let reach = self.radius[ca] + self.radius[cb];
+            let (a0, a1) = (self.position(ia), self.position(ia + 1));
+            let (b0, b1) = (self.position(ib), self.position(ib + 1));
+            for (first, second, p, q, rest) in [
+                (ia, ib, (a0, a1), (b0, b1), self.rest_length[ka]),
+                (ib, ia, (b0, b1), (a0, a1), self.rest_length[kb]),
+            ] {
+                let w = 0.5 * rest / m as Real;
+                for j in 0..m {
+                    let s = (j as Real + 0.5) / m as Real;
+                    let Some(lp) = line_point(p.0, p.1, q.0, q.1, s, reach) else {
+                        continue;
+                    };
+                    let dv = sub(self.velocity_at(first, s), self.velocity_at(second, lp.t));
+                    let approach = -dot(dv, lp.n);
+                    let f = w * (k * lp.overlap + gamma * approach);
+                    if energy {
+                        e.springs += w * 0.5 * k * lp.overlap * lp.overlap;
+                    }
+                    for c in 0..3 {
+                        let fc = f * lp.n[c];
+                        out.f[c][first] += (1.0 - s) * fc;
+                        out.f[c][first + 1] += s * fc;
+                        out.f[c][second] -= (1.0 - lp.t) * fc;
+                        out.f[c][second + 1] -= lp.t * fc;
+                    }
+                }
+            }
+        }
+    }
+
+    /// The bar's push on every segment's quadrature points.
+    fn bar(&self, out: &mut Evaluation, energy: bool, e: &mut Energy) {
+        let Some(bar) = self.law.bar else {
+            return;
+        };
+        let segments = self.segments();
+        let m = self.law.quadrature;
+        for c in 0..self.chains {
+            for k in 0..segments {
+                let i = self.node(c, k);
+                let (p0, p1) = (self.position(i), self.position(i + 1));
+                let w = self.rest_length[k] / m as Real;
+                let mut total = [0.0; 3];
+                for j in 0..m {
+                    let s = (j as Real + 0.5) / m as Real;
+                    let Some((n, overlap)) = bar_point(p0, p1, s, self.radius[c], bar.radius)
+                    else {
+                        continue;
+                    };
+                    let approach = -dot(self.velocity_at(i, s), n);
+                    let f = w * (bar.stiffness * overlap + bar.damping * approach);
+                    if energy {
+                        e.springs += w * 0.5 * bar.stiffness * overlap * overlap;
+                    }
+                    for a in 0..3 {
+                        let fa = f * n[a];
+                        out.f[a][i] += (1.0 - s) * fa;
+                        out.f[a][i + 1] += s * fa;
+                        total[a] += fa;
+                    }
+                }
+                out.bar_force[c * segments + k] = total;
+            }
+        }
+    }
+
+    /// Where chain `c` crosses the plane z = `z`: (x, y), interpolated
+    /// along the segment that crosses it (None if none does).
+    pub fn crossing(&self, c: usize, z: Real) -> Option<(Real, Real)> {
+        (0..self.segments()).find_map(|k| {
+            let i = self.node(c, k);
+            let (z0, z1) = (self.x[2][i], self.x[2][i + 1]);
+            if (z0 <= z && z < z1) || (z1 <= z && z < z0) {
+                let s = (z - z0) / (z1 - z0);
+                Some((
+                    self.x[0][i] + s * (self.x[0][i + 1] - self.x[0][i]),
+                    self.x[1][i] + s * (self.x[1][i + 1] - self.x[1][i]),
+                ))
+            } else {
+                None
+            }
+        })
+    }
+
+    /// The tow's spread at z: max(x + a) − min(x − a) over the chains
+    /// crossing that plane (docs/model.md §7.1 in the cross-section), m.
+    pub fn spread_at(&self, z: Real) -> Real {
+        let (mut lo, mut hi) = (Real::INFINITY, Real::NEG_INFINITY);
+        for c in 0..self.chains {
+            if let Some((x, _)) = self.crossing(c, z) {
+                lo = lo.min(x - self.radius[c]);
+                hi = hi.max(x + self.radius[c]);
+            }
+        }
+        if hi >= lo { hi - lo } else { 0.0 }
+    }
+}
+
+/// The outputs of one force evaluation.
+#[derive(Clone, Debug, Default)]
+struct Evaluation {
+    f: [Vec<Real>; 3],
+    tension: Vec<Real>,
+    bar_force: Vec<V3>,
+}
+
+impl Evaluation {
+    fn reset(&mut self, nodes: usize, segments: usize) {
+        for c in &mut self.f {
+            c.clear();
+            c.resize(nodes, 0.0);
+        }
+        self.tension.clear();
+        self.tension.resize(segments, 0.0);
+        self.bar_force.clear();
+        self.bar_force.resize(segments, [0.0; 3]);
+    }
+}
+
+/// The potential energy of a state by term, J.
+#[derive(Clone, Copy, Debug, Default)]
+struct Energy {
+    /// Elastic springs: contacts, bar, axial strain, bending.
+    springs: Real,
+    /// The tension's potential: Σ T_i L_i (constant) or W ℓ (strain).
+    tension: Real,
+    /// The external loads' potential, −F·x.
+    loads: Real,
+}
+
+impl Model<3> for ChainTow {
+    type WatchMemory = ();
+
+    fn len(&self) -> usize {
+        self.mass.len()
+    }
+
+    fn id(&self, i: usize) -> u32 {
+        i as u32
+    }
+
+    fn dofs(&mut self) -> Dofs<'_, 3> {
+        let [x0, x1, x2] = &mut self.x;
+        let [v0, v1, v2] = &mut self.v;
+        let [f0, f1, f2] = &mut self.f;
+        Dofs {
+            x: [x0, x1, x2],
+            v: [v0, v1, v2],
+            f: [f0, f1, f2],
+            mass: &self.mass,
+            inv_mass: &self.inv_mass,
+            chunks: &self.chunks,
+            reference: self.list.reference(),
+            spatial: 3,
+            rebuild_limit2: self.list.displacement_limit2(),
+        }
+    }
+
+    fn rebuild_neighbours(&mut self) {
+        self.rebuild();
+    }
+
+    fn update_neighbours(&mut self) {
+        if self.list.needs_rebuild(&self.x) {
+            self.rebuild();
+        }
+    }
+
+    fn forces_then<F: Finish<3>>(&mut self, with_energy: bool, finish: F) -> (Real, Acc) {
+        self.solve_natural_length();
+        let mut out = Evaluation {
+            f: std::mem::take(&mut self.f),
+            tension: std::mem::take(&mut self.tension),
+            bar_force: std::mem::take(&mut self.bar_force),
+        };
+        let e = self.evaluate(&mut out, with_energy);
+        (self.f, self.tension, self.bar_force) = (out.f, out.tension, out.bar_force);
+        let mut acc = [0.0; 4];
+        for chunk in &self.chunks {
+            let mut part = [0.0; 4];
+            for i in chunk.start..chunk.end {
+                let force = [self.f[0][i], self.f[1][i], self.f[2][i]];
+                let mut v = [self.v[0][i], self.v[1][i], self.v[2][i]];
+                let done = finish(&force, &mut v, self.inv_mass[i], self.mass[i]);
+                for c in 0..3 {
+                    self.v[c][i] = v[c];
+                }
+                part = parallel::combine(part, done);
+            }
+            acc = parallel::combine(acc, part);
+        }
+        (e.springs + e.tension + e.loads, acc)
+    }
+
+    fn refresh(&mut self) -> Real {
+        0.0
+    }
+
+    fn set_time_step(&mut self, _dt: Real) {}
+
+    fn set_dissipation(&mut self, on: bool) {
+        let law = &mut self.law;
+        if on {
+            if let Some((contact, bar, virtual_damping)) = self.saved_dissipation.take() {
+                law.contact_damping = contact;
+                if let (Some(b), Some(d)) = (&mut law.bar, bar) {
+                    b.damping = d;
+                }
+                law.virtual_damping = virtual_damping;
+            }
+        } else if self.saved_dissipation.is_none() {
+            let zeros = vec![0.0; law.virtual_damping.len()];
+            self.saved_dissipation = Some((
+                std::mem::replace(&mut law.contact_damping, 0.0),
+                law.bar
+                    .as_mut()
+                    .map(|b| std::mem::replace(&mut b.damping, 0.0)),
+                std::mem::replace(&mut law.virtual_damping, zeros),
+            ));
+        }
+    }
+
+    /// One stage: a softer first stage is not implemented for the chains.
+    fn allows_soft_start(&self) -> bool {
+        false
+    }
+
+    fn soften(&mut self, factor: Real) {
+        let law = &mut self.law;
+        if self.saved_stiffness.is_none() {
+            self.saved_stiffness = Some((law.contact_stiffness, law.bar.map(|b| b.stiffness)));
+        }
+        law.contact_stiffness /= factor;
+        if let Some(b) = &mut law.bar {
+            b.stiffness /= factor;
+        }
+    }
+
+    fn match_soft_contacts(&mut self, _factor: Real) {}
+
+    fn harden(&mut self) {
+        if let Some((contact, bar)) = self.saved_stiffness.take() {
+            self.law.contact_stiffness = contact;
+            if let (Some(b), Some(k)) = (&mut self.law.bar, bar) {
+                b.stiffness = k;
+            }
+        }
+    }
+
+    fn energy(&self, _memory: &mut ()) -> MechanicalEnergy {
+        let mut out = Evaluation::default();
+        let e = self.evaluate(&mut out, true);
+        MechanicalEnergy {
+            potential: e.springs + e.tension + e.loads,
+            elastic: e.springs,
+            magnitude: e.tension.abs() + e.loads.abs(),
+            nonconservative_work: 0.0,
+            reference: 0.0,
+        }
+    }
+
+    /// A node beyond the guard's domain, or inside the bar by more than
+    /// its radius.
+    fn check(&self, iteration: u64, guard: &Guard) -> Result<(), Divergence> {
+        for i in 0..self.mass.len() {
+            let p = self.position(i);
+            let far = p.iter().any(|c| c.abs() > guard.domain);
+            let inside = self.law.bar.is_some_and(|b| {
+                let r = ((p[1] + b.radius).powi(2) + p[2].powi(2)).sqrt();
+                r < b.radius - self.radius[i / self.stations]
+            });
+            if far || inside {
+                return Err(Divergence {
+                    iteration,
+                    quantity: format!(
+                        "node {i} (chain {}, station {}) left the domain at ({:.4e}, {:.4e}, {:.4e}) m",
+                        i / self.stations,
+                        i % self.stations,
+                        p[0],
+                        p[1],
+                        p[2]
+                    ),
+                    hint: crate::solver::HINT_TIME_STEP.into(),
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// The spread at the top of the bar (z = 0).
+    fn observable(&self) -> Real {
+        self.spread_at(0.0)
+    }
+}

@@ -1,0 +1,204 @@
+//! The chain model's neighbour search (docs/chains.md §4): a Verlet list
+//! of segment pairs of different chains, built station by station.
+//!
+//! Every chain has the same number of nodes, placed at the same fractions
+//! of its path, so the k-th segments of all chains lie side by side and a
+//! segment can only touch the segments of the same or the next station of
+//! the other chains (the chains stretch by ~10⁻⁴, far less than a
+//! segment). Each station pair is a 2D cell search over the segments'
+//! lateral (x, y) midpoints, with cells as wide as the largest contact
+//! reach plus the skin and the segments' lateral extents: linear in the
+//! number of segments however long the coarse segments of the free spans
+//! are. The pairs kept are those whose segments come closer than the
+//! contact reach plus the skin; the list is rebuilt when a node has moved
+//! half the skin.
+
+use std::collections::HashMap;
+
+use super::capsule::{V3, segment_distance};
+use crate::math::Real;
+
+/// The segment pairs that may touch, and what decides a rebuild.
+#[derive(Clone, Debug, Default)]
+pub struct SegmentList {
+    /// Pairs of segment indices (chain · segments + station), the first
+    /// of the lower station, in a fixed order (station, chain).
+    pub pairs: Vec<(u32, u32)>,
+    /// Node positions at the last build.
+    reference: [Vec<Real>; 3],
+    /// The skin: extra distance a pair is kept within, m.
+    pub skin: Real,
+    /// Builds so far.
+    pub rebuilds: u64,
+}
+
+impl SegmentList {
+    /// An empty list with skin `skin` (m).
+    pub fn new(skin: Real) -> Self {
+        Self {
+            skin,
+            ..Self::default()
+        }
+    }
+
+    /// The positions of the last build, by component.
+    pub fn reference(&self) -> [&[Real]; 3] {
+        [&self.reference[0], &self.reference[1], &self.reference[2]]
+    }
+
+    /// (skin/2)²: the squared displacement of a node that calls for a rebuild.
+    pub fn displacement_limit2(&self) -> Real {
+        0.25 * self.skin * self.skin
+    }
+
+    /// Whether some node has moved more than half the skin since the last build.
+    pub fn needs_rebuild(&self, x: &[Vec<Real>; 3]) -> bool {
+        let n = x[0].len();
+        if self.reference[0].len() != n {
+            return true;
+        }
+        let limit = self.displacement_limit2();
+        (0..n).any(|i| {
+            let d: Real = (0..3)
+                .map(|c| (x[c][i] - self.reference[c][i]).powi(2))
+                .sum();
+            d > limit
+        })
+    }
+
+    /// Build the list for `chains` chains of `stations` nodes each
+    /// (node index chain · stations + k), with chain radii `radius`.
+    pub fn build(&mut self, x: &[Vec<Real>; 3], chains: usize, stations: usize, radius: &[Real]) {
+        let segments = stations.saturating_sub(1);
+        let node = |c: usize, k: usize| -> V3 {
+            let i = c * stations + k;
+            [x[0][i], x[1][i], x[2][i]]
+        };
+        let a_max = radius.iter().cloned().fold(0.0, Real::max);
+        // Lateral midpoint and half extent of every segment, by station.
+        let mid = |c: usize, k: usize| -> ([Real; 2], Real) {
+            let (p, q) = (node(c, k), node(c, k + 1));
+            let m = [(p[0] + q[0]) / 2.0, (p[1] + q[1]) / 2.0];
+            let e = 0.5 * ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2)).sqrt();
+            (m, e)
+        };
+        let extent: Vec<Real> = (0..segments)
+            .map(|k| (0..chains).map(|c| mid(c, k).1).fold(0.0, Real::max))
+            .collect();
+        self.pairs.clear();
+        for k in 0..segments {
+            for k2 in k..(k + 2).min(segments) {
+                let h = 2.0 * a_max + self.skin + extent[k] + extent[k2];
+                let cell = |m: [Real; 2]| ((m[0] / h).floor() as i64, (m[1] / h).floor() as i64);
+                let mut grid: HashMap<(i64, i64), Vec<u32>> = HashMap::new();
+                for c in 0..chains {
+                    grid.entry(cell(mid(c, k2).0)).or_default().push(c as u32);
+                }
+                for a in 0..chains {
+                    let (ia, ja) = cell(mid(a, k).0);
+                    let (p0, p1) = (node(a, k), node(a, k + 1));
+                    for di in -1..=1 {
+                        for dj in -1..=1 {
+                            let Some(list) = grid.get(&(ia + di, ja + dj)) else {
+                                continue;
+                            };
+                            for &b in list {
+                                let b = b as usize;
+                                if b == a || (k2 == k && b < a) {
+                                    continue;
+                                }
+                                let reach = radius[a] + radius[b] + self.skin;
+                                let d = segment_distance(p0, p1, node(b, k2), node(b, k2 + 1));
+                                if d < reach {
+                                    self.pairs.push((
+                                        (a * segments + k) as u32,
+                                        (b * segments + k2) as u32,
+                                    ));
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        // A fixed order whatever the hash map's: by first, then second segment.
+        self.pairs.sort_unstable();
+        self.reference = x.clone();
+        self.rebuilds += 1;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `chains` straight chains along z of `stations` nodes, laterally at
+    /// `xs`, with a small random wobble.
+    fn straight(xs: &[Real], stations: usize) -> [Vec<Real>; 3] {
+        let mut x: [Vec<Real>; 3] = Default::default();
+        for (c, &x0) in xs.iter().enumerate() {
+            for k in 0..stations {
+                let wobble = ((c * 31 + k * 17) % 7) as Real * 1e-3;
+                x[0].push(x0 + wobble);
+                x[1].push(0.3 * wobble);
+                // Graded stations: longer segments towards the ends.
+                let z = (k as Real - (stations / 2) as Real).powi(3) * 0.01;
+                x[2].push(z);
+            }
+        }
+        x
+    }
+
+    #[test]
+    fn the_list_holds_exactly_the_pairs_a_brute_force_search_finds() {
+        let xs: Vec<Real> = (0..30).map(|c| (c as Real * 0.37) % 3.0).collect();
+        let stations = 12;
+        let x = straight(&xs, stations);
+        let radius = vec![0.2; xs.len()];
+        let mut list = SegmentList::new(0.1);
+        list.build(&x, xs.len(), stations, &radius);
+        let segments = stations - 1;
+        let node = |c: usize, k: usize| {
+            let i = c * stations + k;
+            [x[0][i], x[1][i], x[2][i]]
+        };
+        let mut brute = Vec::new();
+        for a in 0..xs.len() {
+            for b in 0..xs.len() {
+                if a == b {
+                    continue;
+                }
+                for k in 0..segments {
+                    for k2 in k..(k + 2).min(segments) {
+                        if k2 == k && b < a {
+                            continue;
+                        }
+                        let d = segment_distance(
+                            node(a, k),
+                            node(a, k + 1),
+                            node(b, k2),
+                            node(b, k2 + 1),
+                        );
+                        if d < 0.5 {
+                            brute.push(((a * segments + k) as u32, (b * segments + k2) as u32));
+                        }
+                    }
+                }
+            }
+        }
+        brute.sort_unstable();
+        assert!(!brute.is_empty());
+        assert_eq!(list.pairs, brute);
+    }
+
+    #[test]
+    fn a_rebuild_is_due_after_half_the_skin() {
+        let mut x = straight(&[0.0, 1.0], 5);
+        let mut list = SegmentList::new(0.1);
+        list.build(&x, 2, 5, &[0.2, 0.2]);
+        x[1][3] += 0.049;
+        assert!(!list.needs_rebuild(&x));
+        x[1][3] += 0.002;
+        assert!(list.needs_rebuild(&x));
+    }
+}

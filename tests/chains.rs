@@ -1,0 +1,368 @@
+//! The 3D chain model against analytic limits (docs/chains.md §7): an
+//! elastic chain's stretch, a cantilever's deflection, a chain over a
+//! frictionless bar (equal tension both sides, the bar's push T/R per unit
+//! length, the force balance), two side-by-side chains' line contact, and
+//! Newton's third law.
+
+use towspread::geometry::BarGeometry;
+use towspread::math::{MM, Real};
+use towspread::models::chains::build::{ChainPath, Grading, chain_nodes, stations};
+use towspread::models::chains::{Axial, Bar, ChainLaw, ChainTow};
+use towspread::solver::{Fire, Guard, Model, RelaxContext};
+
+fn context(reference_load: Real) -> RelaxContext {
+    RelaxContext {
+        reference_load,
+        guard: Guard {
+            domain: 10.0,
+            overlap_limit: 0.5,
+            every: 1000,
+            energy_limit: 0.5,
+            energy_checks: 3,
+        },
+        history_every: 0,
+        progress: None,
+        stop: None,
+    }
+}
+
+/// FIRE from the time step τ/2 of masses scaled by τ (at most 1.5 τ),
+/// to a residual `tol`.
+fn relax(tow: &mut ChainTow, reference_load: Real, tol: Real, max_steps: u64) -> u64 {
+    let tau = 1e-3;
+    tow.scale_masses(tau);
+    let fire = Fire::with_defaults(0.5 * tau, 3.0, tol, max_steps, 1.0);
+    let out = towspread::solver::Relaxer::Fire(fire)
+        .relax::<_, 3>(tow, &context(reference_load))
+        .expect("relaxes");
+    if !out.converged {
+        let worst = (0..tow.mass.len())
+            .max_by(|&a, &b| {
+                let fa: Real = (0..3).map(|c| tow.f[c][a].powi(2)).sum();
+                let fb: Real = (0..3).map(|c| tow.f[c][b].powi(2)).sum();
+                fa.total_cmp(&fb)
+            })
+            .unwrap();
+        eprintln!(
+            "worst node {worst} of {}: f = {:?} at {:?}",
+            tow.mass.len(),
+            [tow.f[0][worst], tow.f[1][worst], tow.f[2][worst]],
+            tow.position(worst)
+        );
+    }
+    assert!(
+        out.converged,
+        "not converged: {} after {}",
+        out.stop_measure, out.iterations
+    );
+    out.iterations
+}
+
+fn law(axial: Axial, bending: Real, chains: usize, nodes: usize) -> ChainLaw {
+    ChainLaw {
+        axial,
+        bending: vec![bending; chains],
+        contact_stiffness: 0.0,
+        contact_damping: 0.0,
+        bar: None,
+        virtual_damping: vec![0.0; chains * nodes],
+        quadrature: 2,
+    }
+}
+
+/// A straight chain along z of `segments` equal segments of total length `length`.
+fn straight(segments: usize, length: Real, x0: Real) -> ([Vec<Real>; 3], Vec<Real>) {
+    let n = segments + 1;
+    let l = length / segments as Real;
+    let x = [
+        vec![x0; n],
+        vec![0.0; n],
+        (0..n).map(|k| k as Real * l).collect(),
+    ];
+    (x, vec![l; segments])
+}
+
+#[test]
+fn an_elastic_chain_stretches_by_t_l_over_e_a() {
+    // E A = 53 N (N = 500 chains of T300), L = 0.2 m, T = 3.9 mN.
+    let (ea, length, t, segments) = (53.0, 0.2, 3.924e-3, 20);
+    let (x, rest) = straight(segments, length, 0.0);
+    let nodes = segments + 1;
+    let axial = Axial::Elastic {
+        stiffness: vec![ea / length],
+        load: None,
+    };
+    let mut tow = ChainTow::new(
+        1,
+        nodes,
+        x,
+        vec![1.0; nodes],
+        vec![1e-5],
+        rest,
+        law(axial, 0.0, 1, nodes),
+        1e-5,
+    );
+    tow.set_fixed(nodes - 1, false);
+    tow.loads.push((nodes - 1, [0.0, 0.0, t]));
+    relax(&mut tow, t, 1e-9, 200_000);
+    let stretch = tow.x[2][nodes - 1] - length;
+    let expected = t * length / ea;
+    assert!(
+        (stretch / expected - 1.0).abs() < 1e-6,
+        "{stretch} vs {expected}"
+    );
+    for &tension in &tow.tension {
+        assert!((tension / t - 1.0).abs() < 1e-6);
+    }
+}
+
+#[test]
+fn a_cantilevered_chain_deflects_by_f_l3_over_3_e_i() {
+    // Clamped by holding its first segment, whose middle is the clamp
+    // plane (docs/chains.md §2.2); the beam is L long from there.
+    let (b, f, segments) = (1.0, 1e-3, 16);
+    let l = 1.0 / (segments as Real - 0.5);
+    let length = l * segments as Real;
+    let (x, rest) = straight(segments, length, 0.0);
+    let nodes = segments + 1;
+    let axial = Axial::Elastic {
+        stiffness: vec![1e4 / length],
+        load: None,
+    };
+    let mut tow = ChainTow::new(
+        1,
+        nodes,
+        x,
+        vec![1.0; nodes],
+        vec![1e-3],
+        rest,
+        law(axial, b, 1, nodes),
+        1e-3,
+    );
+    tow.set_fixed(1, true);
+    tow.set_fixed(nodes - 1, false);
+    tow.loads.push((nodes - 1, [0.0, -f, 0.0]));
+    relax(&mut tow, f, 1e-3, 200_000);
+    let beam = length - 0.5 * l;
+    let deflection = -tow.x[1][nodes - 1];
+    let expected = f * beam.powi(3) / (3.0 * b);
+    assert!(
+        (deflection / expected - 1.0).abs() < 0.01,
+        "{deflection} vs {expected}"
+    );
+}
+
+/// One chain over a frictionless bar of radius 3 mm at h = 10 mm.
+fn over_bar(axial: Axial, bending: Real) -> (ChainTow, BarGeometry) {
+    let g = BarGeometry::new(96.2 * MM, 3.0 * MM, 10.0 * MM).expect("geometry");
+    let grading = Grading {
+        fine: 0.05 * MM,
+        coarse: 2.0 * MM,
+        growth: 1.2,
+        margin: 0.5 * MM,
+    };
+    let s = stations(&g, &grading);
+    let a = 8.56e-6;
+    let path = ChainPath {
+        x: 0.0,
+        height: a,
+        left: [0.0, 0.0],
+        right: [0.0, 0.0],
+    };
+    let nodes = chain_nodes(&g, &path, &s);
+    let n = nodes.len();
+    let x = [0, 1, 2].map(|c| nodes.iter().map(|p| p[c]).collect::<Vec<_>>());
+    let rest: Vec<Real> = s.windows(2).map(|w| w[1] - w[0]).collect();
+    let mut law = law(axial, bending, 1, n);
+    law.bar = Some(Bar {
+        radius: g.bar_radius,
+        stiffness: 5e8,
+        damping: 0.0,
+    });
+    (
+        ChainTow::new(1, n, x, vec![1.0; n], vec![a], rest, law, 2e-6),
+        g,
+    )
+}
+
+#[test]
+fn a_chain_over_a_frictionless_bar_has_one_tension_and_pushes_t_over_r() {
+    let t = 3.924e-3;
+    // Elastic segments: each carries the tension of its own stretch.
+    let (mut tow, g) = over_bar(
+        Axial::Elastic {
+            stiffness: vec![53.0 / 0.2],
+            load: Some(t),
+        },
+        0.0,
+    );
+    relax(&mut tow, t * 0.05e-3 / 3e-3, 1e-4, 2_000_000);
+    // One tension along the chain, the dead weight's.
+    for &tension in &tow.tension {
+        assert!((tension / t - 1.0).abs() < 1e-4, "{tension} vs {t}");
+    }
+    // The bar carries what the two spans pull, T (û_first − û_last) (2 T
+    // sin β′ with β′ the spans' angle for the chain's axis at R + a), and
+    // T/(R + a) per unit length over the middle of the wrap.
+    let unit = |k: usize| {
+        let d: Vec<Real> = (0..3).map(|c| tow.x[c][k + 1] - tow.x[c][k]).collect();
+        let l = d.iter().map(|v| v * v).sum::<Real>().sqrt();
+        d.iter().map(|v| v / l).collect::<Vec<_>>()
+    };
+    let (first, last) = (unit(0), unit(tow.stations - 2));
+    let expected = [0, 1, 2].map(|c| t * (first[c] - last[c]));
+    for c in 0..3 {
+        let total: Real = tow.bar_force.iter().map(|f| f[c]).sum();
+        assert!(
+            (total - expected[c]).abs() < 5e-3 * expected[1],
+            "component {c}: {total} vs {}",
+            expected[c]
+        );
+    }
+    assert!((expected[1] / (2.0 * t * g.beta.sin()) - 1.0).abs() < 0.01);
+    let segments = tow.segments();
+    let top = segments / 2;
+    let per_length = (tow.bar_force[top][1] + tow.bar_force[top - 1][1])
+        / (tow.rest_length[top] + tow.rest_length[top - 1]);
+    let r = g.bar_radius + tow.radius[0];
+    assert!(
+        (per_length / (t / r) - 1.0).abs() < 0.01,
+        "{per_length} vs {}",
+        t / r
+    );
+    // Nothing sideways, and the forces on the free nodes balance.
+    assert!(tow.bar_force.iter().all(|f| f[0] == 0.0));
+}
+
+#[test]
+fn two_side_by_side_chains_push_with_the_contact_stiffness_per_unit_length() {
+    // Two straight parallel chains 2a − δ apart, their nodes staggered by
+    // a third of a segment or two: the contact force per unit length is
+    // k δ whatever the stagger, equal and opposite.
+    let (a, k, delta, segments) = (1e-3, 1e4, 1e-5, 10);
+    let length = 0.1;
+    let stagger = length / segments as Real / 3.0;
+    for shift in [0.0, stagger, 2.0 * stagger] {
+        let (mut x, rest) = straight(segments, length, 0.0);
+        let (x2, _) = straight(segments, length, 2.0 * a - delta);
+        for c in 0..3 {
+            x[c].extend(&x2[c]);
+        }
+        let nodes = segments + 1;
+        for z in &mut x[2][nodes..] {
+            *z += shift;
+        }
+        let axial = Axial::Constant {
+            tension: vec![0.0; 2],
+        };
+        let mut law = law(axial, 0.0, 2, nodes);
+        law.contact_stiffness = k;
+        law.quadrature = 4;
+        let mut tow = ChainTow::new(
+            2,
+            nodes,
+            x,
+            vec![1.0; 2 * nodes],
+            vec![a; 2],
+            rest,
+            law,
+            1e-4,
+        );
+        for i in 0..2 * nodes {
+            tow.set_fixed(i, false);
+        }
+        tow.forces_then(false, |_, _, _, _| [0.0; 4]);
+        let (f1, f2): (Real, Real) = (
+            tow.f[0][..nodes].iter().sum(),
+            tow.f[0][nodes..].iter().sum(),
+        );
+        assert!((f1 + f2).abs() < 1e-12 * f1.abs(), "third law: {f1} {f2}");
+        // Away from the chains' ends every node of the first chain carries
+        // k δ over its segment length, half from its own quadrature points
+        // and half from the other chain's.
+        let l = length / segments as Real;
+        for j in 2..nodes - 2 {
+            let fx = tow.f[0][j];
+            assert!(
+                (-fx / (k * delta * l) - 1.0).abs() < 1e-9,
+                "shift {shift}, node {j}: {fx} vs {}",
+                k * delta * l
+            );
+        }
+        for c in 1..3 {
+            let total: Real = tow.f[c].iter().sum();
+            assert!(total.abs() < 1e-15, "no force along {c}: {total}");
+        }
+    }
+}
+
+#[test]
+fn every_force_is_minus_the_gradient_of_the_energy() {
+    gradient_check(Axial::Strain {
+        stiffness: vec![53.0 / 0.2; 2],
+        load: 2.0 * 3.924e-3,
+    });
+    gradient_check(Axial::Elastic {
+        stiffness: vec![53.0 / 0.2; 2],
+        load: Some(2.0 * 3.924e-3),
+    });
+}
+
+fn gradient_check(axial: Axial) {
+    // A bent, strained chain over the bar beside a second one, touching
+    // it: axial strain with the dead weight's ℓ, bending, line contacts
+    // and the bar, against central differences of the energy.
+    let (mut tow, _) = over_bar(
+        Axial::Elastic {
+            stiffness: vec![53.0 / 0.2],
+            load: Some(3.924e-3),
+        },
+        2.7e-11 * 6.0,
+    );
+    let n = tow.stations;
+    let mut x = tow.x.clone();
+    for c in 0..3 {
+        x[c].extend(tow.x[c].clone());
+    }
+    for i in n..2 * n {
+        x[0][i] += 1.6e-5;
+        x[1][i] += 3e-6 * ((i % 7) as Real - 3.0) / 3.0;
+        x[2][i] += 1e-6 * ((i % 5) as Real);
+    }
+    let mut law = tow.law.clone();
+    law.bending = vec![2.7e-11 * 6.0; 2];
+    law.contact_stiffness = 4e8;
+    law.virtual_damping = vec![0.0; 2 * n];
+    law.axial = axial;
+    let rest = tow.rest_length.clone();
+    let mut two = ChainTow::new(2, n, x, vec![1.0; 2 * n], vec![8.56e-6; 2], rest, law, 4e-6);
+    assert!(!two.list.pairs.is_empty());
+    two.forces_then(false, |_, _, _, _| [0.0; 4]);
+    let forces = two.f.clone();
+    let h = 1e-9;
+    let mut checked = 0;
+    for i in (1..2 * n - 1).step_by(7) {
+        if two.fixed[i] {
+            continue;
+        }
+        for c in 0..3 {
+            let x0 = two.x[c][i];
+            two.x[c][i] = x0 + h;
+            two.forces_then(false, |_, _, _, _| [0.0; 4]);
+            let up = two.energy(&mut ()).potential;
+            two.x[c][i] = x0 - h;
+            two.forces_then(false, |_, _, _, _| [0.0; 4]);
+            let down = two.energy(&mut ()).potential;
+            two.x[c][i] = x0;
+            let numeric = -(up - down) / (2.0 * h);
+            let f = forces[c][i];
+            let scale = f.abs().max(1e-7);
+            assert!(
+                (numeric - f).abs() < 1e-3 * scale,
+                "node {i} component {c}: force {f}, −dE/dx {numeric}"
+            );
+            checked += 1;
+        }
+    }
+    assert!(checked > 50);
+}
