@@ -419,6 +419,98 @@ pub struct BenchReport {
     pub cases: Vec<CaseTiming>,
     /// The final-model study, when asked for.
     pub final_model_study: Option<StudyTiming>,
+    /// The 3D chain model's throughput, by size.
+    pub chains: Vec<ChainThroughput>,
+}
+
+/// The 3D chain model's throughput (docs/chains.md): damped-dynamics
+/// steps of the T300 tow over the R = 3 mm bar at h = 10 mm from its
+/// initial bundle, its chains sized to the segments asked for.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct ChainThroughput {
+    /// Chains.
+    pub chains: usize,
+    /// Segments (all chains).
+    pub segments: usize,
+    /// Steps timed.
+    pub steps: u64,
+    /// Wall time of the timed steps, s.
+    pub seconds: Real,
+    /// Segment-steps per second.
+    pub segment_steps_per_second: Real,
+    /// Listed segment pairs per segment (at the end).
+    pub pairs_per_segment: Real,
+    /// Neighbour-list builds during the timed steps.
+    pub rebuilds: u64,
+}
+
+/// The chain model's throughput at each of `segments` (see
+/// [`chain_throughput`]) into `report`; `print` writes a table.
+pub fn run_chains(report: &mut BenchReport, segments: &[usize], steps: u64, print: bool) {
+    if print && !segments.is_empty() {
+        println!("3D chains (T300 over R = 3 mm at h = 10 mm, damped steps from the bundle):");
+        println!(
+            "   chains  segments   steps   seconds   M segment-steps/s   pairs/segment   rebuilds"
+        );
+    }
+    for &n in segments {
+        let t = chain_throughput(n, steps);
+        if print {
+            println!(
+                "{:>9} {:>9} {:>7} {:>9.3} {:>19.2} {:>15.2} {:>10}",
+                t.chains,
+                t.segments,
+                t.steps,
+                t.seconds,
+                t.segment_steps_per_second / 1e6,
+                t.pairs_per_segment,
+                t.rebuilds
+            );
+        }
+        report.chains.push(t);
+    }
+}
+
+/// Time `steps` damped-dynamics steps (after steps/10 of warm-up) of a
+/// chain tow of about `segments` segments.
+pub fn chain_throughput(segments: usize, steps: u64) -> ChainThroughput {
+    use crate::models::chains::build::TowSpec;
+    let geometry = crate::geometry::BarGeometry::new(96.2e-3, 3e-3, 10e-3).expect("bench geometry");
+    let per_chain =
+        crate::models::chains::build::stations(&geometry, &TowSpec::t300(geometry, 1).grading)
+            .len()
+            - 1;
+    let chains = (segments / per_chain).max(2);
+    let spec = TowSpec::t300(geometry, chains);
+    let mut tow = spec.build();
+    let tau = 1e-6;
+    tow.scale_masses(tau);
+    let stepper = DampedDynamics {
+        time_step: 0.5 * tau,
+        energy_tolerance: 0.0,
+        window: 1,
+        max_steps: u64::MAX,
+    };
+    // (Each step rebuilds the list when a node has moved half the skin.)
+    for _ in 0..(steps / 10).max(1) {
+        stepper.step::<_, 3>(&mut tow);
+    }
+    let rebuilds = tow.list.rebuilds;
+    let t = Instant::now();
+    for _ in 0..steps {
+        stepper.step::<_, 3>(&mut tow);
+    }
+    let seconds = t.elapsed().as_secs_f64();
+    let segments = chains * tow.segments();
+    ChainThroughput {
+        chains,
+        segments,
+        steps,
+        seconds,
+        segment_steps_per_second: segments as Real * steps as Real / seconds,
+        pairs_per_segment: tow.list.pairs.len() as Real / segments as Real,
+        rebuilds: tow.list.rebuilds - rebuilds,
+    }
 }
 
 /// The median of `v` (the mean of the middle two for an even count; 0
@@ -468,6 +560,7 @@ pub fn run_with(
         frictional: Vec::new(),
         cases: Vec::new(),
         final_model_study: None,
+        chains: Vec::new(),
     };
     for &n in sizes {
         let steps = steps.unwrap_or_else(|| ((work / n as Real) as u64).max(20));

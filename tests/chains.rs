@@ -4,6 +4,9 @@
 //! length, the force balance), two side-by-side chains' line contact, and
 //! Newton's third law.
 
+// Node components are indexed together, as in the model.
+#![allow(clippy::needless_range_loop)]
+
 use towspread::geometry::BarGeometry;
 use towspread::math::{MM, Real};
 use towspread::models::chains::build::{ChainPath, Grading, chain_nodes, stations};
@@ -67,6 +70,7 @@ fn law(axial: Axial, bending: Real, chains: usize, nodes: usize) -> ChainLaw {
         bar: None,
         virtual_damping: vec![0.0; chains * nodes],
         quadrature: 2,
+        contact_zone: None,
     }
 }
 
@@ -312,7 +316,7 @@ fn gradient_check(axial: Axial) {
     // A bent, strained chain over the bar beside a second one, touching
     // it: axial strain with the dead weight's ℓ, bending, line contacts
     // and the bar, against central differences of the energy.
-    let (mut tow, _) = over_bar(
+    let (tow, _) = over_bar(
         Axial::Elastic {
             stiffness: vec![53.0 / 0.2],
             load: Some(3.924e-3),
@@ -365,4 +369,38 @@ fn gradient_check(axial: Axial) {
         }
     }
     assert!(checked > 50);
+}
+
+#[test]
+fn a_tow_of_chains_steps_to_the_same_bits_on_one_and_two_threads() {
+    // 40 chains (several chunks of the parallel pass) over the bar, 300
+    // damped steps from the bundle, with its rebuilds.
+    use towspread::models::chains::build::TowSpec;
+    use towspread::solver::DampedDynamics;
+    let g = BarGeometry::new(96.2 * MM, 3.0 * MM, 10.0 * MM).expect("geometry");
+    let trajectory = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let mut tow = TowSpec::t300(g, 40).build();
+            tow.scale_masses(1e-6);
+            let stepper = DampedDynamics {
+                time_step: 0.5e-6,
+                energy_tolerance: 0.0,
+                window: 1,
+                max_steps: 1,
+            };
+            for _ in 0..300 {
+                stepper.step::<_, 3>(&mut tow);
+            }
+            assert!(tow.list.rebuilds > 1);
+            (tow.x.clone(), tow.v.clone())
+        })
+    };
+    let one = trajectory(1);
+    let two = trajectory(2);
+    assert!(one == two, "one and two threads differ");
+    assert!(one.0[0].iter().all(|x| x.is_finite()));
 }

@@ -180,5 +180,11 @@ pub enum Command {
         /// Damped steps before the state exported for the force cross-check.
         #[arg(long, default_value_t = 2000)]
         check_steps: u64,
+        /// Segment counts for the 3D chain model's throughput runs (none: skip them).
+        #[arg(long, num_args = 0.., default_values_t = vec![10000usize, 100000])]
+        chain_segments: Vec<usize>,
+        /// Steps per chain throughput run.
+        #[arg(long, default_value_t = 200)]
+        chain_steps: u64,
     },
 }

@@ -204,11 +204,23 @@ fn run_command(cli: Cli) -> ExitCode {
             repeat,
             export_lammps,
             check_steps,
+            chain_segments,
+            chain_steps,
         } => match export_lammps {
             Some(dir) => export_lammps_cmd(&dir, &sizes, check_steps),
             None => {
                 let study = (!no_cases && final_particles > 0).then_some(final_particles);
-                bench_cmd(&sizes, work, steps, repeat as usize, !no_cases, study, json)
+                let chains = (&chain_segments[..], chain_steps);
+                bench_cmd(
+                    &sizes,
+                    work,
+                    steps,
+                    repeat as usize,
+                    !no_cases,
+                    study,
+                    chains,
+                    json,
+                )
             }
         },
     };
@@ -508,6 +520,7 @@ fn forces(
     Ok(())
 }
 
+#[allow(clippy::too_many_arguments)]
 fn bench_cmd(
     sizes: &[usize],
     work: f64,
@@ -515,6 +528,7 @@ fn bench_cmd(
     repeat: usize,
     cases: bool,
     study: Option<usize>,
+    (chain_segments, chain_steps): (&[usize], u64),
     json: bool,
 ) -> Result<(), Failure> {
     if let Some(n) = study {
@@ -526,7 +540,8 @@ fn bench_cmd(
             })?;
         }
     }
-    let report = bench::run_with(sizes, work, steps, repeat, cases, study, !json);
+    let mut report = bench::run_with(sizes, work, steps, repeat, cases, study, !json);
+    bench::run_chains(&mut report, chain_segments, chain_steps, !json);
     if json {
         println!(
             "{}",

@@ -229,3 +229,170 @@ mod tests {
         assert!((length - l0).abs() < 1e-6 * l0, "{length} vs {l0}");
     }
 }
+
+/// A tow of chains over the bar with the 2D model's material, load and
+/// bundle (docs/chains.md §1–§5).
+#[derive(Clone, Debug, PartialEq)]
+pub struct TowSpec {
+    /// The setup at this height.
+    pub geometry: BarGeometry,
+    /// N, chains.
+    pub chains: usize,
+    /// n, filaments of the real tow.
+    pub filaments: u64,
+    /// a_f, the filament radius, m.
+    pub filament_radius: Real,
+    /// E, Pa.
+    pub modulus: Real,
+    /// The tension T of the dead weight on each side, N.
+    pub tension: Real,
+    /// L_e, the extra length of the strain model (docs/model.md §4.7), m;
+    /// None: the constant model (T/N per chain).
+    pub hanging_length: Option<Real>,
+    /// Bending stiffness of a chain, N·m².
+    pub bending: Real,
+    /// Nominal tow cross-section for Wilson's width (the stiffness), m².
+    pub cross_section: Real,
+    /// Largest overlap as a fraction of the radius (the stiffness, docs/model.md §5.3).
+    pub max_overlap: Real,
+    /// The segments.
+    pub grading: Grading,
+    /// Quadrature points per segment.
+    pub quadrature: usize,
+    /// Contacts only within this distance of the bar's top along z, m.
+    pub contact_zone: Option<Real>,
+}
+
+impl TowSpec {
+    /// The desized T300 tow of the thesis's rig (3000 filaments of 6.99 µm,
+    /// 230 GPa, 200 g on each side, strain tension with L_e = 0, no
+    /// bending) as `chains` chains at `geometry`, graded 50 µm fine over
+    /// the wrap and 1 mm beyond it, growing by 1.2 to 2 mm; two quadrature
+    /// points per segment; contacts everywhere.
+    pub fn t300(geometry: BarGeometry, chains: usize) -> Self {
+        Self {
+            geometry,
+            chains,
+            filaments: 3000,
+            filament_radius: 3.495e-6,
+            modulus: 230e9,
+            tension: 0.2 * crate::math::G,
+            hanging_length: Some(0.0),
+            bending: 0.0,
+            cross_section: 0.11e-6,
+            max_overlap: 0.005,
+            grading: Grading {
+                fine: 0.05e-3,
+                coarse: 2e-3,
+                growth: 1.2,
+                margin: 1e-3,
+            },
+            quadrature: 2,
+            contact_zone: None,
+        }
+    }
+
+    /// The capsule radius a = a_f √(n/N), m.
+    pub fn radius(&self) -> Real {
+        self.filament_radius * (self.filaments as Real / self.chains as Real).sqrt()
+    }
+
+    /// EI of a chain whose n/N filaments bend independently (docs/chains.md
+    /// §2.2): (n/N) E π a_f⁴ / 4, N·m².
+    pub fn filament_bending(&self) -> Real {
+        self.filaments as Real / self.chains as Real
+            * self.modulus
+            * std::f64::consts::PI
+            * self.filament_radius.powi(4)
+            / 4.0
+    }
+
+    /// The contact stiffness per unit length (capsules and bar): the 2D
+    /// model's stiffness from a target overlap (docs/model.md §5.3) over
+    /// the filament's contact length h_p, so that the 3D overlaps are the
+    /// 2D ones, N/m².
+    pub fn contact_stiffness(&self) -> Real {
+        let g = &self.geometry;
+        let a = self.radius();
+        let normal_load = 2.0 * self.tension * g.height / g.free_length;
+        let packed = self.chains as Real * std::f64::consts::PI * a * a / 0.9069;
+        let width = crate::wilson::spread_width(packed, g.height);
+        let force = crate::numerics::expected_contact_force(normal_load, width, a);
+        force / (self.max_overlap * a) / g.contact_length
+    }
+
+    /// The tow: a round hexagonal bundle over the top of the bar, held in
+    /// the notches as the same bundle (the 2D bundle clamp), all chains at
+    /// the stations of [`stations`].
+    pub fn build(&self) -> super::ChainTow {
+        let a = self.radius();
+        let radii = vec![a; self.chains];
+        let bundle = crate::tow::hex_bundle(&radii);
+        let n = self.chains as Real;
+        let (cx, cy) = (
+            bundle.iter().map(|b| b.x).sum::<Real>() / n,
+            bundle.iter().map(|b| b.y).sum::<Real>() / n,
+        );
+        let s = stations(&self.geometry, &self.grading);
+        let mut x: [Vec<Real>; 3] = Default::default();
+        for b in &bundle {
+            let path = ChainPath {
+                x: b.x,
+                height: b.y,
+                left: [b.x - cx, b.y - cy],
+                right: [b.x - cx, b.y - cy],
+            };
+            for node in chain_nodes(&self.geometry, &path, &s) {
+                for c in 0..3 {
+                    x[c].push(node[c]);
+                }
+            }
+        }
+        let rest: Vec<Real> = s.windows(2).map(|w| w[1] - w[0]).collect();
+        let reference_length: Real = rest.iter().sum();
+        let area = std::f64::consts::PI * a * a;
+        let axial = match self.hanging_length {
+            Some(le) => super::Axial::Strain {
+                stiffness: vec![self.modulus * area / (reference_length + le); self.chains],
+                load: self.tension,
+            },
+            None => super::Axial::Constant {
+                tension: vec![self.tension / n; self.chains],
+            },
+        };
+        let k = self.contact_stiffness();
+        let nodes = self.chains * s.len();
+        let law = super::ChainLaw {
+            axial,
+            bending: vec![self.bending; self.chains],
+            contact_stiffness: k,
+            contact_damping: 0.0,
+            bar: Some(super::Bar {
+                radius: self.geometry.bar_radius,
+                stiffness: k,
+                damping: 0.0,
+            }),
+            virtual_damping: vec![0.0; nodes],
+            quadrature: self.quadrature,
+            contact_zone: self.contact_zone,
+        };
+        let mut tow = super::ChainTow::new(
+            self.chains,
+            s.len(),
+            x,
+            vec![1.0; nodes],
+            radii,
+            rest,
+            law,
+            0.3 * a,
+        );
+        tow.natural_length = reference_length;
+        tow
+    }
+
+    /// The residual's reference: the bar's push on a fine segment of one
+    /// chain, T/N · l_fine / R, N.
+    pub fn reference_load(&self) -> Real {
+        self.tension / self.chains as Real * self.grading.fine / self.geometry.bar_radius
+    }
+}

@@ -10,12 +10,19 @@
 //! and on the bar with line contacts integrated along the segments
 //! ([`capsule`]). The chains' end nodes sit in the side bars' notches.
 
+// The x, y, z components of the structure-of-arrays fields are indexed
+// together: a loop over the component index reads best.
+#![allow(clippy::needless_range_loop)]
+
 pub mod build;
 pub mod capsule;
 pub mod search;
 
 use capsule::{V3, bar_point, dot, line_point, sub};
 use search::SegmentList;
+
+use std::ops::Range;
+use std::sync::Mutex;
 
 use crate::math::Real;
 use crate::parallel::{self, Acc, Chunk};
@@ -88,10 +95,14 @@ pub struct ChainLaw {
     pub virtual_damping: Vec<Real>,
     /// Quadrature points per segment of the line contacts.
     pub quadrature: usize,
+    /// Capsules touch only within this distance along z of the bar's top,
+    /// m (None: everywhere, the physical choice; a window leaves out the
+    /// free spans' contacts, as the 2D model does).
+    pub contact_zone: Option<Real>,
 }
 
 /// The 3D tow: nodes (structure of arrays), chains, law and neighbour list.
-#[derive(Clone, Debug)]
+#[derive(Debug)]
 pub struct ChainTow {
     /// Number of chains.
     pub chains: usize,
@@ -129,6 +140,12 @@ pub struct ChainTow {
     /// The segment pairs that may touch.
     pub list: SegmentList,
     chunks: Vec<Chunk>,
+    /// The chains of each chunk of the parallel force pass.
+    chain_chunks: Vec<Range<usize>>,
+    /// Per-chunk force buffers, kept between evaluations.
+    scratch: Mutex<Vec<Evaluation>>,
+    /// τ of [`ChainTow::scale_masses`], once set.
+    mass_scale: Option<Real>,
     /// The dissipative terms while they are switched off.
     saved_dissipation: Option<(Real, Option<Real>, Vec<Real>)>,
     /// The real contact stiffnesses while softened.
@@ -197,9 +214,27 @@ impl ChainTow {
             bar_force: vec![[0.0; 3]; chains * (stations - 1)],
             list: SegmentList::new(skin),
             chunks: parallel::chunks_for(n),
+            mass_scale: None,
+            chain_chunks: {
+                let count = (n / parallel::CHUNK_TARGET).clamp(1, parallel::MAX_CHUNKS.min(chains));
+                (0..count)
+                    .map(|k| k * chains / count..(k + 1) * chains / count)
+                    .collect()
+            },
+            scratch: Mutex::new(Vec::new()),
             saved_dissipation: None,
             saved_stiffness: None,
         };
+        if let Some(zone) = tow.law.contact_zone {
+            // Stations by the first chain's segment midpoints as built.
+            let inside: Vec<usize> = (0..stations - 1)
+                .filter(|&k| (0.5 * (tow.x[2][k] + tow.x[2][k + 1])).abs() < zone)
+                .collect();
+            tow.list.window = Some(match (inside.first(), inside.last()) {
+                (Some(&lo), Some(&hi)) => lo..hi + 1,
+                _ => 0..0,
+            });
+        }
         tow.rebuild();
         tow
     }
@@ -210,34 +245,64 @@ impl ChainTow {
         self.inv_mass[i] = if fixed { 0.0 } else { 1.0 / self.mass[i] };
     }
 
-    /// Scale the node masses for relaxation (docs/chains.md §5):
-    /// m_j = K_j τ², with K_j an upper estimate of node j's stiffness
-    /// (its segments' axial stiffness, its hinges', six capsule neighbours
-    /// and the bar over its share of the chain), so that every node's
-    /// highest frequency is about 1/τ and one time step Δt = f π τ suits
-    /// them all. Only the static state is physical: the masses change
-    /// the path, not the equilibrium.
+    /// Scale the node masses for relaxation (docs/chains.md §2.3):
+    /// m_j = K_j τ², with K_j an upper estimate of node j's stiffness, so
+    /// that every node's highest frequency is about 1/τ and one time step
+    /// of the order of τ suits them all. K_j adds its segments' axial
+    /// stiffness, its hinges', the capsule contacts its segments have in
+    /// the neighbour list (at most six) and the bar where its segments are
+    /// within reach of it. The masses follow the contacts: they are
+    /// scaled again at every rebuild of the list. Only the static state is
+    /// physical: the masses change the path, not the equilibrium.
     pub fn scale_masses(&mut self, tau: Real) {
+        self.mass_scale = Some(tau);
+        self.rescale_masses();
+    }
+
+    /// [`ChainTow::scale_masses`] with the τ set, for the current list.
+    fn rescale_masses(&mut self) {
+        let Some(tau) = self.mass_scale else {
+            return;
+        };
         let segments = self.segments();
-        let bar = self.law.bar.map_or(0.0, |b| b.stiffness);
+        let mut pairs = vec![0u32; self.chains * segments];
+        for &(a, b) in &self.list.pairs {
+            pairs[a as usize] += 1;
+            pairs[b as usize] += 1;
+        }
+        let bar = self.law.bar;
+        let near_bar = |p: V3, a: Real| {
+            bar.is_some_and(|b| {
+                let r = ((p[1] + b.radius).powi(2) + p[2].powi(2)).sqrt();
+                r < b.radius + a + self.list.skin + 4.0 * a
+            })
+        };
         for c in 0..self.chains {
             for k in 0..self.stations {
                 let mut stiffness = 0.0;
-                let mut share = 0.0;
                 for s in [k.wrapping_sub(1), k] {
                     if s >= segments {
                         continue;
                     }
                     let l = self.rest_length[s];
-                    share += 0.5 * l;
                     stiffness += match &self.law.axial {
                         Axial::Constant { tension } => tension[c] / l,
-                        Axial::Strain { stiffness, .. } => stiffness[c] * l,
+                        // The tension's lateral stiffness T/l (the whole
+                        // chain's c_i is negligible per node).
+                        Axial::Strain { load, .. } => load / self.chains as Real / l,
                         Axial::Elastic { stiffness, .. } => stiffness[c] / self.rest_fraction[s],
                     };
                     stiffness += 16.0 * self.law.bending[c] / l.powi(3);
+                    // A segment pairs with up to three of a neighbour
+                    // chain's; about one of them faces each point.
+                    let neighbours = (pairs[c * segments + s] as Real / 2.0).clamp(0.0, 6.0);
+                    stiffness += 0.5 * l * neighbours * self.law.contact_stiffness;
+                    let i = self.node(c, s);
+                    let (p0, p1) = (self.position(i), self.position(i + 1));
+                    if near_bar(p0, self.radius[c]) || near_bar(p1, self.radius[c]) {
+                        stiffness += 0.5 * l * bar.map_or(0.0, |b| b.stiffness);
+                    }
                 }
-                stiffness += share * (6.0 * self.law.contact_stiffness + bar);
                 let i = self.node(c, k);
                 self.mass[i] = stiffness * tau * tau;
                 self.inv_mass[i] = if self.fixed[i] {
@@ -249,10 +314,11 @@ impl ChainTow {
         }
     }
 
-    /// Rebuild the neighbour list now.
+    /// Rebuild the neighbour list now (and scale the masses to it).
     pub fn rebuild(&mut self) {
         self.list
             .build(&self.x, self.chains, self.stations, &self.radius);
+        self.rescale_masses();
     }
 
     /// The length of segment k of chain c, m.
@@ -325,12 +391,65 @@ impl ChainTow {
     /// `energy`).
     fn evaluate(&self, out: &mut Evaluation, energy: bool) -> Energy {
         let n = self.mass.len();
-        out.reset(n, self.chains * self.segments());
-        let mut e = Energy::default();
-        self.axial(out, energy, &mut e);
-        self.bending(out, energy, &mut e);
-        self.contacts(out, energy, &mut e);
-        self.bar(out, energy, &mut e);
+        let segments = self.segments();
+        let mut parts = std::mem::take(&mut *lock(&self.scratch));
+        parts.resize_with(self.chain_chunks.len(), Default::default);
+        // Each chunk of chains: its chains' tension, bending and bar, and
+        // the contacts of the pairs whose first segment is one of its
+        // chains, into a buffer of its own; the buffers are then added up
+        // in chunk order (the same bits on any number of threads).
+        let starts: Vec<usize> = self
+            .chain_chunks
+            .iter()
+            .map(|r| {
+                let first = (r.start * segments) as u32;
+                self.list.pairs.partition_point(|&(a, _)| a < first)
+            })
+            .chain(std::iter::once(self.list.pairs.len()))
+            .collect();
+        let energies = parallel::map_items(parts.iter_mut().enumerate(), |(k, part)| {
+            part.reset(n, self.chains * segments);
+            let chains = self.chain_chunks[k].clone();
+            let mut e = Energy::default();
+            self.axial(part, energy, &mut e, chains.clone());
+            self.bending(part, energy, &mut e, chains.clone());
+            self.bar(part, energy, &mut e, chains);
+            self.contacts(
+                part,
+                energy,
+                &mut e,
+                &self.list.pairs[starts[k]..starts[k + 1]],
+            );
+            e
+        });
+        out.reset(n, self.chains * segments);
+        for (k, part) in parts.iter().enumerate() {
+            for c in 0..3 {
+                for (o, p) in out.f[c].iter_mut().zip(&part.f[c]) {
+                    *o += p;
+                }
+            }
+            let owned = self.chain_chunks[k].start * segments..self.chain_chunks[k].end * segments;
+            out.tension[owned.clone()].copy_from_slice(&part.tension[owned.clone()]);
+            out.bar_force[owned.clone()].copy_from_slice(&part.bar_force[owned]);
+        }
+        *lock(&self.scratch) = parts;
+        let mut e = energies.iter().fold(Energy::default(), |a, b| Energy {
+            springs: a.springs + b.springs,
+            tension: a.tension + b.tension,
+            loads: a.loads + b.loads,
+        });
+        if energy {
+            match &self.law.axial {
+                Axial::Strain { load, .. }
+                | Axial::Elastic {
+                    load: Some(load), ..
+                } => {
+                    e.tension += load * self.natural_length;
+                }
+                _ => {}
+            }
+        }
         let damping = &self.law.virtual_damping;
         for i in 0..n {
             for c in 0..3 {
@@ -356,9 +475,9 @@ impl ChainTow {
     }
 
     /// Tension along every segment.
-    fn axial(&self, out: &mut Evaluation, energy: bool, e: &mut Energy) {
+    fn axial(&self, out: &mut Evaluation, energy: bool, e: &mut Energy, chains: Range<usize>) {
         let segments = self.segments();
-        for c in 0..self.chains {
+        for c in chains {
             let chain_tension = match &self.law.axial {
                 Axial::Strain { stiffness, .. } => {
                     let stretch = (self.chain_length(c) - self.natural_length).max(0.0);
@@ -398,25 +517,14 @@ impl ChainTow {
                 }
             }
         }
-        if energy {
-            match &self.law.axial {
-                Axial::Strain { load, .. }
-                | Axial::Elastic {
-                    load: Some(load), ..
-                } => {
-                    e.tension += load * self.natural_length;
-                }
-                _ => {}
-            }
-        }
     }
 
     /// Bending at every inner node: E = (B / l̄)(1 − û₁·û₂) with l̄ the
     /// mean rest length of the two segments (docs/chains.md §2.2), ½ B κ²
     /// l̄ for small angles.
-    fn bending(&self, out: &mut Evaluation, energy: bool, e: &mut Energy) {
+    fn bending(&self, out: &mut Evaluation, energy: bool, e: &mut Energy, chains: Range<usize>) {
         let segments = self.segments();
-        for c in 0..self.chains {
+        for c in chains {
             let b = self.law.bending[c];
             if b == 0.0 {
                 continue;
@@ -453,11 +561,11 @@ impl ChainTow {
     /// The line contacts of every listed pair: each segment's quadrature
     /// points against the other's axis, half the weight each way
     /// (docs/chains.md §3).
-    fn contacts(&self, out: &mut Evaluation, energy: bool, e: &mut Energy) {
+    fn contacts(&self, out: &mut Evaluation, energy: bool, e: &mut Energy, pairs: &[(u32, u32)]) {
         let segments = self.segments();
         let m = self.law.quadrature;
         let (k, gamma) = (self.law.contact_stiffness, self.law.contact_damping);
-        for &(sa, sb) in &self.list.pairs {
+        for &(sa, sb) in pairs {
             let (sa, sb) = (sa as usize, sb as usize);
             let (ca, ka, cb, kb) = (sa / segments, sa % segments, sb / segments, sb % segments);
             let (ia, ib) = (self.node(ca, ka), self.node(cb, kb));
@@ -493,13 +601,13 @@ impl ChainTow {
     }
 
     /// The bar's push on every segment's quadrature points.
-    fn bar(&self, out: &mut Evaluation, energy: bool, e: &mut Energy) {
+    fn bar(&self, out: &mut Evaluation, energy: bool, e: &mut Energy, chains: Range<usize>) {
         let Some(bar) = self.law.bar else {
             return;
         };
         let segments = self.segments();
         let m = self.law.quadrature;
-        for c in 0..self.chains {
+        for c in chains {
             for k in 0..segments {
                 let i = self.node(c, k);
                 let (p0, p1) = (self.position(i), self.position(i + 1));
@@ -754,5 +862,39 @@ impl Model<3> for ChainTow {
     /// The spread at the top of the bar (z = 0).
     fn observable(&self) -> Real {
         self.spread_at(0.0)
+    }
+}
+
+fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+impl Clone for ChainTow {
+    fn clone(&self) -> Self {
+        Self {
+            chains: self.chains,
+            stations: self.stations,
+            x: self.x.clone(),
+            v: self.v.clone(),
+            f: self.f.clone(),
+            mass: self.mass.clone(),
+            inv_mass: self.inv_mass.clone(),
+            fixed: self.fixed.clone(),
+            radius: self.radius.clone(),
+            rest_length: self.rest_length.clone(),
+            rest_fraction: self.rest_fraction.clone(),
+            loads: self.loads.clone(),
+            law: self.law.clone(),
+            natural_length: self.natural_length,
+            tension: self.tension.clone(),
+            bar_force: self.bar_force.clone(),
+            list: self.list.clone(),
+            chunks: self.chunks.clone(),
+            chain_chunks: self.chain_chunks.clone(),
+            scratch: Mutex::new(Vec::new()),
+            mass_scale: self.mass_scale,
+            saved_dissipation: self.saved_dissipation.clone(),
+            saved_stiffness: self.saved_stiffness,
+        }
     }
 }

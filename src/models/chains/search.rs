@@ -30,6 +30,8 @@ pub struct SegmentList {
     pub skin: Real,
     /// Builds so far.
     pub rebuilds: u64,
+    /// The stations whose segments may touch (all when None).
+    pub window: Option<std::ops::Range<usize>>,
 }
 
 impl SegmentList {
@@ -86,8 +88,10 @@ impl SegmentList {
             .map(|k| (0..chains).map(|c| mid(c, k).1).fold(0.0, Real::max))
             .collect();
         self.pairs.clear();
-        for k in 0..segments {
-            for k2 in k..(k + 2).min(segments) {
+        let window = self.window.clone().unwrap_or(0..segments);
+        let window = window.start..window.end.min(segments);
+        for k in window.clone() {
+            for k2 in k..(k + 2).min(window.end) {
                 let h = 2.0 * a_max + self.skin + extent[k] + extent[k2];
                 let cell = |m: [Real; 2]| ((m[0] / h).floor() as i64, (m[1] / h).floor() as i64);
                 let mut grid: HashMap<(i64, i64), Vec<u32>> = HashMap::new();
