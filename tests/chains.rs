@@ -373,7 +373,7 @@ fn gradient_check(axial: Axial) {
 
 #[test]
 fn a_tow_of_chains_steps_to_the_same_bits_on_one_and_two_threads() {
-    // 40 chains (several chunks of the parallel pass) over the bar, 300
+    // 60 chains (two chunks of the parallel pass) over the bar, 300
     // damped steps from the bundle, with its rebuilds.
     use towspread::models::chains::build::TowSpec;
     use towspread::solver::DampedDynamics;
@@ -384,7 +384,7 @@ fn a_tow_of_chains_steps_to_the_same_bits_on_one_and_two_threads() {
             .build()
             .unwrap();
         pool.install(|| {
-            let mut tow = TowSpec::t300(g, 40).build();
+            let mut tow = TowSpec::t300(g, 60).build();
             tow.scale_masses(1e-6);
             let stepper = DampedDynamics {
                 time_step: 0.5e-6,

@@ -327,7 +327,10 @@ impl TowSpec {
     pub fn build(&self) -> super::ChainTow {
         let a = self.radius();
         let radii = vec![a; self.chains];
-        let bundle = crate::tow::hex_bundle(&radii);
+        let mut bundle = crate::tow::hex_bundle(&radii);
+        // Chains in lateral order (then by height): neighbours get nearby
+        // indices, so a chunk of the force pass reaches few other chains.
+        bundle.sort_by(|p, q| p.x.total_cmp(&q.x).then(p.y.total_cmp(&q.y)));
         let n = self.chains as Real;
         let (cx, cy) = (
             bundle.iter().map(|b| b.x).sum::<Real>() / n,

@@ -216,7 +216,10 @@ impl ChainTow {
             chunks: parallel::chunks_for(n),
             mass_scale: None,
             chain_chunks: {
-                let count = (n / parallel::CHUNK_TARGET).clamp(1, parallel::MAX_CHUNKS.min(chains));
+                // Chunks of about 2500 nodes (fixed by the tow, not by the
+                // threads): a chunk's buffer spans its chains and the
+                // neighbours its pairs reach.
+                let count = (n / 2500).clamp(1, parallel::MAX_CHUNKS.min(chains));
                 (0..count)
                     .map(|k| k * chains / count..(k + 1) * chains / count)
                     .collect()
@@ -407,8 +410,23 @@ impl ChainTow {
             })
             .chain(std::iter::once(self.list.pairs.len()))
             .collect();
+        // A chunk's buffer covers its chains and the higher ones its pairs
+        // reach (the lower chain of a pair comes first).
+        let spans: Vec<Range<usize>> = (0..self.chain_chunks.len())
+            .map(|k| {
+                let chains = &self.chain_chunks[k];
+                let reach = self.list.pairs[starts[k]..starts[k + 1]]
+                    .iter()
+                    .map(|&(_, b)| b as usize / segments + 1)
+                    .max()
+                    .unwrap_or(chains.end)
+                    .max(chains.end);
+                chains.start * self.stations..reach * self.stations
+            })
+            .collect();
         let energies = parallel::map_items(parts.iter_mut().enumerate(), |(k, part)| {
-            part.reset(n, self.chains * segments);
+            let span = spans[k].clone();
+            part.reset(span.start, span.len(), self.chains * segments);
             let chains = self.chain_chunks[k].clone();
             let mut e = Energy::default();
             self.axial(part, energy, &mut e, chains.clone());
@@ -422,10 +440,11 @@ impl ChainTow {
             );
             e
         });
-        out.reset(n, self.chains * segments);
+        out.reset(0, n, self.chains * segments);
         for (k, part) in parts.iter().enumerate() {
+            let span = spans[k].clone();
             for c in 0..3 {
-                for (o, p) in out.f[c].iter_mut().zip(&part.f[c]) {
+                for (o, p) in out.f[c][span.clone()].iter_mut().zip(&part.f[c]) {
                     *o += p;
                 }
             }
@@ -510,11 +529,9 @@ impl ChainTow {
                     }
                 };
                 out.tension[c * segments + k] = t;
-                for a in 0..3 {
-                    let fa = t * d[a] / l;
-                    out.f[a][i] += fa;
-                    out.f[a][i + 1] -= fa;
-                }
+                let u = d.map(|x| x / l);
+                out.add(i, t, u);
+                out.add(i + 1, -t, u);
             }
         }
     }
@@ -541,13 +558,11 @@ impl ChainTow {
                 if energy {
                     e.springs += kb * (1.0 - cos);
                 }
-                for a in 0..3 {
-                    let g1 = (u2[a] - cos * u1[a]) / l1;
-                    let g2 = (u1[a] - cos * u2[a]) / l2;
-                    out.f[a][i - 1] -= kb * g1;
-                    out.f[a][i] += kb * (g1 - g2);
-                    out.f[a][i + 1] += kb * g2;
-                }
+                let g1: V3 = std::array::from_fn(|a| (u2[a] - cos * u1[a]) / l1);
+                let g2: V3 = std::array::from_fn(|a| (u1[a] - cos * u2[a]) / l2);
+                out.add(i - 1, -kb, g1);
+                out.add(i, kb, sub(g1, g2));
+                out.add(i + 1, kb, g2);
             }
         }
     }
@@ -588,13 +603,10 @@ impl ChainTow {
                     if energy {
                         e.springs += w * 0.5 * k * lp.overlap * lp.overlap;
                     }
-                    for c in 0..3 {
-                        let fc = f * lp.n[c];
-                        out.f[c][first] += (1.0 - s) * fc;
-                        out.f[c][first + 1] += s * fc;
-                        out.f[c][second] -= (1.0 - lp.t) * fc;
-                        out.f[c][second + 1] -= lp.t * fc;
-                    }
+                    out.add(first, (1.0 - s) * f, lp.n);
+                    out.add(first + 1, s * f, lp.n);
+                    out.add(second, -(1.0 - lp.t) * f, lp.n);
+                    out.add(second + 1, -lp.t * f, lp.n);
                 }
             }
         }
@@ -624,11 +636,10 @@ impl ChainTow {
                     if energy {
                         e.springs += w * 0.5 * bar.stiffness * overlap * overlap;
                     }
+                    out.add(i, (1.0 - s) * f, n);
+                    out.add(i + 1, s * f, n);
                     for a in 0..3 {
-                        let fa = f * n[a];
-                        out.f[a][i] += (1.0 - s) * fa;
-                        out.f[a][i + 1] += s * fa;
-                        total[a] += fa;
+                        total[a] += f * n[a];
                     }
                 }
                 out.bar_force[c * segments + k] = total;
@@ -668,16 +679,20 @@ impl ChainTow {
     }
 }
 
-/// The outputs of one force evaluation.
+/// The outputs of one force evaluation (of one chunk: forces on the
+/// nodes from `offset` on).
 #[derive(Clone, Debug, Default)]
 struct Evaluation {
+    /// The first node of `f`.
+    offset: usize,
     f: [Vec<Real>; 3],
     tension: Vec<Real>,
     bar_force: Vec<V3>,
 }
 
 impl Evaluation {
-    fn reset(&mut self, nodes: usize, segments: usize) {
+    fn reset(&mut self, offset: usize, nodes: usize, segments: usize) {
+        self.offset = offset;
         for c in &mut self.f {
             c.clear();
             c.resize(nodes, 0.0);
@@ -686,6 +701,15 @@ impl Evaluation {
         self.tension.resize(segments, 0.0);
         self.bar_force.clear();
         self.bar_force.resize(segments, [0.0; 3]);
+    }
+
+    /// Add `force` × `weight` to node `i`.
+    #[inline(always)]
+    fn add(&mut self, i: usize, weight: Real, force: V3) {
+        let i = i - self.offset;
+        for c in 0..3 {
+            self.f[c][i] += weight * force[c];
+        }
     }
 }
 
@@ -741,6 +765,7 @@ impl Model<3> for ChainTow {
     fn forces_then<F: Finish<3>>(&mut self, with_energy: bool, finish: F) -> (Real, Acc) {
         self.solve_natural_length();
         let mut out = Evaluation {
+            offset: 0,
             f: std::mem::take(&mut self.f),
             tension: std::mem::take(&mut self.tension),
             bar_force: std::mem::take(&mut self.bar_force),

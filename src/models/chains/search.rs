@@ -22,7 +22,7 @@ use crate::math::Real;
 #[derive(Clone, Debug, Default)]
 pub struct SegmentList {
     /// Pairs of segment indices (chain · segments + station), the first
-    /// of the lower station, in a fixed order (station, chain).
+    /// of the lower chain, sorted.
     pub pairs: Vec<(u32, u32)>,
     /// Node positions at the last build.
     reference: [Vec<Real>; 3],
@@ -87,12 +87,14 @@ impl SegmentList {
         let extent: Vec<Real> = (0..segments)
             .map(|k| (0..chains).map(|c| mid(c, k).1).fold(0.0, Real::max))
             .collect();
-        self.pairs.clear();
         let window = self.window.clone().unwrap_or(0..segments);
         let window = window.start..window.end.min(segments);
-        for k in window.clone() {
+        let skin = self.skin;
+        // The pairs of station k with stations k and k + 1.
+        let station = |k: usize| -> Vec<(u32, u32)> {
+            let mut found = Vec::new();
             for k2 in k..(k + 2).min(window.end) {
-                let h = 2.0 * a_max + self.skin + extent[k] + extent[k2];
+                let h = 2.0 * a_max + skin + extent[k] + extent[k2];
                 let cell = |m: [Real; 2]| ((m[0] / h).floor() as i64, (m[1] / h).floor() as i64);
                 let mut grid: HashMap<(i64, i64), Vec<u32>> = HashMap::new();
                 for c in 0..chains {
@@ -111,22 +113,43 @@ impl SegmentList {
                                 if b == a || (k2 == k && b < a) {
                                     continue;
                                 }
-                                let reach = radius[a] + radius[b] + self.skin;
+                                let reach = radius[a] + radius[b] + skin;
                                 let d = segment_distance(p0, p1, node(b, k2), node(b, k2 + 1));
                                 if d < reach {
-                                    self.pairs.push((
-                                        (a * segments + k) as u32,
-                                        (b * segments + k2) as u32,
-                                    ));
+                                    // The lower chain first: a chunk of
+                                    // chains then only reaches higher ones.
+                                    let (sa, sb) = (a * segments + k, b * segments + k2);
+                                    found.push(if a < b {
+                                        (sa as u32, sb as u32)
+                                    } else {
+                                        (sb as u32, sa as u32)
+                                    });
                                 }
                             }
                         }
                     }
                 }
             }
+            found
+        };
+        // Blocks of stations in parallel, joined in station order.
+        let blocks = 8.min(window.len().max(1));
+        let bounds: Vec<std::ops::Range<usize>> = (0..blocks)
+            .map(|b| {
+                window.start + b * window.len() / blocks
+                    ..window.start + (b + 1) * window.len() / blocks
+            })
+            .collect();
+        let parts = crate::parallel::map_items(bounds, |r| r.flat_map(station).collect::<Vec<_>>());
+        self.pairs.clear();
+        for p in parts {
+            self.pairs.extend(p);
         }
         // A fixed order whatever the hash map's: by first, then second segment.
-        self.pairs.sort_unstable();
+        {
+            use rayon::slice::ParallelSliceMut;
+            self.pairs.par_sort_unstable();
+        }
         self.reference = x.clone();
         self.rebuilds += 1;
     }
@@ -184,7 +207,8 @@ mod tests {
                             node(b, k2 + 1),
                         );
                         if d < 0.5 {
-                            brute.push(((a * segments + k) as u32, (b * segments + k2) as u32));
+                            let (sa, sb) = ((a * segments + k) as u32, (b * segments + k2) as u32);
+                            brute.push(if a < b { (sa, sb) } else { (sb, sa) });
                         }
                     }
                 }
