@@ -1,6 +1,7 @@
 //! The 3D chain tow at one height, relaxed by FIRE: spread at the top of
 //! the bar, iterations and time. `cargo run --release --example
-//! chains_vs_2d -- CHAINS H_MM R_MM [strain|constant]`.
+//! chains_vs_2d -- CHAINS H_MM R_MM [strain|constant] [FINE_MM] [ZONE_MM]`;
+//! `START=particles.csv` starts the chains from a 2D cross-section.
 use std::time::Instant;
 use towspread::geometry::BarGeometry;
 use towspread::math::{MM, Real};
@@ -21,7 +22,23 @@ fn main() {
     spec.hanging_length = strain.then_some(0.0);
     spec.grading.fine = fine * MM;
     spec.contact_zone = args.get(6).map(|a| a.parse::<Real>().expect("zone") * MM);
-    let mut tow = spec.build();
+    // An optional 2D particles.csv (id order) to start the chains from.
+    let start: Option<Vec<[Real; 2]>> = std::env::var("START").ok().map(|path| {
+        std::fs::read_to_string(path)
+            .expect("START file")
+            .lines()
+            .skip(1)
+            .map(|l| {
+                let v: Vec<Real> = l
+                    .split(',')
+                    .take(2)
+                    .map(|x| x.parse().expect("number"))
+                    .collect();
+                [v[0] * MM, v[1] * MM]
+            })
+            .collect()
+    });
+    let mut tow = spec.build_over(start.as_deref());
     let tau = 1e-6;
     tow.scale_masses(tau);
     println!(
@@ -46,7 +63,7 @@ fn main() {
     };
     let t = Instant::now();
     let mut total = 0;
-    for round in 0..30 {
+    for round in 0..15 {
         let factor: Real = std::env::var("FIRE_MAX").map_or(1.0, |v| v.parse().expect("FIRE_MAX"));
         let fire = Fire::with_defaults(0.5 * tau, factor, 1e-3, 20_000, 1.0);
         let out = Relaxer::Fire(fire)

@@ -182,6 +182,7 @@ fn over_bar(axial: Axial, bending: Real) -> (ChainTow, BarGeometry) {
         radius: g.bar_radius,
         stiffness: 5e8,
         damping: 0.0,
+        friction: None,
     });
     (
         ChainTow::new(1, n, x, vec![1.0; n], vec![a], rest, law, 2e-6),
@@ -403,4 +404,110 @@ fn a_tow_of_chains_steps_to_the_same_bits_on_one_and_two_threads() {
     let two = trajectory(2);
     assert!(one == two, "one and two threads differ");
     assert!(one.0[0].iter().all(|x| x.is_finite()));
+}
+
+/// A chain wrapped θ round a bar with friction μ, its two ends pulled
+/// along their tails with T₁ and T₂: damped dynamics for `steps` steps;
+/// returns how far its T₂ end moved over the last tenth of them, m.
+fn capstan(mu: Real, theta: Real, ratio: Real, steps: usize) -> Real {
+    use towspread::force::tangential::CundallStrack;
+    use towspread::solver::DampedDynamics;
+    let (r, a, t1) = (3e-3, 1e-5, 1e-3);
+    let k_bar = t1 * ratio.max(1.0) / r / (2e-3 * a);
+    let (arc_step, tail, tail_nodes) = (0.05e-3, 1e-3, 10);
+    let arc_nodes = (r * theta / arc_step).ceil() as usize;
+    let rc = r + a - 1e-3 * a;
+    // Tail A (reversed), the arc, tail B: positions in the (y, z) plane
+    // about the bar's axis, then shifted to the model's frame.
+    let at = |phi: Real| [rc * phi.sin(), rc * phi.cos()];
+    let tangent = |phi: Real| [phi.cos(), -phi.sin()];
+    let mut pts: Vec<[Real; 2]> = Vec::new();
+    let (pa, pb) = (-0.5 * theta, 0.5 * theta);
+    for k in (1..=tail_nodes).rev() {
+        let (p, t) = (at(pa), tangent(pa));
+        let d = tail * k as Real / tail_nodes as Real;
+        pts.push([p[0] - d * t[0], p[1] - d * t[1]]);
+    }
+    for k in 0..=arc_nodes {
+        pts.push(at(pa + theta * k as Real / arc_nodes as Real));
+    }
+    for k in 1..=tail_nodes {
+        let (p, t) = (at(pb), tangent(pb));
+        let d = tail * k as Real / tail_nodes as Real;
+        pts.push([p[0] + d * t[0], p[1] + d * t[1]]);
+    }
+    let n = pts.len();
+    let x = [
+        vec![0.0; n],
+        pts.iter().map(|p| p[1] - r).collect(),
+        pts.iter().map(|p| p[0]).collect(),
+    ];
+    let rest: Vec<Real> = pts
+        .windows(2)
+        .map(|w| ((w[1][0] - w[0][0]).powi(2) + (w[1][1] - w[0][1]).powi(2)).sqrt())
+        .collect();
+    let length: Real = rest.iter().sum();
+    let axial = Axial::Elastic {
+        stiffness: vec![20.0 / length],
+        load: None,
+    };
+    let mut law = law(axial, 0.0, 1, n);
+    law.bar = Some(Bar {
+        radius: r,
+        stiffness: k_bar,
+        damping: 0.0,
+        friction: Some(CundallStrack {
+            stiffness: 2.0 / 7.0 * k_bar,
+            damping: 0.0,
+            coefficient: mu,
+        }),
+    });
+    law.quadrature = 2;
+    let mut tow = ChainTow::new(1, n, x, vec![1.0; n], vec![a], rest, law, 1e-6);
+    tow.set_fixed(0, false);
+    tow.set_fixed(n - 1, false);
+    let out_a = tangent(pa).map(|t| -t);
+    let out_b = tangent(pb);
+    tow.loads.push((0, [0.0, t1 * out_a[1], t1 * out_a[0]]));
+    let t2 = ratio * t1;
+    tow.loads.push((n - 1, [0.0, t2 * out_b[1], t2 * out_b[0]]));
+    let tau = 1e-3;
+    tow.scale_masses(tau);
+    tow.law.virtual_damping = tow.mass.iter().map(|m| 0.005 * m / tau).collect();
+    let dt = 0.3 * tau;
+    towspread::solver::Model::<3>::set_time_step(&mut tow, dt);
+    let stepper = DampedDynamics {
+        time_step: dt,
+        energy_tolerance: 0.0,
+        window: 1,
+        max_steps: 1,
+    };
+    let mut mark = 0.0;
+    for step in 0..steps {
+        stepper.step::<_, 3>(&mut tow);
+        if step == 9 * steps / 10 {
+            mark = tow.x[2][n - 1];
+        }
+    }
+    ((tow.x[2][n - 1] - mark).powi(2) + 0.0).sqrt()
+}
+
+#[test]
+fn a_chain_on_a_rough_bar_holds_below_the_capstan_ratio_and_slides_above() {
+    // T₂/T₁ = e^{μθ}: hold at 2 % below it, slide at 2 % above, for
+    // μθ = 1 and 2.
+    for (mu, theta) in [(0.5f64, 2.0f64), (0.5, 4.0)] {
+        let limit: Real = (mu * theta).exp();
+        let below = capstan(mu, theta, 0.98 * limit, 100_000);
+        let above = capstan(mu, theta, 1.02 * limit, 100_000);
+        eprintln!(
+            "μθ = {}: moved {below:.3e} m below, {above:.3e} m above",
+            mu * theta
+        );
+        assert!(
+            above > 100.0 * below.max(1e-12),
+            "μθ = {}: below {below}, above {above}",
+            mu * theta
+        );
+    }
 }

@@ -325,27 +325,42 @@ impl TowSpec {
     /// the notches as the same bundle (the 2D bundle clamp), all chains at
     /// the stations of [`stations`].
     pub fn build(&self) -> super::ChainTow {
+        self.build_over(None)
+    }
+
+    /// [`TowSpec::build`], with chain k over the bar at `over_bar[k]`
+    /// = (x, y) instead of its bundle site (e.g. a 2D equilibrium's
+    /// cross-section, by particle id; y at least the radius), still held
+    /// in the notches at its bundle site.
+    pub fn build_over(&self, over_bar: Option<&[[Real; 2]]>) -> super::ChainTow {
         let a = self.radius();
         let radii = vec![a; self.chains];
-        let mut bundle = crate::tow::hex_bundle(&radii);
-        // Chains in lateral order (then by height): neighbours get nearby
-        // indices, so a chunk of the force pass reaches few other chains.
-        bundle.sort_by(|p, q| p.x.total_cmp(&q.x).then(p.y.total_cmp(&q.y)));
+        let bundle = crate::tow::hex_bundle(&radii);
         let n = self.chains as Real;
         let (cx, cy) = (
             bundle.iter().map(|b| b.x).sum::<Real>() / n,
             bundle.iter().map(|b| b.y).sum::<Real>() / n,
         );
+        let mut paths: Vec<ChainPath> = bundle
+            .iter()
+            .enumerate()
+            .map(|(k, b)| {
+                let top = over_bar.map_or([b.x, b.y], |o| [o[k][0], o[k][1].max(a)]);
+                ChainPath {
+                    x: top[0],
+                    height: top[1],
+                    left: [b.x - cx, b.y - cy],
+                    right: [b.x - cx, b.y - cy],
+                }
+            })
+            .collect();
+        // Chains in lateral order (then by height): neighbours get nearby
+        // indices, so a chunk of the force pass reaches few other chains.
+        paths.sort_by(|p, q| p.x.total_cmp(&q.x).then(p.height.total_cmp(&q.height)));
         let s = stations(&self.geometry, &self.grading);
         let mut x: [Vec<Real>; 3] = Default::default();
-        for b in &bundle {
-            let path = ChainPath {
-                x: b.x,
-                height: b.y,
-                left: [b.x - cx, b.y - cy],
-                right: [b.x - cx, b.y - cy],
-            };
-            for node in chain_nodes(&self.geometry, &path, &s) {
+        for path in &paths {
+            for node in chain_nodes(&self.geometry, path, &s) {
                 for c in 0..3 {
                     x[c].push(node[c]);
                 }
@@ -374,6 +389,7 @@ impl TowSpec {
                 radius: self.geometry.bar_radius,
                 stiffness: k,
                 damping: 0.0,
+                friction: None,
             }),
             virtual_damping: vec![0.0; nodes],
             quadrature: self.quadrature,

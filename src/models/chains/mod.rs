@@ -24,6 +24,7 @@ use search::SegmentList;
 use std::ops::Range;
 use std::sync::Mutex;
 
+use crate::force::tangential::CundallStrack;
 use crate::math::Real;
 use crate::parallel::{self, Acc, Chunk};
 use crate::solver::{Divergence, Dofs, Finish, Guard, MechanicalEnergy, Model};
@@ -76,6 +77,10 @@ pub struct Bar {
     pub stiffness: Real,
     /// Contact damping per unit length, N·s/m².
     pub damping: Real,
+    /// Cundall–Strack friction on the bar (docs/chains.md §3.1): its
+    /// stiffness and damping per unit length (N/m², N·s/m²) and μ; None:
+    /// frictionless.
+    pub friction: Option<CundallStrack>,
 }
 
 /// The forces of the chain model, chosen once per run.
@@ -100,6 +105,10 @@ pub struct ChainLaw {
     /// free spans' contacts, as the 2D model does).
     pub contact_zone: Option<Real>,
 }
+
+/// What [`Model::set_dissipation`] switches off and restores: the
+/// contacts' damping, the bar's damping and friction, the virtual damping.
+type SavedDissipation = (Real, Option<(Real, Option<CundallStrack>)>, Vec<Real>);
 
 /// The 3D tow: nodes (structure of arrays), chains, law and neighbour list.
 #[derive(Debug)]
@@ -137,6 +146,11 @@ pub struct ChainTow {
     pub tension: Vec<Real>,
     /// The bar's force on every segment at the last evaluation, N.
     pub bar_force: Vec<V3>,
+    /// The bar friction's stretch at every quadrature point (segment ·
+    /// quadrature + j): along the bar's axis x and round the bar, m.
+    pub bar_stretch: Vec<[Real; 2]>,
+    /// The relaxer's time step (the slip of a step is its speed × Δt), s.
+    pub time_step: Real,
     /// The segment pairs that may touch.
     pub list: SegmentList,
     chunks: Vec<Chunk>,
@@ -147,7 +161,7 @@ pub struct ChainTow {
     /// τ of [`ChainTow::scale_masses`], once set.
     mass_scale: Option<Real>,
     /// The dissipative terms while they are switched off.
-    saved_dissipation: Option<(Real, Option<Real>, Vec<Real>)>,
+    saved_dissipation: Option<SavedDissipation>,
     /// The real contact stiffnesses while softened.
     saved_stiffness: Option<(Real, Option<Real>)>,
 }
@@ -212,6 +226,8 @@ impl ChainTow {
             natural_length: reference_length,
             tension: vec![0.0; chains * (stations - 1)],
             bar_force: vec![[0.0; 3]; chains * (stations - 1)],
+            bar_stretch: Vec::new(),
+            time_step: 0.0,
             list: SegmentList::new(skin),
             chunks: parallel::chunks_for(n),
             mass_scale: None,
@@ -427,6 +443,7 @@ impl ChainTow {
         let energies = parallel::map_items(parts.iter_mut().enumerate(), |(k, part)| {
             let span = spans[k].clone();
             part.reset(span.start, span.len(), self.chains * segments);
+            part.start_stretch(&self.bar_stretch);
             let chains = self.chain_chunks[k].clone();
             let mut e = Energy::default();
             self.axial(part, energy, &mut e, chains.clone());
@@ -441,7 +458,14 @@ impl ChainTow {
             e
         });
         out.reset(0, n, self.chains * segments);
+        out.start_stretch(&self.bar_stretch);
+        let points = self.law.quadrature;
         for (k, part) in parts.iter().enumerate() {
+            if !self.bar_stretch.is_empty() {
+                let owned = self.chain_chunks[k].start * segments * points
+                    ..self.chain_chunks[k].end * segments * points;
+                out.bar_stretch[owned.clone()].copy_from_slice(&part.bar_stretch[owned]);
+            }
             let span = spans[k].clone();
             for c in 0..3 {
                 for (o, p) in out.f[c][span.clone()].iter_mut().zip(&part.f[c]) {
@@ -629,9 +653,13 @@ impl ChainTow {
                     let s = (j as Real + 0.5) / m as Real;
                     let Some((n, overlap)) = bar_point(p0, p1, s, self.radius[c], bar.radius)
                     else {
+                        if bar.friction.is_some() {
+                            out.bar_stretch[(c * segments + k) * m + j] = [0.0; 2];
+                        }
                         continue;
                     };
-                    let approach = -dot(self.velocity_at(i, s), n);
+                    let v = self.velocity_at(i, s);
+                    let approach = -dot(v, n);
                     let f = w * (bar.stiffness * overlap + bar.damping * approach);
                     if energy {
                         e.springs += w * 0.5 * bar.stiffness * overlap * overlap;
@@ -640,6 +668,31 @@ impl ChainTow {
                     out.add(i + 1, s * f, n);
                     for a in 0..3 {
                         total[a] += f * n[a];
+                    }
+                    if let Some(law) = &bar.friction {
+                        // Cundall–Strack in the tangent plane (x̂, t̂), t̂
+                        // = (0, n_z, −n_y) round the bar; per unit length
+                        // times the point's weight.
+                        let slot = (c * segments + k) * m + j;
+                        let t = [0.0, n[2], -n[1]];
+                        let speed = [v[0], dot(v, t)];
+                        let moved = speed.map(|u| u * self.time_step);
+                        let point = CundallStrack {
+                            stiffness: w * law.stiffness,
+                            damping: w * law.damping,
+                            coefficient: law.coefficient,
+                        };
+                        let xi = &mut out.bar_stretch[slot];
+                        let (ft, _) = point.force_vec(xi, &moved, &speed, f.max(0.0));
+                        if energy {
+                            e.springs += 0.5 * point.stiffness * (xi[0] * xi[0] + xi[1] * xi[1]);
+                        }
+                        let force = [ft[0], ft[1] * t[1], ft[1] * t[2]];
+                        out.add(i, 1.0 - s, force);
+                        out.add(i + 1, s, force);
+                        for a in 0..3 {
+                            total[a] += force[a];
+                        }
                     }
                 }
                 out.bar_force[c * segments + k] = total;
@@ -688,6 +741,8 @@ struct Evaluation {
     f: [Vec<Real>; 3],
     tension: Vec<Real>,
     bar_force: Vec<V3>,
+    /// The bar friction's stretches after this evaluation (all points).
+    bar_stretch: Vec<[Real; 2]>,
 }
 
 impl Evaluation {
@@ -701,6 +756,12 @@ impl Evaluation {
         self.tension.resize(segments, 0.0);
         self.bar_force.clear();
         self.bar_force.resize(segments, [0.0; 3]);
+    }
+
+    /// Start the stretches from `stretch`.
+    fn start_stretch(&mut self, stretch: &[[Real; 2]]) {
+        self.bar_stretch.clear();
+        self.bar_stretch.extend_from_slice(stretch);
     }
 
     /// Add `force` × `weight` to node `i`.
@@ -769,9 +830,18 @@ impl Model<3> for ChainTow {
             f: std::mem::take(&mut self.f),
             tension: std::mem::take(&mut self.tension),
             bar_force: std::mem::take(&mut self.bar_force),
+            bar_stretch: Vec::new(),
         };
+        let friction = self.law.bar.and_then(|b| b.friction).is_some();
+        if friction && self.bar_stretch.len() != self.chains * self.segments() * self.law.quadrature
+        {
+            self.bar_stretch = vec![[0.0; 2]; self.chains * self.segments() * self.law.quadrature];
+        }
         let e = self.evaluate(&mut out, with_energy);
         (self.f, self.tension, self.bar_force) = (out.f, out.tension, out.bar_force);
+        if friction {
+            self.bar_stretch = out.bar_stretch;
+        }
         let mut acc = [0.0; 4];
         for chunk in &self.chunks {
             let mut part = [0.0; 4];
@@ -793,7 +863,9 @@ impl Model<3> for ChainTow {
         0.0
     }
 
-    fn set_time_step(&mut self, _dt: Real) {}
+    fn set_time_step(&mut self, dt: Real) {
+        self.time_step = dt;
+    }
 
     fn set_dissipation(&mut self, on: bool) {
         let law = &mut self.law;
@@ -801,7 +873,7 @@ impl Model<3> for ChainTow {
             if let Some((contact, bar, virtual_damping)) = self.saved_dissipation.take() {
                 law.contact_damping = contact;
                 if let (Some(b), Some(d)) = (&mut law.bar, bar) {
-                    b.damping = d;
+                    (b.damping, b.friction) = d;
                 }
                 law.virtual_damping = virtual_damping;
             }
@@ -809,9 +881,14 @@ impl Model<3> for ChainTow {
             let zeros = vec![0.0; law.virtual_damping.len()];
             self.saved_dissipation = Some((
                 std::mem::replace(&mut law.contact_damping, 0.0),
-                law.bar
-                    .as_mut()
-                    .map(|b| std::mem::replace(&mut b.damping, 0.0)),
+                law.bar.as_mut().map(|b| {
+                    let saved = (b.damping, b.friction);
+                    b.damping = 0.0;
+                    if let Some(f) = &mut b.friction {
+                        f.damping = 0.0;
+                    }
+                    saved
+                }),
                 std::mem::replace(&mut law.virtual_damping, zeros),
             ));
         }
@@ -913,6 +990,8 @@ impl Clone for ChainTow {
             natural_length: self.natural_length,
             tension: self.tension.clone(),
             bar_force: self.bar_force.clone(),
+            bar_stretch: self.bar_stretch.clone(),
+            time_step: self.time_step,
             list: self.list.clone(),
             chunks: self.chunks.clone(),
             chain_chunks: self.chain_chunks.clone(),
