@@ -1,7 +1,9 @@
 //! The 3D chain tow at one height, relaxed by FIRE: spread at the top of
 //! the bar, iterations and time. `cargo run --release --example
 //! chains_vs_2d -- CHAINS H_MM R_MM [strain|constant] [FINE_MM] [ZONE_MM]`;
-//! `START=particles.csv` starts the chains from a 2D cross-section.
+//! `START=particles.csv` starts the chains from a 2D cross-section;
+//! `BENDING=1` adds the filaments' bending stiffness, `BAR_MU=0.2` bar
+//! friction.
 use std::time::Instant;
 use towspread::geometry::BarGeometry;
 use towspread::math::{MM, Real};
@@ -22,6 +24,10 @@ fn main() {
     spec.hanging_length = strain.then_some(0.0);
     spec.grading.fine = fine * MM;
     spec.contact_zone = args.get(6).map(|a| a.parse::<Real>().expect("zone") * MM);
+    // BENDING=1: the filaments' own bending stiffness (docs/chains.md §2.2).
+    if std::env::var("BENDING").is_ok_and(|v| v == "1") {
+        spec.bending = spec.filament_bending();
+    }
     // An optional 2D particles.csv (id order) to start the chains from.
     let start: Option<Vec<[Real; 2]>> = std::env::var("START").ok().map(|path| {
         std::fs::read_to_string(path)
@@ -39,6 +45,15 @@ fn main() {
             .collect()
     });
     let mut tow = spec.build_over(start.as_deref());
+    // BAR_MU=μ: Cundall–Strack friction on the bar (k_t = 2/7 k).
+    if let Ok(mu) = std::env::var("BAR_MU") {
+        let bar = tow.law.bar.as_mut().expect("a bar");
+        bar.friction = Some(towspread::force::tangential::CundallStrack {
+            stiffness: 2.0 / 7.0 * bar.stiffness,
+            damping: 0.0,
+            coefficient: mu.parse().expect("BAR_MU"),
+        });
+    }
     let tau = 1e-6;
     tow.scale_masses(tau);
     println!(

@@ -9,7 +9,7 @@
 
 use towspread::geometry::BarGeometry;
 use towspread::math::{MM, Real};
-use towspread::models::chains::build::{ChainPath, Grading, chain_nodes, stations};
+use towspread::models::chains::build::{ChainPath, Grading, TowSpec, chain_nodes, stations};
 use towspread::models::chains::{Axial, Bar, ChainLaw, ChainTow};
 use towspread::solver::{Fire, Guard, Model, RelaxContext};
 
@@ -160,10 +160,8 @@ fn a_cantilevered_chain_deflects_by_f_l3_over_3_e_i() {
 fn over_bar(axial: Axial, bending: Real) -> (ChainTow, BarGeometry) {
     let g = BarGeometry::new(96.2 * MM, 3.0 * MM, 10.0 * MM).expect("geometry");
     let grading = Grading {
-        fine: 0.05 * MM,
-        coarse: 2.0 * MM,
-        growth: 1.2,
         margin: 0.5 * MM,
+        ..TowSpec::t300(g, 1).grading
     };
     let s = stations(&g, &grading);
     let a = 8.56e-6;
@@ -376,7 +374,6 @@ fn gradient_check(axial: Axial) {
 fn a_tow_of_chains_steps_to_the_same_bits_on_one_and_two_threads() {
     // 60 chains (two chunks of the parallel pass) over the bar, 300
     // damped steps from the bundle, with its rebuilds.
-    use towspread::models::chains::build::TowSpec;
     use towspread::solver::DampedDynamics;
     let g = BarGeometry::new(96.2 * MM, 3.0 * MM, 10.0 * MM).expect("geometry");
     let trajectory = |threads: usize| {

@@ -152,15 +152,18 @@ mod tests {
         BarGeometry::new(96.2 * MM, 3.0 * MM, 10.0 * MM).expect("geometry")
     }
 
+    /// The T300 tow's grading (50 µm to 2 mm by 1.2) with a margin.
+    fn grading(margin: Real) -> Grading {
+        Grading {
+            margin,
+            ..TowSpec::t300(geometry(), 1).grading
+        }
+    }
+
     #[test]
     fn the_stations_are_fine_over_the_wrap_and_graded_to_coarse() {
         let g = geometry();
-        let grading = Grading {
-            fine: 0.05 * MM,
-            coarse: 2.0 * MM,
-            growth: 1.2,
-            margin: 1.0 * MM,
-        };
+        let grading = grading(1.0 * MM);
         let s = stations(&g, &grading);
         let l0 = 2.0 * (g.free_length + g.beta * g.bar_radius);
         assert!(s[0] == 0.0 && (s[s.len() - 1] - l0).abs() < 1e-12);
@@ -189,12 +192,7 @@ mod tests {
     #[test]
     fn a_centre_chain_follows_the_bar_and_ends_at_the_clamps() {
         let g = geometry();
-        let grading = Grading {
-            fine: 0.05 * MM,
-            coarse: 2.0 * MM,
-            growth: 1.2,
-            margin: 0.5 * MM,
-        };
+        let grading = grading(0.5 * MM);
         let s = stations(&g, &grading);
         let path = ChainPath {
             x: 0.0,
