@@ -508,3 +508,58 @@ fn a_chain_on_a_rough_bar_holds_below_the_capstan_ratio_and_slides_above() {
         );
     }
 }
+
+#[test]
+fn capsules_pressed_into_each_other_are_a_divergence_with_a_diagnosis() {
+    let (a, segments, length) = (1e-3, 4, 0.01);
+    let (mut x, rest) = straight(segments, length, 0.0);
+    let nodes = segments + 1;
+    for overlap in [0.1, 0.6] {
+        let (x2, _) = straight(segments, length, 2.0 * a * (1.0 - overlap));
+        let mut both = x.clone();
+        for c in 0..3 {
+            both[c].extend(&x2[c]);
+        }
+        let axial = Axial::Constant {
+            tension: vec![0.0; 2],
+        };
+        let tow = ChainTow::new(
+            2,
+            nodes,
+            both,
+            vec![1.0; 2 * nodes],
+            vec![a; 2],
+            rest.clone(),
+            law(axial, 0.0, 2, nodes),
+            1e-4,
+        );
+        let guard = context(1.0).guard;
+        let result = tow.check(7, &guard);
+        if overlap < guard.overlap_limit {
+            assert!(result.is_ok(), "{result:?}");
+        } else {
+            let e = result.expect_err("an absurd overlap");
+            assert!(
+                e.quantity.contains("chains 0 and 1 overlap by 0.600"),
+                "{}",
+                e.quantity
+            );
+            assert_eq!(e.iteration, 7);
+        }
+    }
+    x[0][0] = 20.0;
+    let tow = ChainTow::new(
+        1,
+        nodes,
+        x,
+        vec![1.0; nodes],
+        vec![a],
+        rest,
+        law(Axial::Constant { tension: vec![0.0] }, 0.0, 1, nodes),
+        1e-4,
+    );
+    let e = tow
+        .check(3, &context(1.0).guard)
+        .expect_err("out of the domain");
+    assert!(e.quantity.contains("left the domain"), "{}", e.quantity);
+}

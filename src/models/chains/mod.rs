@@ -150,6 +150,9 @@ pub struct ChainTow {
     /// quadrature + j): along the bar's axis x and round the bar, m.
     pub bar_stretch: Vec<[Real; 2]>,
     /// The relaxer's time step (the slip of a step is its speed × Δt), s.
+    /// FIRE sets it at every step through [`Model::set_time_step`];
+    /// damped dynamics does not, so set it to the step before running
+    /// damped dynamics with bar friction.
     pub time_step: Real,
     /// The segment pairs that may touch.
     pub list: SegmentList,
@@ -621,8 +624,14 @@ impl ChainTow {
                     let Some(lp) = line_point(p.0, p.1, q.0, q.1, s, reach) else {
                         continue;
                     };
-                    let dv = sub(self.velocity_at(first, s), self.velocity_at(second, lp.t));
-                    let approach = -dot(dv, lp.n);
+                    // The dashpot only where there is one (a static
+                    // relaxer switches it off).
+                    let approach = if gamma != 0.0 {
+                        let dv = sub(self.velocity_at(first, s), self.velocity_at(second, lp.t));
+                        -dot(dv, lp.n)
+                    } else {
+                        0.0
+                    };
                     let f = w * (k * lp.overlap + gamma * approach);
                     if energy {
                         e.springs += w * 0.5 * k * lp.overlap * lp.overlap;
@@ -934,8 +943,37 @@ impl Model<3> for ChainTow {
     }
 
     /// A node beyond the guard's domain, or inside the bar by more than
-    /// its radius.
+    /// its radius; then two capsules overlapping by more than the guard's
+    /// limit (a fraction of the sum of their radii) at a segment's middle.
     fn check(&self, iteration: u64, guard: &Guard) -> Result<(), Divergence> {
+        let segments = self.segments();
+        for &(sa, sb) in &self.list.pairs {
+            let (sa, sb) = (sa as usize, sb as usize);
+            let (ca, cb) = (sa / segments, sb / segments);
+            let (ia, ib) = (self.node(ca, sa % segments), self.node(cb, sb % segments));
+            let reach = self.radius[ca] + self.radius[cb];
+            let lp = line_point(
+                self.position(ia),
+                self.position(ia + 1),
+                self.position(ib),
+                self.position(ib + 1),
+                0.5,
+                reach,
+            );
+            if let Some(lp) = lp
+                && lp.overlap > guard.overlap_limit * reach
+            {
+                return Err(Divergence {
+                    iteration,
+                    quantity: format!(
+                        "chains {ca} and {cb} overlap by {:.3} of their radii's sum at station {}",
+                        lp.overlap / reach,
+                        sa % segments
+                    ),
+                    hint: "contacts are too soft for the load or the time step too large: raise the contact stiffness (lower the target overlap) or shorten the step".into(),
+                });
+            }
+        }
         for i in 0..self.mass.len() {
             let p = self.position(i);
             let far = p.iter().any(|c| c.abs() > guard.domain);
