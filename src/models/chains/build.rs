@@ -401,7 +401,7 @@ impl TowSpec {
             radii,
             rest,
             law,
-            0.3 * a,
+            1.0 * a,
         );
         tow.natural_length = reference_length;
         tow
