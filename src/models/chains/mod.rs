@@ -358,54 +358,39 @@ impl ChainTow {
     }
 
     /// Solve the natural length ℓ at which the chains carry the load
-    /// (docs/chains.md §2.1) exactly: Σ c_i (L − w ℓ) over the taut
-    /// chains ([`Axial::Strain`], w = 1) or segments ([`Axial::Elastic`])
-    /// equals the load. Newton on this piecewise linear, decreasing
-    /// function from the last ℓ: the set of taut terms settles in a step
-    /// or two.
+    /// (docs/chains.md §2.1) exactly: Σ c_i (L − w ℓ)₊ over the chains
+    /// ([`Axial::Strain`], w = 1) or segments ([`Axial::Elastic`]) equals
+    /// the load. With s = L/w − L_0 and c' = c w this is the 2D strain
+    /// model's Σ c' max(0, s + ΔL) = load, ΔL = L_0 − ℓ, solved by
+    /// [`crate::force::tension::solve_extension`] from the last ℓ.
     fn solve_natural_length(&mut self) {
-        let terms: Vec<(Real, Real, Real)> = match &self.law.axial {
-            Axial::Strain { stiffness, load } => (0..self.chains)
-                .map(|c| (stiffness[c], self.chain_length(c), 1.0))
-                .chain(std::iter::once((0.0, 0.0, *load)))
-                .collect(),
+        let l0: Real = self.rest_length.iter().sum();
+        let (load, terms): (Real, Vec<(Real, Real)>) = match &self.law.axial {
+            Axial::Strain { stiffness, load } => (
+                *load,
+                (0..self.chains)
+                    .map(|c| (self.chain_length(c) - l0, stiffness[c]))
+                    .collect(),
+            ),
             Axial::Elastic {
                 stiffness,
                 load: Some(load),
-            } => (0..self.chains)
-                .flat_map(|c| (0..self.segments()).map(move |k| (c, k)))
-                .map(|(c, k)| {
-                    (
-                        stiffness[c],
-                        self.segment_length(c, k),
-                        self.rest_fraction[k],
-                    )
-                })
-                .chain(std::iter::once((0.0, 0.0, *load)))
-                .collect(),
+            } => (
+                *load,
+                (0..self.chains)
+                    .flat_map(|c| (0..self.segments()).map(move |k| (c, k)))
+                    .map(|(c, k)| {
+                        let w = self.rest_fraction[k];
+                        (self.segment_length(c, k) / w - l0, stiffness[c] * w)
+                    })
+                    .collect(),
+            ),
             _ => return,
         };
-        let (load, terms) = (terms[terms.len() - 1].2, &terms[..terms.len() - 1]);
-        let mut ell = self.natural_length;
-        for _ in 0..50 {
-            let (mut num, mut den) = (0.0, 0.0);
-            for &(c, l, w) in terms {
-                if l > w * ell {
-                    num += c * l;
-                    den += c * w;
-                }
-            }
-            if den == 0.0 {
-                break;
-            }
-            let next = (num - load) / den;
-            let done = (next - ell).abs() <= 1e-15 * ell.abs();
-            ell = next;
-            if done {
-                break;
-            }
-        }
-        self.natural_length = ell;
+        let (s, c): (Vec<Real>, Vec<Real>) = terms.into_iter().unzip();
+        let extension =
+            crate::force::tension::solve_extension(&s, &c, load, l0 - self.natural_length);
+        self.natural_length = l0 - extension;
     }
 
     /// Every force of the current state into `out` (overwritten), with the
