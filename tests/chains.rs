@@ -11,22 +11,12 @@ use towspread::geometry::BarGeometry;
 use towspread::math::{MM, Real};
 use towspread::models::chains::build::{ChainPath, Grading, TowSpec, chain_nodes, stations};
 use towspread::models::chains::{Axial, Bar, ChainLaw, ChainTow};
-use towspread::solver::{Fire, Guard, Model, RelaxContext};
+use towspread::solver::{Fire, Model, RelaxContext};
+
+mod common;
 
 fn context(reference_load: Real) -> RelaxContext {
-    RelaxContext {
-        reference_load,
-        guard: Guard {
-            domain: 10.0,
-            overlap_limit: 0.5,
-            every: 1000,
-            energy_limit: 0.5,
-            energy_checks: 3,
-        },
-        history_every: 0,
-        progress: None,
-        stop: None,
-    }
+    common::relax_context(reference_load, 10.0)
 }
 
 /// FIRE from the time step τ/2 of masses scaled by τ (at most 1.5 τ),
@@ -377,11 +367,7 @@ fn a_tow_of_chains_steps_to_the_same_bits_on_one_and_two_threads() {
     use towspread::solver::DampedDynamics;
     let g = BarGeometry::new(96.2 * MM, 3.0 * MM, 10.0 * MM).expect("geometry");
     let trajectory = |threads: usize| {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap();
-        pool.install(|| {
+        common::on_threads(threads, || {
             let mut tow = TowSpec::t300(g, 60).build();
             tow.scale_masses(1e-6);
             let stepper = DampedDynamics {

@@ -753,7 +753,7 @@ fn the_coarse_preconditioner_keeps_a_crystal_pile_stable() {
 /// REFRESH_SETTLED, as it does without the hold.
 #[test]
 fn fire_holds_a_settled_cohesion_reference_and_checks_it_at_the_stop() {
-    use towspread::solver::{Fire, Guard, REFRESH_SETTLED, RelaxContext};
+    use towspread::solver::{Fire, REFRESH_SETTLED};
     let relax = |hold_after: u64| {
         let case = small_case(&[
             "model.particles=200",
@@ -767,19 +767,7 @@ fn fire_holds_a_settled_cohesion_reference_and_checks_it_at_the_stop() {
         sim.list.update(&mut sim.particles);
         field.update_tension(&mut sim.particles);
         let (before, _) = observables::balance(&field, &sim.particles, &sim.list);
-        let ctx = RelaxContext {
-            reference_load: before.mean_load_n,
-            guard: Guard {
-                domain: 1.0,
-                overlap_limit: 0.5,
-                every: 1000,
-                energy_limit: 0.5,
-                energy_checks: 3,
-            },
-            history_every: 0,
-            progress: None,
-            stop: None,
-        };
+        let ctx = common::relax_context(before.mean_load_n, 1.0);
         let fire = Fire {
             hold_reference_after: hold_after,
             ..Fire::with_defaults(sim.numerics.time_step, 10.0, 1e-3, 400_000, 1.0)

@@ -4,6 +4,7 @@ use towspread::case::Case;
 
 /// The default case cut down to 100 particles at h = 10 mm, no history, a
 /// tight FIRE tolerance (1e-4), with further `--set` overrides.
+#[allow(dead_code)]
 pub fn small_case(extra: &[&str]) -> Case {
     let mut sets: Vec<String> = vec![
         "model.particles=100".into(),
@@ -25,4 +26,24 @@ pub fn on_threads<R: Send>(threads: usize, f: impl FnOnce() -> R + Send) -> R {
         .build()
         .unwrap()
         .install(f)
+}
+
+/// A relaxation's context for the tests: the residual's reference load
+/// `reference_load` (N), a domain of ±`domain` m, the guard's usual limits,
+/// no history, progress or stop flag.
+#[allow(dead_code)]
+pub fn relax_context(reference_load: f64, domain: f64) -> towspread::solver::RelaxContext {
+    towspread::solver::RelaxContext {
+        reference_load,
+        guard: towspread::solver::Guard {
+            domain,
+            overlap_limit: 0.5,
+            every: 1000,
+            energy_limit: 0.5,
+            energy_checks: 3,
+        },
+        history_every: 0,
+        progress: None,
+        stop: None,
+    }
 }
