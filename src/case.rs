@@ -43,6 +43,9 @@ pub struct Case {
     /// `[protocol]`: tension cycles at every height.
     #[serde(default, skip_serializing_if = "ProtocolKeys::is_plain")]
     pub protocol: ProtocolKeys,
+    /// `[chains]`: the 3D chain model's own keys (with `model.kind = "chains"`).
+    #[serde(default, skip_serializing_if = "ChainKeys::is_default")]
+    pub chains: ChainKeys,
     /// `[sweep]`: one key (dotted path) with a list of values; each value
     /// runs the whole case (settling and every height) on its own.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -139,10 +142,128 @@ impl Default for Tow {
     }
 }
 
+/// `model.kind`: which model of the tow runs.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ModelKind {
+    /// The cross-section at the top of the bar (docs/model.md).
+    #[default]
+    Tow2d,
+    /// Every filament bundle a chain of capsules from side bar to side
+    /// bar over the bar (docs/chains.md).
+    Chains,
+}
+
+impl ModelKind {
+    fn is_tow2d(&self) -> bool {
+        *self == Self::Tow2d
+    }
+}
+
+/// `chains.start`: where the chains start from at each height.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ChainStart {
+    /// Over the 2D model's equilibrium at the same height (run first).
+    #[default]
+    Tow2d,
+    /// Over the round bundle the 2D run starts from.
+    Bundle,
+}
+
+impl ChainStart {
+    /// The key's value as written.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::Tow2d => "tow2d",
+            Self::Bundle => "bundle",
+        }
+    }
+}
+
+/// `chains.bending`: the chains' bending stiffness.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ChainBending {
+    /// None (the 2D model has none).
+    #[default]
+    None,
+    /// That of the n/N filaments a chain stands for, bending independently.
+    Filaments,
+}
+
+/// `chains.contacts`: where capsules of different chains touch.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ChainContacts {
+    /// Over the wrap and `chains.contact_margin_mm` beyond it (the 2D
+    /// model's free spans touch nothing either).
+    #[default]
+    Wrap,
+    /// Everywhere from notch to notch.
+    Everywhere,
+}
+
+/// `[chains]`: the 3D chain model's keys (docs/chains.md §8).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ChainKeys {
+    /// Where the chains start at each height.
+    pub start: ChainStart,
+    /// Segment length over the wrap and its margin, mm.
+    pub fine_segment_mm: Real,
+    /// Longest segment on the free spans, mm.
+    pub coarse_segment_mm: Real,
+    /// Ratio of neighbouring segments' lengths from fine to coarse.
+    pub growth: Real,
+    /// The fine segments reach this far beyond the wrap, mm.
+    pub fine_margin_mm: Real,
+    /// Quadrature points per segment of the line contacts.
+    pub quadrature: usize,
+    /// The chains' bending stiffness.
+    pub bending: ChainBending,
+    /// Where chains touch each other.
+    pub contacts: ChainContacts,
+    /// With `contacts = "wrap"`: how far beyond the wrap, mm.
+    pub contact_margin_mm: Real,
+    /// Planes z (mm, 0 at the top of the bar) whose cross-sections are
+    /// written as particle files besides z = 0.
+    pub sections_mm: Vec<Real>,
+}
+
+impl Default for ChainKeys {
+    fn default() -> Self {
+        Self {
+            start: ChainStart::Tow2d,
+            fine_segment_mm: 0.05,
+            coarse_segment_mm: 2.0,
+            growth: 1.2,
+            fine_margin_mm: 1.0,
+            quadrature: 2,
+            bending: ChainBending::None,
+            contacts: ChainContacts::Wrap,
+            contact_margin_mm: 2.0,
+            sections_mm: Vec::new(),
+        }
+    }
+}
+
+impl ChainKeys {
+    fn is_default(&self) -> bool {
+        *self == Self::default()
+    }
+}
+
+/// Most quadrature points per segment.
+pub const MAX_QUADRATURE: usize = 8;
+
 /// `[model]`: which physics.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Model {
+    /// Which model of the tow: "tow2d" (the cross-section) or "chains" (3D).
+    #[serde(skip_serializing_if = "ModelKind::is_tow2d")]
+    pub kind: ModelKind,
     /// N: particles (2 … `tow.filaments`).
     pub particles: usize,
     /// How the tension is shared (docs/model.md §4.6, §4.7).
@@ -265,6 +386,7 @@ impl Ensemble {
 impl Default for Model {
     fn default() -> Self {
         Self {
+            kind: ModelKind::Tow2d,
             particles: 500,
             tension: TensionKind::Constant,
             extra_length_mm: 0.0,
@@ -1208,7 +1330,117 @@ impl Case {
                 ));
             }
         }
+        self.validate_chains()?;
         self.validate_derived()
+    }
+
+    /// The chain model's keys, and the keys of other models it cannot
+    /// take (docs/chains.md §8).
+    fn validate_chains(&self) -> Result<(), CaseError> {
+        let (m, c) = (&self.model, &self.chains);
+        if m.kind != ModelKind::Chains {
+            if !c.is_default() {
+                return Err(invalid(
+                    "model.kind",
+                    "\"tow2d\"",
+                    "\"chains\" for a case with a [chains] table (or drop the table)",
+                ));
+            }
+            return Ok(());
+        }
+        let not_built = |key: &str, value: String, why: &str| invalid(key, value, why);
+        for (key, value) in [
+            ("model.friction", m.friction),
+            ("model.rolling_friction", m.rolling_friction),
+            ("model.wall_friction", m.wall_friction),
+            ("model.cohesion", m.cohesion),
+        ] {
+            if value != 0.0 {
+                return Err(not_built(
+                    key,
+                    value.to_string(),
+                    "0 with model.kind = \"chains\" (the chain model has no friction between capsules, no cohesion and no thesis wall friction; model.bar_friction is its friction on the bar)",
+                ));
+            }
+        }
+        if self.protocol.cycles > 0 || self.protocol.slide_speed_mm_per_s > 0.0 {
+            return Err(not_built(
+                if self.protocol.cycles > 0 {
+                    "protocol.cycles"
+                } else {
+                    "protocol.slide_speed_mm_per_s"
+                },
+                if self.protocol.cycles > 0 {
+                    self.protocol.cycles.to_string()
+                } else {
+                    self.protocol.slide_speed_mm_per_s.to_string()
+                },
+                "0 with model.kind = \"chains\" (its protocol is one static relaxation per height)",
+            ));
+        }
+        if self.solver.method == MethodRequest::Damped {
+            return Err(invalid(
+                "solver.method",
+                "\"damped\"",
+                "\"fire\" or \"auto\" with model.kind = \"chains\" (the chains relax by FIRE)",
+            ));
+        }
+        let positive_below = |key: &str, v: Real, lo: Real, hi: Real, what: &str| {
+            if v.is_finite() && v >= lo && v <= hi {
+                Ok(())
+            } else {
+                Err(invalid(key, v, &format!("{what} in [{lo}, {hi}]")))
+            }
+        };
+        positive_below(
+            "chains.fine_segment_mm",
+            c.fine_segment_mm,
+            0.001,
+            10.0,
+            "a segment length, mm,",
+        )?;
+        positive_below(
+            "chains.coarse_segment_mm",
+            c.coarse_segment_mm,
+            c.fine_segment_mm,
+            0.25 * self.setup.clamp_distance_mm,
+            "a segment length from chains.fine_segment_mm to a quarter of setup.clamp_distance_mm, mm,",
+        )?;
+        positive_below("chains.growth", c.growth, 1.0, 2.0, "a length ratio")?;
+        positive_below(
+            "chains.fine_margin_mm",
+            c.fine_margin_mm,
+            0.0,
+            self.setup.clamp_distance_mm,
+            "a length, mm,",
+        )?;
+        positive_below(
+            "chains.contact_margin_mm",
+            c.contact_margin_mm,
+            0.0,
+            self.setup.clamp_distance_mm,
+            "a length, mm,",
+        )?;
+        if !(1..=MAX_QUADRATURE).contains(&c.quadrature) {
+            return Err(invalid(
+                "chains.quadrature",
+                c.quadrature,
+                &format!("points per segment, 1 … {MAX_QUADRATURE}"),
+            ));
+        }
+        for (k, &z) in c.sections_mm.iter().enumerate() {
+            if !(z.is_finite() && z.abs() < self.setup.clamp_distance_mm) {
+                return Err(invalid(
+                    &format!("chains.sections_mm[{k}]"),
+                    z,
+                    &format!(
+                        "a plane between the side bars, |z| < setup.clamp_distance_mm = {} mm",
+                        self.setup.clamp_distance_mm
+                    ),
+                ));
+            }
+        }
+        Ok(())
     }
 
     /// The checks on what follows from the keys together: the particle

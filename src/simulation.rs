@@ -511,6 +511,10 @@ pub struct HeightResult {
     /// Continuum-field statistics (docs/model.md §7), when computed (see [`crate::fields`]).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub fields: Option<crate::fields::FieldSummary>,
+    /// The 3D chain model's own numbers at this height (docs/chains.md
+    /// §8), when the case runs it (`model.kind = "chains"`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub chains: Option<crate::models::chains::observe::ChainSummary>,
 }
 
 /// One particle of an equilibrium, in filament order (for `particles.csv`).
@@ -836,17 +840,33 @@ impl Simulation {
             });
         }
         self.cohesion_reference = field.contact.cohesion().map_or(0.0, |c| c.reference_force);
-        self.list.update(&mut self.particles);
-        let (balance, _) = observables::balance(&field, &self.particles, &self.list);
+        let result = self.measure(&field, &geometry, outcome, started);
         // What the contacts remember now, for the next stage (the field
         // took a copy in `Simulation::field`).
         self.history = std::mem::take(&mut field.history);
+        Ok(result)
+    }
+
+    /// The result of the current state at `geometry`'s height, under
+    /// `field`, after a relaxation that ended with `outcome` and began at
+    /// `started` (also used for a state the chain model puts in: its
+    /// cross-section at the top of the bar).
+    pub(crate) fn measure(
+        &mut self,
+        field: &ForceField,
+        geometry: &BarGeometry,
+        outcome: crate::solver::RelaxOutcome,
+        started: Instant,
+    ) -> HeightResult {
+        let h = geometry.height;
+        self.list.update(&mut self.particles);
+        let (balance, _) = observables::balance(field, &self.particles, &self.list);
         let p = &self.particles;
         let tension = observables::tension_stats(p);
         let filaments_per_particle = self.spec.material.filaments as Real / p.len() as Real;
         let filament_area = std::f64::consts::PI * self.spec.material.filament_radius.powi(2);
         let mm = 1e3;
-        Ok(HeightResult {
+        HeightResult {
             h_mm: h * mm,
             beta_deg: geometry.beta_deg(),
             free_length_mm: geometry.free_length * mm,
@@ -876,7 +896,8 @@ impl Simulation {
             history: outcome.history,
             stages: Vec::new(),
             fields: None,
-        })
+            chains: None,
+        }
     }
 
     /// The state to continue from (see [`SimState`]).

@@ -4,6 +4,7 @@
 //! drawn by `crate::plot`); measured spreads and their comparison with a run
 //! (`measurements`).
 
+pub mod chainfiles;
 pub mod checkpoint;
 pub mod csvfiles;
 pub mod fieldfiles;

@@ -43,14 +43,18 @@ pub struct OutputError {
     pub message: String,
 }
 
-fn fail(path: &Path, e: impl std::fmt::Display) -> OutputError {
+pub(crate) fn fail(path: &Path, e: impl std::fmt::Display) -> OutputError {
     OutputError {
         path: path.display().to_string(),
         message: e.to_string(),
     }
 }
 
-fn write(path: &Path, bytes: &[u8], written: &mut Vec<PathBuf>) -> Result<(), OutputError> {
+pub(crate) fn write(
+    path: &Path,
+    bytes: &[u8],
+    written: &mut Vec<PathBuf>,
+) -> Result<(), OutputError> {
     write_atomic(path, bytes).map_err(|e| fail(path, format!("cannot write: {e}")))?;
     written.push(path.to_path_buf());
     Ok(())
@@ -222,7 +226,7 @@ pub fn cross_section_by(
     })
 }
 
-fn picture(
+pub(crate) fn picture(
     dir: &Path,
     stem: &str,
     p: &impl Picture,

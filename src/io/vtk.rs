@@ -198,3 +198,116 @@ pub fn pvd(entries: &[PvdEntry]) -> String {
     s.push_str("  </Collection>\n</VTKFile>\n");
     s
 }
+
+/// The chains of the 3D model at one height as VTK XML PolyData: every
+/// node a point (x, y, z in mm, the bar's top at y = 0, z = 0, so the
+/// height's `particles.vtp` lies in the plane where the chains cross it),
+/// every segment a line cell. Point arrays: `curvature` (1/mm), `chain`,
+/// `filament`; cell arrays: `tension` (N), `curvature` (the mean of the
+/// segment's ends, 1/mm), `bar_force` (the bar's push on the segment, N,
+/// 3 components), `chain`, `filament`. Tube → radius 0.5 × the tow's
+/// capsule diameter draws them to scale.
+pub fn chains_vtp(tow: &crate::models::chains::ChainTow) -> String {
+    let (nodes, segments) = (tow.chains * tow.stations, tow.segments());
+    let cells = tow.chains * segments;
+    let mut s = String::with_capacity(160 * nodes + 200 * cells + 2048);
+    s.push_str("<?xml version=\"1.0\"?>\n");
+    s.push_str(
+        "<VTKFile type=\"PolyData\" version=\"1.0\" byte_order=\"LittleEndian\" header_type=\"UInt64\">\n  <PolyData>\n",
+    );
+    let _ = writeln!(
+        s,
+        "    <Piece NumberOfPoints=\"{nodes}\" NumberOfVerts=\"0\" NumberOfLines=\"{cells}\" NumberOfStrips=\"0\" NumberOfPolys=\"0\">"
+    );
+    s.push_str("      <Points>\n");
+    data_array(
+        &mut s,
+        "Float64",
+        "position_mm",
+        3,
+        (0..nodes).flat_map(|i| [tow.x[0][i] * 1e3, tow.x[1][i] * 1e3, tow.x[2][i] * 1e3]),
+    );
+    s.push_str("      </Points>\n      <Lines>\n");
+    let segment_nodes = |c: usize, k: usize| tow.node(c, k);
+    data_array(
+        &mut s,
+        "Int64",
+        "connectivity",
+        1,
+        (0..tow.chains).flat_map(|c| {
+            (0..segments).flat_map(move |k| [segment_nodes(c, k), segment_nodes(c, k) + 1])
+        }),
+    );
+    data_array(&mut s, "Int64", "offsets", 1, (1..=cells).map(|k| 2 * k));
+    s.push_str("      </Lines>\n");
+    let curvature: Vec<f64> = (0..tow.chains)
+        .flat_map(|c| (0..tow.stations).map(move |k| tow.curvature(c, k) * 1e-3))
+        .collect();
+    s.push_str("      <PointData Scalars=\"curvature\">\n");
+    data_array(
+        &mut s,
+        "Float64",
+        "curvature",
+        1,
+        curvature.iter().map(|v| Finite(*v)),
+    );
+    data_array(
+        &mut s,
+        "Int32",
+        "chain",
+        1,
+        (0..nodes).map(|i| i / tow.stations),
+    );
+    data_array(
+        &mut s,
+        "Int32",
+        "filament",
+        1,
+        (0..nodes).map(|i| tow.filament[i / tow.stations]),
+    );
+    s.push_str("      </PointData>\n      <CellData Scalars=\"tension\" Vectors=\"bar_force\">\n");
+    data_array(
+        &mut s,
+        "Float64",
+        "tension",
+        1,
+        tow.tension.iter().map(|v| Finite(*v)),
+    );
+    data_array(
+        &mut s,
+        "Float64",
+        "curvature",
+        1,
+        (0..tow.chains).flat_map(|c| {
+            let curvature = &curvature;
+            let stations = tow.stations;
+            (0..segments).map(move |k| {
+                let i = c * stations + k;
+                Finite(0.5 * (curvature[i] + curvature[i + 1]))
+            })
+        }),
+    );
+    data_array(
+        &mut s,
+        "Float64",
+        "bar_force",
+        3,
+        tow.bar_force.iter().flat_map(|f| f.map(Finite)),
+    );
+    data_array(
+        &mut s,
+        "Int32",
+        "chain",
+        1,
+        (0..cells).map(|i| i / segments),
+    );
+    data_array(
+        &mut s,
+        "Int32",
+        "filament",
+        1,
+        (0..cells).map(|i| tow.filament[i / segments]),
+    );
+    s.push_str("      </CellData>\n    </Piece>\n  </PolyData>\n</VTKFile>\n");
+    s
+}

@@ -7,6 +7,7 @@
 //! binary (`assets/fonts/`, licence beside it), so pictures look the same on
 //! machines without fonts. SVG text names the generic `sans-serif` family.
 
+pub mod chains;
 pub mod colour;
 pub mod cross_section;
 pub mod history;

@@ -6,6 +6,7 @@
 //! what is said on a terminal is up to the caller's observers. A finished
 //! run's report can be rewritten from its files ([`rewrite_report`]).
 
+pub mod chains;
 mod checkpoints;
 mod error;
 pub mod fit;
@@ -29,7 +30,7 @@ pub use study::{
 pub use study::{EnsembleOutcome, SHARD_RECORD, Shard, ShardOutcome, ShardRecord, SweepOutcome};
 pub use writer::{Measured, OutputWriter, Outputs};
 
-use crate::case::Case;
+use crate::case::{Case, ModelKind};
 use crate::io::checkpoint::Checkpoint;
 use crate::io::summary::Protocol;
 use crate::simulation::{HeightResult, InitialState, Simulation, SimulationError};
@@ -236,7 +237,15 @@ impl Runner {
                 stop_rule,
             };
             sim.progress = observers.stage_started(&stage);
-            let r = sim.run_height(k);
+            let mut chain = None;
+            let r = if case.model.kind == ModelKind::Chains {
+                chains::run_height(case, sim, k).map(|c| {
+                    chain = Some((c.tow, c.tow2d));
+                    c.result
+                })
+            } else {
+                sim.run_height(k)
+            };
             observers.stage_stopped(&stage);
             let mut r = match r {
                 Ok(r) => r,
@@ -269,17 +278,36 @@ impl Runner {
                 None
             };
             results.push(r);
-            observers.each(|o| {
-                o.height_finished(&HeightFinished {
-                    case,
-                    sim,
-                    k,
-                    result: results.last().expect("just pushed"),
-                    fields: fields.as_ref(),
-                    settled: &settled,
-                    results: &results,
-                })
-            })?;
+            macro_rules! finished {
+                ($sim:expr, $chains:expr) => {
+                    HeightFinished {
+                        case,
+                        sim: $sim,
+                        k,
+                        chains: $chains,
+                        result: results.last().expect("just pushed"),
+                        fields: fields.as_ref(),
+                        settled: &settled,
+                        results: &results,
+                    }
+                };
+            }
+            match chain {
+                None => observers.each(|o| o.height_finished(&finished!(sim, None)))?,
+                Some((tow, tow2d)) => {
+                    // The writers see the chains' cross-section; the
+                    // checkpoint, the 2D state the next height goes on from.
+                    let checkpoints = observers.checkpoints.take();
+                    let written =
+                        observers.each(|o| o.height_finished(&finished!(sim, Some(&tow))));
+                    observers.checkpoints = checkpoints;
+                    written?;
+                    sim.restore(tow2d).map_err(RunError::Runtime)?;
+                    if let Some(c) = &mut observers.checkpoints {
+                        c.height_finished(&finished!(sim, Some(&tow)))?;
+                    }
+                }
+            }
             if *stop_after == Some(results.len())
                 && let Some(s) = &sim.stop
             {

@@ -117,6 +117,10 @@ pub struct HeightFinished<'a> {
     pub sim: &'a Simulation,
     /// The height's index in the case.
     pub k: usize,
+    /// The relaxed chains, when the case runs the chain model (`sim` then
+    /// holds their cross-section at the top of the bar, except for the
+    /// checkpoint writer, which sees the 2D state to continue from).
+    pub chains: Option<&'a crate::models::chains::ChainTow>,
     /// The height's result (the last of `results`).
     pub result: &'a HeightResult,
     /// Its continuum fields, when the case asks for them.

@@ -133,7 +133,7 @@ impl Observer for OutputWriter {
 
     fn height_finished(&mut self, h: &HeightFinished) -> Result<(), RunError> {
         let (case, r) = (h.case, h.result);
-        let run_info = self.run_info();
+        let run_info = &self.run_info().clone();
         let dir = self.out.join(height_dir(r.h_mm));
         std::fs::create_dir_all(&dir)
             .map_err(|e| RunError::Runtime(format!("cannot create {}: {e}", dir.display())))?;
@@ -181,6 +181,18 @@ impl Observer for OutputWriter {
                 &HeightInfo::of(r),
             )?;
             self.output_time += t0.elapsed();
+        }
+        let chain_files = Instant::now();
+        if let Some(tow) = h.chains {
+            crate::io::chainfiles::height_files(
+                &dir,
+                tow,
+                &case.chains.sections_mm,
+                r.chains.as_ref().and_then(|c| c.tow2d_spread_mm),
+                run_info,
+                &HeightInfo::of(r),
+            )?;
+            self.output_time += chain_files.elapsed();
         }
         write(
             &self.out.join("spread.csv"),

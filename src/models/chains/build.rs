@@ -339,7 +339,7 @@ impl TowSpec {
             bundle.iter().map(|b| b.x).sum::<Real>() / n,
             bundle.iter().map(|b| b.y).sum::<Real>() / n,
         );
-        let mut paths: Vec<ChainPath> = bundle
+        let paths: Vec<ChainPath> = bundle
             .iter()
             .enumerate()
             .map(|(k, b)| {
@@ -352,9 +352,26 @@ impl TowSpec {
                 }
             })
             .collect();
+        self.build_paths(&paths, &radii)
+    }
+
+    /// The tow of chains along `paths` with capsule radii `radii` (one
+    /// per chain, in the same order: e.g. a 2D tow's particles by id, with
+    /// their own clamp offsets). The chains are numbered in lateral order;
+    /// [`super::ChainTow::filament`] keeps each one's index in `paths`.
+    pub fn build_paths(&self, paths: &[ChainPath], radii: &[Real]) -> super::ChainTow {
+        assert_eq!(paths.len(), self.chains);
+        assert_eq!(radii.len(), self.chains);
         // Chains in lateral order (then by height): neighbours get nearby
         // indices, so a chunk of the force pass reaches few other chains.
-        paths.sort_by(|p, q| p.x.total_cmp(&q.x).then(p.height.total_cmp(&q.height)));
+        let mut order: Vec<usize> = (0..self.chains).collect();
+        order.sort_by(|&p, &q| {
+            let (p, q) = (&paths[p], &paths[q]);
+            p.x.total_cmp(&q.x).then(p.height.total_cmp(&q.height))
+        });
+        let radii: Vec<Real> = order.iter().map(|&k| radii[k]).collect();
+        let paths: Vec<ChainPath> = order.iter().map(|&k| paths[k]).collect();
+        let n = self.chains as Real;
         let s = stations(&self.geometry, &self.grading);
         let mut x: [Vec<Real>; 3] = Default::default();
         for path in &paths {
@@ -366,10 +383,12 @@ impl TowSpec {
         }
         let rest: Vec<Real> = s.windows(2).map(|w| w[1] - w[0]).collect();
         let reference_length: Real = rest.iter().sum();
-        let area = std::f64::consts::PI * a * a;
         let axial = match self.hanging_length {
             Some(le) => super::Axial::Strain {
-                stiffness: vec![self.modulus * area / (reference_length + le); self.chains],
+                stiffness: radii
+                    .iter()
+                    .map(|a| self.modulus * std::f64::consts::PI * a * a / (reference_length + le))
+                    .collect(),
                 load: self.tension,
             },
             None => super::Axial::Constant {
@@ -401,9 +420,10 @@ impl TowSpec {
             radii,
             rest,
             law,
-            1.0 * a,
+            1.0 * self.radius(),
         );
         tow.natural_length = reference_length;
+        tow.filament = order;
         tow
     }
 

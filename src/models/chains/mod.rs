@@ -16,6 +16,7 @@
 
 pub mod build;
 pub mod capsule;
+pub mod observe;
 pub mod search;
 
 use capsule::{V3, bar_point, dot, line_point, sub};
@@ -131,6 +132,10 @@ pub struct ChainTow {
     pub fixed: Vec<bool>,
     /// Capsule radius of each chain, m.
     pub radius: Vec<Real>,
+    /// The filament bundle each chain stands for: its index in the paths
+    /// it was built along (a 2D particle's id), chains being numbered in
+    /// lateral order.
+    pub filament: Vec<usize>,
     /// Rest length of each station's segment (stations − 1 of them), m:
     /// the lengths of the reference centre line as built. Their sum is L_0.
     pub rest_length: Vec<Real>,
@@ -222,6 +227,7 @@ impl ChainTow {
             inv_mass,
             fixed,
             radius,
+            filament: (0..chains).collect(),
             rest_length,
             rest_fraction,
             loads: Vec::new(),
@@ -697,12 +703,18 @@ impl ChainTow {
     /// Where chain `c` crosses the plane z = `z`: (x, y), interpolated
     /// along the segment that crosses it (None if none does).
     pub fn crossing(&self, c: usize, z: Real) -> Option<(Real, Real)> {
+        self.crossing_segment(c, z).map(|(_, x, y)| (x, y))
+    }
+
+    /// [`ChainTow::crossing`] with the index of the crossing segment.
+    pub fn crossing_segment(&self, c: usize, z: Real) -> Option<(usize, Real, Real)> {
         (0..self.segments()).find_map(|k| {
             let i = self.node(c, k);
             let (z0, z1) = (self.x[2][i], self.x[2][i + 1]);
             if (z0 <= z && z < z1) || (z1 <= z && z < z0) {
                 let s = (z - z0) / (z1 - z0);
                 Some((
+                    k,
                     self.x[0][i] + s * (self.x[0][i + 1] - self.x[0][i]),
                     self.x[1][i] + s * (self.x[1][i + 1] - self.x[1][i]),
                 ))
@@ -1006,6 +1018,7 @@ impl Clone for ChainTow {
             inv_mass: self.inv_mass.clone(),
             fixed: self.fixed.clone(),
             radius: self.radius.clone(),
+            filament: self.filament.clone(),
             rest_length: self.rest_length.clone(),
             rest_fraction: self.rest_fraction.clone(),
             loads: self.loads.clone(),

@@ -1,0 +1,232 @@
+//! What the 3D tow shows (docs/chains.md §8): the spread along the tow,
+//! its cross-section at any z as a set of disks (the 2D model's
+//! particles), the tension and curvature of every segment, and the
+//! numbers a run reports per height.
+
+use serde::{Deserialize, Serialize};
+
+use super::ChainTow;
+use super::capsule::{dot, sub};
+use crate::math::Real;
+
+/// The tow in one plane z = const.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SpreadPoint {
+    /// z along the tow (0 at the top of the bar), mm.
+    pub z_mm: Real,
+    /// Spread max(x + a) − min(x − a) over the chains crossing the plane, mm.
+    pub spread_mm: Real,
+    /// Depth max(y + a) − min(y − a) of the same chains, mm.
+    pub depth_mm: Real,
+    /// Chains crossing the plane.
+    pub chains: usize,
+}
+
+/// One chain where it crosses a plane z = const: a disk of the 2D model.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SectionDisk {
+    /// The filament bundle (the 2D particle id), [`ChainTow::filament`].
+    pub filament: usize,
+    /// Lateral position, m.
+    pub x: Real,
+    /// Height in the model's frame (the bar's top at y = 0, its axis at
+    /// y = −R), m.
+    pub y: Real,
+    /// Capsule radius, m.
+    pub radius: Real,
+    /// Tension of the crossing segment, N.
+    pub tension: Real,
+}
+
+/// A height's numbers of the chain model (`summary.json`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ChainSummary {
+    /// How the chains were started: "tow2d" (over the 2D equilibrium) or "bundle".
+    pub start: String,
+    /// Chains, nodes, segments and listed segment pairs.
+    pub chains: usize,
+    /// Nodes of all chains.
+    pub nodes: usize,
+    /// Segments of all chains.
+    pub segments: usize,
+    /// Segment pairs in the neighbour list at the end.
+    pub pairs: usize,
+    /// The spread at the top of the bar (z = 0), mm.
+    pub top_spread_mm: Real,
+    /// The tow's depth at the top of the bar, mm.
+    pub top_depth_mm: Real,
+    /// The spread where the tow leaves the bar on either side (the mean
+    /// of z = ±R sin β), mm.
+    pub tangent_spread_mm: Real,
+    /// The chains' tensions at the top of the bar: least, mean, largest, N.
+    pub tension_min_n: Real,
+    /// Mean chain tension at the top of the bar, N.
+    pub tension_mean_n: Real,
+    /// Largest chain tension at the top of the bar, N.
+    pub tension_max_n: Real,
+    /// The bar's total push on the tow (its y component), N.
+    pub bar_force_n: Real,
+    /// The natural length ℓ of the strain law, mm (the centre line's
+    /// length with the constant law).
+    pub natural_length_mm: Real,
+    /// The 2D model's spread at this height, when the chains started
+    /// from its equilibrium, mm.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tow2d_spread_mm: Option<Real>,
+    /// The 2D relaxation's iterations, when it ran.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tow2d_iterations: Option<u64>,
+}
+
+impl ChainTow {
+    /// The planes the spread is reported in: chain 0's inner nodes (graded
+    /// like the stations: fine over the bar, coarse on the spans) and z = 0.
+    pub fn profile_planes(&self) -> Vec<Real> {
+        let mut z: Vec<Real> = (1..self.stations - 1)
+            .map(|k| self.x[2][self.node(0, k)])
+            .collect();
+        z.push(0.0);
+        z.sort_by(Real::total_cmp);
+        z.dedup();
+        z
+    }
+
+    /// The tow in the plane z = `z` (m).
+    pub fn spread_point(&self, z: Real) -> SpreadPoint {
+        let disks = self.section(z);
+        let extent = |f: fn(&SectionDisk) -> Real| {
+            let (mut lo, mut hi) = (Real::INFINITY, Real::NEG_INFINITY);
+            for d in &disks {
+                lo = lo.min(f(d) - d.radius);
+                hi = hi.max(f(d) + d.radius);
+            }
+            if hi >= lo { hi - lo } else { 0.0 }
+        };
+        SpreadPoint {
+            z_mm: z * 1e3,
+            spread_mm: extent(|d| d.x) * 1e3,
+            depth_mm: extent(|d| d.y) * 1e3,
+            chains: disks.len(),
+        }
+    }
+
+    /// The spread along the tow, at [`ChainTow::profile_planes`].
+    pub fn spread_profile(&self) -> Vec<SpreadPoint> {
+        self.profile_planes()
+            .into_iter()
+            .map(|z| self.spread_point(z))
+            .collect()
+    }
+
+    /// The chains crossing the plane z = `z` (m) as disks, by filament.
+    pub fn section(&self, z: Real) -> Vec<SectionDisk> {
+        let segments = self.segments();
+        let mut disks: Vec<SectionDisk> = (0..self.chains)
+            .filter_map(|c| {
+                self.crossing_segment(c, z).map(|(k, x, y)| SectionDisk {
+                    filament: self.filament[c],
+                    x,
+                    y,
+                    radius: self.radius[c],
+                    tension: self.tension[c * segments + k],
+                })
+            })
+            .collect();
+        disks.sort_by_key(|d| d.filament);
+        disks
+    }
+
+    /// The curvature of chain `c` at node `k`: the angle between its two
+    /// segments over their mean length, 1/m (0 at the chain's ends).
+    pub fn curvature(&self, c: usize, k: usize) -> Real {
+        if k == 0 || k + 1 >= self.stations {
+            return 0.0;
+        }
+        let i = self.node(c, k);
+        let (a, b) = (
+            sub(self.position(i), self.position(i - 1)),
+            sub(self.position(i + 1), self.position(i)),
+        );
+        let (la, lb) = (dot(a, a).sqrt(), dot(b, b).sqrt());
+        if la == 0.0 || lb == 0.0 {
+            return 0.0;
+        }
+        let cos = (dot(a, b) / (la * lb)).clamp(-1.0, 1.0);
+        cos.acos() / (0.5 * (la + lb))
+    }
+
+    /// The height's numbers; `tangent_z` is R sin β (m), where the tow
+    /// leaves the bar.
+    pub fn summary(&self, start: &str, tangent_z: Real) -> ChainSummary {
+        let top = self.section(0.0);
+        let point = self.spread_point(0.0);
+        let tensions: Vec<Real> = top.iter().map(|d| d.tension).collect();
+        let n = tensions.len().max(1) as Real;
+        let bar_force: Real = self.bar_force.iter().map(|f| f[1]).sum();
+        let tangent = 0.5
+            * (self.spread_point(-tangent_z).spread_mm + self.spread_point(tangent_z).spread_mm);
+        ChainSummary {
+            start: start.into(),
+            chains: self.chains,
+            nodes: self.chains * self.stations,
+            segments: self.chains * self.segments(),
+            pairs: self.list.pairs.len(),
+            top_spread_mm: point.spread_mm,
+            top_depth_mm: point.depth_mm,
+            tangent_spread_mm: tangent,
+            tension_min_n: tensions.iter().copied().fold(Real::INFINITY, Real::min),
+            tension_mean_n: tensions.iter().sum::<Real>() / n,
+            tension_max_n: tensions.iter().copied().fold(Real::NEG_INFINITY, Real::max),
+            bar_force_n: bar_force,
+            natural_length_mm: self.natural_length * 1e3,
+            tow2d_spread_mm: None,
+            tow2d_iterations: None,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::geometry::BarGeometry;
+    use crate::math::MM;
+    use crate::models::chains::build::TowSpec;
+
+    /// The bundle as built: every chain crosses every plane, the section
+    /// at the top is the bundle (the hexagonal spread of N disks), and a
+    /// straight span has no curvature while the wrap has 1/(R + y).
+    #[test]
+    fn sections_and_curvature_of_the_bundle_as_built() {
+        let g = BarGeometry::new(96.2 * MM, 3.0 * MM, 10.0 * MM).unwrap();
+        let spec = TowSpec::t300(g, 7);
+        let tow = spec.build();
+        let a = spec.radius();
+        let top = tow.section(0.0);
+        assert_eq!(top.len(), 7);
+        let ids: Vec<usize> = top.iter().map(|d| d.filament).collect();
+        assert_eq!(ids, (0..7).collect::<Vec<_>>());
+        // Seven disks: a hexagon of three across, 6a wide and deep.
+        let p = tow.spread_point(0.0);
+        assert!((p.spread_mm - 6.0 * a / MM).abs() < 1e-9, "{p:?}");
+        assert!(
+            (p.depth_mm - (2.0 + 2.0 * 3f64.sqrt()) * a / MM).abs() < 1e-6,
+            "{p:?}"
+        );
+        assert!(tow.spread_profile().iter().all(|p| p.chains == 7));
+        // Every chain wraps the bar on a circle of radius R + its height.
+        let c = 0;
+        let (_, _, y) = tow.crossing_segment(c, 0.0).unwrap();
+        let k_top = (0..tow.stations).min_by(|&i, &j| {
+            tow.x[2][tow.node(c, i)]
+                .abs()
+                .total_cmp(&tow.x[2][tow.node(c, j)].abs())
+        });
+        let kappa = tow.curvature(c, k_top.unwrap());
+        let expected = 1.0 / (3.0 * MM + y);
+        assert!(
+            (kappa / expected - 1.0).abs() < 1e-3,
+            "{kappa} vs {expected}"
+        );
+        assert!(tow.curvature(c, 2) < 1e-9, "a straight span");
+        assert_eq!(tow.curvature(c, 0), 0.0);
+    }
+}
