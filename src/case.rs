@@ -2191,6 +2191,72 @@ mod tests {
             .unwrap();
     }
 
+    /// The chain model's keys: the defaults, each bad value refused by its
+    /// key with what is allowed, a [chains] table without the chain model,
+    /// and the keys of physics the chains do not have.
+    #[test]
+    fn chain_keys_are_checked() {
+        let c = Case::default_case(&["model.kind=chains".into()]).unwrap();
+        assert_eq!(c.model.kind, ModelKind::Chains);
+        assert_eq!(c.chains, ChainKeys::default());
+        // The copy of a plain case names neither.
+        let plain = toml::to_string(&Case::default_case(&[]).unwrap()).unwrap();
+        assert!(!plain.contains("kind") && !plain.contains("[chains]"));
+        let copy = toml::to_string(
+            &Case::default_case(&[
+                "model.kind=chains".into(),
+                "chains.sections_mm=[5.0]".into(),
+            ])
+            .unwrap(),
+        )
+        .unwrap();
+        assert!(
+            copy.contains("kind = \"chains\"") && copy.contains("[chains]"),
+            "{copy}"
+        );
+        for (bad, allowed) in [
+            ("chains.fine_segment_mm=0", "[0.001, 10]"),
+            (
+                "chains.coarse_segment_mm=0.01",
+                "from chains.fine_segment_mm",
+            ),
+            ("chains.growth=3", "a length ratio in [1, 2]"),
+            ("chains.fine_margin_mm=-1", "a length"),
+            ("chains.contact_margin_mm=nan", "a length"),
+            ("chains.quadrature=0", "1 … 8"),
+            (
+                "chains.sections_mm=[1, 100]",
+                "|z| < setup.clamp_distance_mm",
+            ),
+            ("model.friction=0.2", "no friction between capsules"),
+            ("model.cohesion=1", "no cohesion"),
+            ("protocol.cycles=1", "one static relaxation"),
+            ("solver.method=damped", "relax by FIRE"),
+        ] {
+            let sets = vec!["model.kind=chains".to_string(), bad.to_string()];
+            let e = Case::default_case(&sets).unwrap_err().to_string();
+            let key = bad.split('=').next().unwrap();
+            let key = key.strip_suffix("_mm").unwrap_or(key);
+            assert!(e.contains(key) && e.contains(allowed), "{bad}: {e}");
+        }
+        for bad in [
+            "chains.start=middle",
+            "chains.bending=rod",
+            "chains.segments=5",
+        ] {
+            let sets = vec!["model.kind=chains".to_string(), bad.to_string()];
+            let e = Case::default_case(&sets).unwrap_err().to_string();
+            let value = bad
+                .split(['=', '.'])
+                .nth(if bad.ends_with("=5") { 1 } else { 2 });
+            assert!(e.contains(value.unwrap()), "{bad}: {e}");
+        }
+        let e = Case::default_case(&["chains.quadrature=3".into()])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("model.kind") && e.contains("[chains]"), "{e}");
+    }
+
     #[test]
     fn unknown_keys_are_errors() {
         let e = Case::default_case(&["model.partcles=10".into()])

@@ -1,0 +1,177 @@
+//! The chain model run from a case file (`model.kind = "chains"`): its
+//! files, its numbers against the 2D model and against the load, and a run
+//! stopped after a height continuing to the results of one never stopped.
+
+mod common;
+
+use towspread::case::Case;
+use towspread::io::checkpoint::Checkpoint;
+use towspread::runner::{RunError, Runner};
+use towspread::simulation::HeightResult;
+
+/// 20 chains at h = 5 and 10 mm, strain tension with bundle clamps, over
+/// the 2D equilibrium of each height; 100 µm segments over the bar.
+fn case(extra: &[&str]) -> Case {
+    let mut sets = vec![
+        "model.kind=chains",
+        "model.particles=20",
+        "model.tension=strain",
+        "model.clamp=bundle",
+        "setup.heights_mm=[5, 10]",
+        "solver.force_tolerance=1e-3",
+        "chains.fine_segment_mm=0.1",
+        "chains.sections_mm=[-20, 0.5]",
+    ];
+    sets.extend(extra);
+    common::small_case(&sets)
+}
+
+fn untimed(results: &[HeightResult]) -> Vec<HeightResult> {
+    results
+        .iter()
+        .cloned()
+        .map(|mut r| {
+            r.seconds = 0.0;
+            if let Some(f) = &mut r.fields {
+                f.seconds = 0.0;
+            }
+            r
+        })
+        .collect()
+}
+
+fn rows(path: &std::path::Path) -> Vec<Vec<f64>> {
+    std::fs::read_to_string(path)
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect()
+}
+
+#[test]
+fn a_chain_case_writes_its_files_and_ties_to_the_2d_model_and_the_load() {
+    let tmp = tempfile::tempdir().unwrap();
+    let results = Runner::new(case(&[]), tmp.path(), None)
+        .unwrap()
+        .run()
+        .unwrap();
+    let total_tension = 0.2 * 9.81;
+    for r in &results {
+        let c = r.chains.as_ref().expect("the chain model's numbers");
+        assert_eq!((c.chains, c.start.as_str()), (20, "tow2d"));
+        // The 2D measures are those of the chains' cross-section at the top.
+        assert!((r.spread_mm - c.top_spread_mm).abs() < 1e-12, "{r:?}");
+        // The strain law's tensions add up to the dead weight.
+        assert!(
+            (c.tension_mean_n * 20.0 / total_tension - 1.0).abs() < 1e-6,
+            "{c:?}"
+        );
+        // The bar carries the spans' pull, 2 T sin β, within the spread of
+        // the chains' own wrap angles.
+        let pull = 2.0 * total_tension * r.beta_deg.to_radians().sin();
+        assert!(
+            (c.bar_force_n / pull - 1.0).abs() < 0.03,
+            "{} vs {pull}",
+            c.bar_force_n
+        );
+        // Within 12 % of the 2D model it started from (−7 % measured at
+        // h = 10 mm with 20 chains).
+        let tow2d = c.tow2d_spread_mm.unwrap();
+        assert!(
+            (r.spread_mm / tow2d - 1.0).abs() < 0.12,
+            "{} vs {tow2d}",
+            r.spread_mm
+        );
+        assert!(r.converged, "{r:?}");
+
+        let dir = tmp.path().join(format!("h_{}mm", r.h_mm));
+        // The spread along z: every chain in every plane, widest at the top,
+        // symmetric about it, the bundle's width at the side bars.
+        let profile = rows(&dir.join("spread_along_z.csv"));
+        assert!(profile.len() > 100 && profile.iter().all(|p| p[3] == 20.0));
+        let top = profile.iter().find(|p| p[0] == 0.0).unwrap();
+        assert!((top[1] - r.spread_mm).abs() < 1e-6);
+        let widest = profile.iter().map(|p| p[1]).fold(0.0, f64::max);
+        assert!(widest <= top[1] * 1.02, "{widest} vs {}", top[1]);
+        let (first, last) = (&profile[0], profile.last().unwrap());
+        assert!((first[0] + last[0]).abs() < 1e-9 && (first[1] / last[1] - 1.0).abs() < 0.01);
+        assert!(first[1] < 0.5 * top[1], "{first:?}");
+        // The sections: one row per filament bundle, the plane z = 0.5 mm
+        // as wide as the profile says there.
+        for name in ["section_z-20mm.csv", "section_z0.5mm.csv"] {
+            assert_eq!(rows(&dir.join(name)).len(), 20, "{name}");
+        }
+        // The cross-section's 2D files, and the ParaView polylines.
+        for name in [
+            "particles.csv",
+            "cross_section.svg",
+            "fields.csv",
+            "top_view.svg",
+        ] {
+            assert!(dir.join(name).is_file(), "{name}");
+        }
+        let vtp = std::fs::read_to_string(dir.join("chains.vtp")).unwrap();
+        let segments = c.segments;
+        assert!(
+            vtp.contains(&format!("NumberOfLines=\"{segments}\"")),
+            "segments"
+        );
+        assert!(vtp.contains("Name=\"tension\"") && vtp.contains("Name=\"curvature\""));
+    }
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(tmp.path().join("summary.json")).unwrap())
+            .unwrap();
+    assert_eq!(summary["results"][1]["chains"]["chains"], 20);
+    assert_eq!(summary["case"]["model"]["kind"], "chains");
+}
+
+#[test]
+fn a_stopped_chain_run_resumes_to_the_results_of_an_unstopped_one() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (whole, part) = (tmp.path().join("whole"), tmp.path().join("part"));
+    let c = case(&[
+        "output.plots=false",
+        "output.vtk=false",
+        "output.fields=false",
+    ]);
+    let expected = Runner::new(c.clone(), &whole, None).unwrap().run().unwrap();
+    let stopped = Runner::new(c.clone(), &part, None)
+        .unwrap()
+        .stop_after_heights(Some(1))
+        .run();
+    assert!(
+        matches!(stopped, Err(RunError::Interrupted(_))),
+        "{stopped:?}"
+    );
+    // The checkpoint holds the 2D state the next height goes on from.
+    let saved = Checkpoint::read(&part).unwrap().unwrap();
+    assert_eq!(saved.results.len(), 1);
+    let resumed = Runner::resume(c, &part, None).unwrap().run().unwrap();
+    assert_eq!(untimed(&resumed), untimed(&expected));
+    let file = |d: &std::path::Path| std::fs::read(d.join("h_10mm/particles.csv")).unwrap();
+    assert_eq!(file(&part), file(&whole));
+}
+
+#[test]
+fn chains_from_the_bundle_run_without_the_2d_relaxation() {
+    let tmp = tempfile::tempdir().unwrap();
+    let c = case(&[
+        "chains.start=bundle",
+        "setup.heights_mm=[10]",
+        "output.plots=false",
+        "output.fields=false",
+        // Not to equilibrium: 8000 iterations take it to 95 % of it.
+        "solver.max_steps=8000",
+    ]);
+    let results = Runner::new(c, tmp.path(), None).unwrap().run().unwrap();
+    let chains = results[0].chains.as_ref().unwrap();
+    assert_eq!(chains.start, "bundle");
+    assert!(chains.tow2d_spread_mm.is_none() && chains.tow2d_iterations.is_none());
+    assert_eq!(results[0].iterations, 8000);
+    // It spreads from the bundle's width at the side bars (0.50 mm) to
+    // 1.27 mm (1.34 mm at equilibrium from the 2D state).
+    let profile = rows(&tmp.path().join("h_10mm/spread_along_z.csv"));
+    assert!((profile[0][1] - 0.496).abs() < 0.005, "{:?}", profile[0]);
+    assert!(results[0].spread_mm > 1.2, "{}", results[0].spread_mm);
+}
