@@ -644,9 +644,19 @@ impl ChainTow {
         let segments = self.segments();
         let m = self.law.quadrature;
         for c in chains {
+            // No point of a segment wholly beyond z = ±(R + a) reaches the bar.
+            let reach_z = bar.radius + self.radius[c];
             for k in 0..segments {
                 let i = self.node(c, k);
                 let (p0, p1) = (self.position(i), self.position(i + 1));
+                if p0[2].min(p1[2]) > reach_z || p0[2].max(p1[2]) < -reach_z {
+                    if bar.friction.is_some() {
+                        let slots = (c * segments + k) * m..(c * segments + k + 1) * m;
+                        out.bar_stretch[slots].fill([0.0; 2]);
+                    }
+                    out.bar_force[c * segments + k] = [0.0; 3];
+                    continue;
+                }
                 let w = self.rest_length[k] / m as Real;
                 let mut total = [0.0; 3];
                 for j in 0..m {
