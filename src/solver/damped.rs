@@ -72,6 +72,9 @@ impl DampedDynamics {
         model: &mut M,
         ctx: &RelaxContext,
     ) -> Result<RelaxOutcome, Divergence> {
+        // Forces that stop a body within one step (friction's slip) see
+        // this relaxer's step.
+        model.set_time_step(self.time_step);
         model.update_neighbours();
         model.refresh();
         model.forces_then(true, |_, _, _, _| [0.0; 4]);

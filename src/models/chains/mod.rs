@@ -155,9 +155,9 @@ pub struct ChainTow {
     /// quadrature + j): along the bar's axis x and round the bar, m.
     pub bar_stretch: Vec<[Real; 2]>,
     /// The relaxer's time step (the slip of a step is its speed × Δt), s.
-    /// FIRE sets it at every step through [`Model::set_time_step`];
-    /// damped dynamics does not, so set it to the step before running
-    /// damped dynamics with bar friction.
+    /// FIRE sets it at every step through [`Model::set_time_step`],
+    /// damped dynamics at the start of its relaxation (set it by hand
+    /// before calling `DampedDynamics::step` alone).
     pub time_step: Real,
     /// The segment pairs that may touch.
     pub list: SegmentList,
