@@ -120,6 +120,79 @@ pub fn line_point(p0: V3, p1: V3, q0: V3, q1: V3, s: Real, reach: Real) -> Optio
     })
 }
 
+/// The point at `s` along p0–p1 against a neighbour chain whose segment
+/// q0–q1 is given with the nodes before and after it (`prev`, `next`;
+/// None at the chain's ends and where the neighbouring segment takes no
+/// contacts): `Some` where q0–q1 is the point's nearest segment of that
+/// chain (ties to the lower one) and the distance is below `reach`.
+///
+/// The point thus meets the chain's centre line, a polyline, once: the
+/// overlap is a continuous function of the point's position, also where
+/// the chain bends (on the wrap) and the point passes the outside of a
+/// node, where a segment-by-segment rule (0 ≤ t < 1) would leave a gap,
+/// or the inside, where it would count two segments (docs/chains.md §3).
+#[inline(always)]
+pub fn chain_point(
+    p0: V3,
+    p1: V3,
+    s: Real,
+    prev: Option<V3>,
+    [q0, q1]: [V3; 2],
+    next: Option<V3>,
+    reach: Real,
+) -> Option<LinePoint> {
+    let p = add_scaled(p0, s, sub(p1, p0));
+    let dq = sub(q1, q0);
+    let len2 = dot(dq, dq);
+    if len2 <= 0.0 {
+        return None;
+    }
+    let u = dot(sub(p, q0), dq) / len2;
+    // Beyond q0 the previous segment is at least as near (q0 is its end):
+    // it takes the point.
+    if u < 0.0 && prev.is_some() {
+        return None;
+    }
+    let t = u.clamp(0.0, 1.0);
+    let r = sub(p, add_scaled(q0, t, dq));
+    let d2 = dot(r, r);
+    if d2 >= reach * reach || d2 == 0.0 {
+        return None;
+    }
+    // The squared distance from p to the segment a–b.
+    let to_segment = |a: V3, b: V3| {
+        let d = sub(b, a);
+        let l2 = dot(d, d);
+        let v = if l2 > 0.0 {
+            (dot(sub(p, a), d) / l2).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        let r = sub(p, add_scaled(a, v, d));
+        dot(r, r)
+    };
+    // A neighbour nearer than this segment takes the point (the lower one
+    // on a tie: the previous segment wins ties, the next one does not).
+    if let Some(q) = prev
+        && to_segment(q, q0) <= d2
+    {
+        return None;
+    }
+    if let Some(q) = next
+        && to_segment(q1, q) < d2
+    {
+        return None;
+    }
+    let d = d2.sqrt();
+    let inv = 1.0 / d;
+    Some(LinePoint {
+        s,
+        t,
+        n: [r[0] * inv, r[1] * inv, r[2] * inv],
+        overlap: reach - d,
+    })
+}
+
 /// The point at `s` along p0–p1 against the spreader bar, a cylinder of
 /// radius `bar_radius` with its axis along x through (y, z) = (−R, 0)
 /// (docs/chains.md §1), for a capsule of radius `radius`: the outward
@@ -204,6 +277,61 @@ mod tests {
                 .expect("one hit");
             assert!((lp.overlap - 0.5).abs() < 1e-15 && (lp.n[0] - 1.0).abs() < 1e-15);
         }
+    }
+
+    /// Points of a chain beside a bent one (a kink of 0.2 rad at the
+    /// middle node) meet exactly one of its segments, the nearest, with
+    /// the overlap of the distance to its centre line: continuous across
+    /// the outside of the kink (where t-clipping leaves a gap) and the
+    /// inside (where it counts twice).
+    #[test]
+    fn a_point_meets_a_bent_chain_once_at_its_distance_from_the_centre_line() {
+        let bend: Real = 0.2;
+        let chain = [[0., 0., -1.], [0., 0., 0.], [0., bend.sin(), bend.cos()]];
+        let seg = |m: usize| [chain[m], chain[m + 1]];
+        let centre_line_distance = |p: V3| {
+            (0..2)
+                .map(|m| {
+                    let [a, b] = seg(m);
+                    let d = sub(b, a);
+                    let v = (dot(sub(p, a), d) / dot(d, d)).clamp(0.0, 1.0);
+                    let r = sub(p, add_scaled(a, v, d));
+                    dot(r, r).sqrt()
+                })
+                .fold(Real::INFINITY, Real::min)
+        };
+        for side in [-0.3, 0.3] {
+            let mut last: Option<Real> = None;
+            for k in 0..=400 {
+                // Points on a line beside the chain, y = side, past the kink.
+                let z = -0.8 + k as Real * 0.004;
+                let p = [0.0, side, z];
+                let hits: Vec<LinePoint> = [
+                    chain_point(p, p, 0.0, None, seg(0), Some(chain[2]), 1.0),
+                    chain_point(p, p, 0.0, Some(chain[0]), seg(1), None, 1.0),
+                ]
+                .into_iter()
+                .flatten()
+                .collect();
+                assert_eq!(hits.len(), 1, "side {side}, z = {z}");
+                let overlap = hits[0].overlap;
+                let expected = 1.0 - centre_line_distance(p);
+                assert!(
+                    (overlap - expected).abs() < 1e-12,
+                    "z = {z}: {overlap} vs {expected}"
+                );
+                if let Some(l) = last {
+                    assert!((overlap - l).abs() < 0.01, "a jump at z = {z}");
+                }
+                last = Some(overlap);
+            }
+        }
+        // The segment-by-segment rule has a gap outside the kink.
+        let p = [0.0, -0.3, 0.03];
+        let clipped = (0..2)
+            .filter(|&m| line_point(p, p, seg(m)[0], seg(m)[1], 0.0, 1.0).is_some())
+            .count();
+        assert_eq!(clipped, 0);
     }
 
     #[test]

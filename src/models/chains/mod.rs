@@ -19,7 +19,7 @@ pub mod capsule;
 pub mod observe;
 pub mod search;
 
-use capsule::{V3, bar_point, dot, line_point, sub};
+use capsule::{V3, bar_point, chain_point, dot, line_point, sub};
 use search::SegmentList;
 
 use std::ops::Range;
@@ -598,6 +598,12 @@ impl ChainTow {
         let segments = self.segments();
         let m = self.law.quadrature;
         let (k, gamma) = (self.law.contact_stiffness, self.law.contact_damping);
+        // The stations whose segments take contacts: a segment's neighbour
+        // outside them is no competitor for a point (`chain_point`).
+        let window = self.list.window.clone().unwrap_or(0..segments);
+        let window = window.start..window.end.min(segments);
+        let prev = |i: usize, kq: usize| (kq > window.start).then(|| self.position(i - 1));
+        let next = |i: usize, kq: usize| (kq + 1 < window.end).then(|| self.position(i + 2));
         for &(sa, sb) in pairs {
             let (sa, sb) = (sa as usize, sb as usize);
             let (ca, ka, cb, kb) = (sa / segments, sa % segments, sb / segments, sb % segments);
@@ -605,14 +611,15 @@ impl ChainTow {
             let reach = self.radius[ca] + self.radius[cb];
             let (a0, a1) = (self.position(ia), self.position(ia + 1));
             let (b0, b1) = (self.position(ib), self.position(ib + 1));
-            for (first, second, p, q, rest) in [
-                (ia, ib, (a0, a1), (b0, b1), self.rest_length[ka]),
-                (ib, ia, (b0, b1), (a0, a1), self.rest_length[kb]),
+            for (first, second, p, q, rest, kq) in [
+                (ia, ib, (a0, a1), [b0, b1], self.rest_length[ka], kb),
+                (ib, ia, (b0, b1), [a0, a1], self.rest_length[kb], ka),
             ] {
                 let w = 0.5 * rest / m as Real;
+                let (before, after) = (prev(second, kq), next(second, kq));
                 for j in 0..m {
                     let s = (j as Real + 0.5) / m as Real;
-                    let Some(lp) = line_point(p.0, p.1, q.0, q.1, s, reach) else {
+                    let Some(lp) = chain_point(p.0, p.1, s, before, q, after, reach) else {
                         continue;
                     };
                     // The dashpot only where there is one (a static
