@@ -120,11 +120,57 @@ pub fn line_point(p0: V3, p1: V3, q0: V3, q1: V3, s: Real, reach: Real) -> Optio
     })
 }
 
-/// The point at `s` along p0–p1 against a neighbour chain whose segment
-/// q0–q1 is given with the nodes before and after it (`prev`, `next`;
-/// None at the chain's ends and where the neighbouring segment takes no
-/// contacts): `Some` where q0–q1 is the point's nearest segment of that
-/// chain (ties to the lower one) and the distance is below `reach`.
+/// A neighbour chain's segment q0–q1 as its quadrature points are taken
+/// against it ([`chain_point`]): its end nodes, and the nodes before and
+/// after it (None at the chain's ends and where the neighbouring segment
+/// takes no contacts).
+#[derive(Clone, Copy, Debug)]
+pub struct ChainSegment {
+    q0: V3,
+    q1: V3,
+    dq: V3,
+    len2: Real,
+    inv_len2: Real,
+    prev: Option<V3>,
+    next: Option<V3>,
+}
+
+impl ChainSegment {
+    /// The segment q0–q1 of a chain, with the nodes `prev` before it and
+    /// `next` after it.
+    #[inline(always)]
+    pub fn new(prev: Option<V3>, q0: V3, q1: V3, next: Option<V3>) -> Self {
+        let dq = sub(q1, q0);
+        let len2 = dot(dq, dq);
+        Self {
+            q0,
+            q1,
+            dq,
+            len2,
+            inv_len2: if len2 > 0.0 { 1.0 / len2 } else { 0.0 },
+            prev,
+            next,
+        }
+    }
+
+    /// Whether a point at distance² `d2` from this segment, `gap` (in u)
+    /// from its end, can be nearer the neighbouring segment along `b`:
+    /// inside a bend by θ only where gap · l < d tan(θ/2), and tan(θ/2) ≤
+    /// sin θ for θ < 90° (squared, so no root).
+    #[inline(always)]
+    fn may_be_nearer(&self, b: V3, gap: Real, d2: Real) -> bool {
+        let (ab, bb) = (dot(self.dq, b), dot(b, b));
+        if ab <= 0.0 {
+            return true;
+        }
+        let sin2 = 1.0 - ab * ab / (self.len2 * bb);
+        gap * gap * self.len2 < d2 * sin2
+    }
+}
+
+/// The point at `s` along p0–p1 against a neighbour chain's `segment`:
+/// `Some` where that segment is the point's nearest segment of the chain
+/// (ties to the lower one) and the distance is below `reach`.
 ///
 /// The point thus meets the chain's centre line, a polyline, once: the
 /// overlap is a continuous function of the point's position, also where
@@ -136,21 +182,34 @@ pub fn chain_point(
     p0: V3,
     p1: V3,
     s: Real,
-    prev: Option<V3>,
-    [q0, q1]: [V3; 2],
-    next: Option<V3>,
+    segment: &ChainSegment,
     reach: Real,
 ) -> Option<LinePoint> {
-    let p = add_scaled(p0, s, sub(p1, p0));
-    let dq = sub(q1, q0);
-    let len2 = dot(dq, dq);
-    if len2 <= 0.0 {
+    let ChainSegment {
+        q0,
+        q1,
+        dq,
+        inv_len2,
+        prev,
+        next,
+        ..
+    } = *segment;
+    if inv_len2 == 0.0 {
         return None;
     }
-    let u = dot(sub(p, q0), dq) / len2;
+    let p = add_scaled(p0, s, sub(p1, p0));
+    let u = dot(sub(p, q0), dq) * inv_len2;
     // Beyond q0 the previous segment is at least as near (q0 is its end):
     // it takes the point.
     if u < 0.0 && prev.is_some() {
+        return None;
+    }
+    // Beyond q1 the next segment is as near (a tie: this one's) where the
+    // point lies behind the next segment's start, else nearer.
+    if u >= 1.0
+        && let Some(q) = next
+        && dot(sub(p, q1), sub(q, q1)) > 0.0
+    {
         return None;
     }
     let t = u.clamp(0.0, 1.0);
@@ -171,14 +230,18 @@ pub fn chain_point(
         let r = sub(p, add_scaled(a, v, d));
         dot(r, r)
     };
-    // A neighbour nearer than this segment takes the point (the lower one
-    // on a tie: the previous segment wins ties, the next one does not).
+    // Inside a bend a neighbour nearer than this segment takes the point
+    // (the lower one on a tie: the previous segment wins ties, the next
+    // one does not).
     if let Some(q) = prev
+        && segment.may_be_nearer(sub(q0, q), u, d2)
         && to_segment(q, q0) <= d2
     {
         return None;
     }
     if let Some(q) = next
+        && u < 1.0
+        && segment.may_be_nearer(sub(q, q1), 1.0 - u, d2)
         && to_segment(q1, q) < d2
     {
         return None;
@@ -306,9 +369,11 @@ mod tests {
                 // Points on a line beside the chain, y = side, past the kink.
                 let z = -0.8 + k as Real * 0.004;
                 let p = [0.0, side, z];
+                let first = ChainSegment::new(None, chain[0], chain[1], Some(chain[2]));
+                let second = ChainSegment::new(Some(chain[0]), chain[1], chain[2], None);
                 let hits: Vec<LinePoint> = [
-                    chain_point(p, p, 0.0, None, seg(0), Some(chain[2]), 1.0),
-                    chain_point(p, p, 0.0, Some(chain[0]), seg(1), None, 1.0),
+                    chain_point(p, p, 0.0, &first, 1.0),
+                    chain_point(p, p, 0.0, &second, 1.0),
                 ]
                 .into_iter()
                 .flatten()

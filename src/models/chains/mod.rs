@@ -19,7 +19,7 @@ pub mod capsule;
 pub mod observe;
 pub mod search;
 
-use capsule::{V3, bar_point, chain_point, dot, line_point, sub};
+use capsule::{ChainSegment, V3, bar_point, chain_point, dot, line_point, sub};
 use search::SegmentList;
 
 use std::ops::Range;
@@ -616,10 +616,10 @@ impl ChainTow {
                 (ib, ia, (b0, b1), [a0, a1], self.rest_length[kb], ka),
             ] {
                 let w = 0.5 * rest / m as Real;
-                let (before, after) = (prev(second, kq), next(second, kq));
+                let segment = ChainSegment::new(prev(second, kq), q[0], q[1], next(second, kq));
                 for j in 0..m {
                     let s = (j as Real + 0.5) / m as Real;
-                    let Some(lp) = chain_point(p.0, p.1, s, before, q, after, reach) else {
+                    let Some(lp) = chain_point(p.0, p.1, s, &segment, reach) else {
                         continue;
                     };
                     // The dashpot only where there is one (a static
