@@ -161,17 +161,17 @@ fn chains_from_the_bundle_run_without_the_2d_relaxation() {
         "setup.heights_mm=[10]",
         "output.plots=false",
         "output.fields=false",
-        // Not to equilibrium: 8000 iterations take it to 95 % of it.
-        "solver.max_steps=8000",
+        "solver.max_steps=20000",
     ]);
     let results = Runner::new(c, tmp.path(), None).unwrap().run().unwrap();
     let chains = results[0].chains.as_ref().unwrap();
     assert_eq!(chains.start, "bundle");
     assert!(chains.tow2d_spread_mm.is_none() && chains.tow2d_iterations.is_none());
-    assert_eq!(results[0].iterations, 8000);
+    assert!(results[0].converged, "{:?}", results[0]);
     // It spreads from the bundle's width at the side bars (0.50 mm) to
-    // 1.27 mm (1.34 mm at equilibrium from the 2D state).
+    // 1.277 mm in 8000 iterations, less than from the 2D state (1.344 mm):
+    // frictionless chains that cannot pass each other stop short.
     let profile = rows(&tmp.path().join("h_10mm/spread_along_z.csv"));
     assert!((profile[0][1] - 0.496).abs() < 0.005, "{:?}", profile[0]);
-    assert!(results[0].spread_mm > 1.2, "{}", results[0].spread_mm);
+    assert!((1.2..1.34).contains(&results[0].spread_mm), "{}", results[0].spread_mm);
 }
