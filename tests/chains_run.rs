@@ -7,7 +7,6 @@ mod common;
 use towspread::case::Case;
 use towspread::io::checkpoint::Checkpoint;
 use towspread::runner::{RunError, Runner};
-use towspread::simulation::HeightResult;
 
 /// 20 chains at h = 5 and 10 mm, strain tension with bundle clamps, over
 /// the 2D equilibrium of each height; 100 µm segments over the bar.
@@ -24,20 +23,6 @@ fn case(extra: &[&str]) -> Case {
     ];
     sets.extend(extra);
     common::small_case(&sets)
-}
-
-fn untimed(results: &[HeightResult]) -> Vec<HeightResult> {
-    results
-        .iter()
-        .cloned()
-        .map(|mut r| {
-            r.seconds = 0.0;
-            if let Some(f) = &mut r.fields {
-                f.seconds = 0.0;
-            }
-            r
-        })
-        .collect()
 }
 
 fn rows(path: &std::path::Path) -> Vec<Vec<f64>> {
@@ -148,7 +133,7 @@ fn a_stopped_chain_run_resumes_to_the_results_of_an_unstopped_one() {
     let saved = Checkpoint::read(&part).unwrap().unwrap();
     assert_eq!(saved.results.len(), 1);
     let resumed = Runner::resume(c, &part, None).unwrap().run().unwrap();
-    assert_eq!(untimed(&resumed), untimed(&expected));
+    assert_eq!(common::untimed(&resumed), common::untimed(&expected));
     let file = |d: &std::path::Path| std::fs::read(d.join("h_10mm/particles.csv")).unwrap();
     assert_eq!(file(&part), file(&whole));
 }
@@ -173,5 +158,9 @@ fn chains_from_the_bundle_run_without_the_2d_relaxation() {
     // frictionless chains that cannot pass each other stop short.
     let profile = rows(&tmp.path().join("h_10mm/spread_along_z.csv"));
     assert!((profile[0][1] - 0.496).abs() < 0.005, "{:?}", profile[0]);
-    assert!((1.2..1.34).contains(&results[0].spread_mm), "{}", results[0].spread_mm);
+    assert!(
+        (1.2..1.34).contains(&results[0].spread_mm),
+        "{}",
+        results[0].spread_mm
+    );
 }

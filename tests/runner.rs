@@ -22,21 +22,6 @@ fn case() -> towspread::case::Case {
     ])
 }
 
-/// The results with their wall times removed (all else must match exactly).
-fn untimed(results: &[HeightResult]) -> Vec<HeightResult> {
-    results
-        .iter()
-        .cloned()
-        .map(|mut r| {
-            r.seconds = 0.0;
-            if let Some(f) = &mut r.fields {
-                f.seconds = 0.0;
-            }
-            r
-        })
-        .collect()
-}
-
 /// Every hook called, as a line, and the progress calls counted.
 #[derive(Clone, Default)]
 struct Recorder {
@@ -171,7 +156,7 @@ fn a_stopped_run_resumes_bit_for_bit() {
             "finished 2",
         ]
     );
-    assert_eq!(untimed(&resumed), untimed(&expected));
+    assert_eq!(common::untimed(&resumed), common::untimed(&expected));
     let state = |d: &std::path::Path| Checkpoint::read(d).unwrap().unwrap().state;
     assert_eq!(state(&part), state(&whole));
     let file = |d: &std::path::Path| std::fs::read(d.join("h_10mm/particles.csv")).unwrap();
@@ -200,7 +185,7 @@ fn a_stopped_sweep_resumes_to_the_values_of_an_unstopped_one() {
     };
     assert_eq!(resumed.rows.len(), 2);
     for ((va, a), (vb, b)) in expected.rows.iter().zip(&resumed.rows) {
-        assert_eq!((va, untimed(a)), (vb, untimed(b)));
+        assert_eq!((va, common::untimed(a)), (vb, common::untimed(b)));
     }
     assert_eq!(
         Study::resume(&part, None).unwrap().run(&Silent),

@@ -54,9 +54,51 @@ fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
     (lo - pad, hi + pad)
 }
 
+/// A chart with z across and lengths up, in mm.
+type ZChart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// A titled picture's body, below its title line.
+fn titled<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    title: String,
+) -> Result<DrawingArea<DB, Shift>, DrawingAreaErrorKind<DB::ErrorType>> {
+    let (head, body) = root.split_vertically(40);
+    head.draw(&Text::new(title, (20, 12), font(18.0)))?;
+    Ok(body)
+}
+
+/// A chart against z over `body`, its axes drawn and the bar's extent
+/// (± `tangent`) shaded.
+fn z_chart<'a, DB: DrawingBackend>(
+    body: &'a DrawingArea<DB, Shift>,
+    (z_lo, z_hi): (f64, f64),
+    (y_lo, y_hi): (f64, f64),
+    y_desc: &str,
+    tangent: f64,
+) -> Result<ZChart<'a, DB>, DrawingAreaErrorKind<DB::ErrorType>> {
+    let mut chart = ChartBuilder::on(body)
+        .margin(14)
+        .margin_right(24)
+        .x_label_area_size(40)
+        .y_label_area_size(70)
+        .build_cartesian_2d(z_lo..z_hi, y_lo..y_hi)?;
+    house_mesh(
+        chart
+            .configure_mesh()
+            .x_desc("z along the tow (mm), 0 at the top of the bar")
+            .y_desc(y_desc)
+            .x_label_formatter(&|v| tick(*v))
+            .y_label_formatter(&|v| tick(*v)),
+        13.0,
+    )
+    .draw()?;
+    draw_bar(&mut chart, tangent, (y_lo, y_hi))?;
+    Ok(chart)
+}
+
 /// The bar's extent: a grey band between the tangent points.
 fn draw_bar<DB: DrawingBackend>(
-    chart: &mut ChartContext<DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
+    chart: &mut ZChart<DB>,
     tangent: f64,
     (lo, hi): (f64, f64),
 ) -> DrawResult<DB> {
@@ -77,40 +119,27 @@ impl Picture for SpreadAlongZ {
     }
 
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>, _: Target) -> DrawResult<DB> {
-        let (head, body) = root.split_vertically(40);
-        head.draw(&Text::new(
+        let body = titled(
+            root,
             format!(
                 "Chains at h = {} mm: spread and depth along the tow (bar in grey)",
                 tick(self.h_mm)
             ),
-            (20, 12),
-            font(18.0),
-        ))?;
-        let (z_lo, z_hi) = range(self.points.iter().map(|p| p.0));
+        )?;
+        let z = range(self.points.iter().map(|p| p.0));
         let (y_lo, y_hi) = range(
             self.points
                 .iter()
                 .flat_map(|p| [p.1, p.2])
                 .chain(self.tow2d_mm),
         );
-        let y_lo = y_lo.min(0.0);
-        let mut chart = ChartBuilder::on(&body)
-            .margin(14)
-            .margin_right(24)
-            .x_label_area_size(40)
-            .y_label_area_size(70)
-            .build_cartesian_2d(z_lo..z_hi, y_lo..y_hi)?;
-        house_mesh(
-            chart
-                .configure_mesh()
-                .x_desc("z along the tow (mm), 0 at the top of the bar")
-                .y_desc("width (mm)")
-                .x_label_formatter(&|v| tick(*v))
-                .y_label_formatter(&|v| tick(*v)),
-            13.0,
-        )
-        .draw()?;
-        draw_bar(&mut chart, self.tangent_mm, (y_lo, y_hi))?;
+        let mut chart = z_chart(
+            &body,
+            z,
+            (y_lo.min(0.0), y_hi),
+            "width (mm)",
+            self.tangent_mm,
+        )?;
         chart
             .draw_series(LineSeries::new(
                 self.points.iter().map(|p| (p.0, p.1)),
@@ -135,13 +164,7 @@ impl Picture for SpreadAlongZ {
                 .label(format!("2D model at the top: {w:.3} mm"))
                 .legend(|(x, y)| Circle::new((x + 12, y), 4, BLACK.filled()));
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .label_font(font(13.0))
-            .background_style(WHITE.mix(0.9))
-            .border_style(RGBColor(150, 150, 150))
-            .draw()?;
+        super::legend(&mut chart, SeriesLabelPosition::UpperRight, 13.0)?;
         Ok(())
     }
 }
@@ -156,36 +179,24 @@ impl Picture for TopView {
     }
 
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>, _: Target) -> DrawResult<DB> {
-        let (head, body) = root.split_vertically(40);
-        head.draw(&Text::new(
+        let body = titled(
+            root,
             format!(
                 "Chains at h = {} mm seen from above ({} chains, bar in grey)",
                 tick(self.h_mm),
                 self.chains.len()
             ),
-            (20, 12),
-            font(18.0),
-        ))?;
+        )?;
         let half = self.half_length_mm;
         let inside = |p: &&(f64, f64)| p.0.abs() <= half;
-        let (x_lo, x_hi) = range(self.chains.iter().flatten().filter(inside).map(|p| p.1));
-        let mut chart = ChartBuilder::on(&body)
-            .margin(14)
-            .margin_right(24)
-            .x_label_area_size(40)
-            .y_label_area_size(70)
-            .build_cartesian_2d(-half..half, x_lo..x_hi)?;
-        house_mesh(
-            chart
-                .configure_mesh()
-                .x_desc("z along the tow (mm), 0 at the top of the bar")
-                .y_desc("lateral position x (mm)")
-                .x_label_formatter(&|v| tick(*v))
-                .y_label_formatter(&|v| tick(*v)),
-            13.0,
-        )
-        .draw()?;
-        draw_bar(&mut chart, self.tangent_mm, (x_lo, x_hi))?;
+        let x = range(self.chains.iter().flatten().filter(inside).map(|p| p.1));
+        let mut chart = z_chart(
+            &body,
+            (-half, half),
+            x,
+            "lateral position x (mm)",
+            self.tangent_mm,
+        )?;
         for line in &self.chains {
             // The chain clipped to the window (with its first point outside).
             let shown: Vec<(f64, f64)> = line

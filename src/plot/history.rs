@@ -98,12 +98,7 @@ impl Picture for HistoryPlot {
         .legend(|(x, y)| {
             PathElement::new(vec![(x, y), (x + 24, y)], SPREAD_COLOUR.stroke_width(2))
         });
-        top.configure_series_labels()
-            .position(SeriesLabelPosition::LowerRight)
-            .label_font(font(13.0))
-            .background_style(WHITE.mix(0.9))
-            .border_style(RGBColor(150, 150, 150))
-            .draw()?;
+        super::legend(&mut top, SeriesLabelPosition::LowerRight, 13.0)?;
 
         // Log axis over every positive residual / energy ratio and the tolerance.
         let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
@@ -187,13 +182,7 @@ impl Picture for HistoryPlot {
                     PathElement::new(vec![(x, y), (x + 24, y)], grey.stroke_width(1))
                 });
         }
-        bottom
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .label_font(font(13.0))
-            .background_style(WHITE.mix(0.9))
-            .border_style(RGBColor(150, 150, 150))
-            .draw()?;
+        super::legend(&mut bottom, SeriesLabelPosition::UpperRight, 13.0)?;
         Ok(())
     }
 }

@@ -163,6 +163,26 @@ where
         .bold_line_style(RGBColor(215, 215, 215))
 }
 
+/// Draw `chart`'s series labels at `position`, in the house style
+/// (`size` px text on a white, grey-bordered box).
+pub fn legend<'a, DB, CT>(
+    chart: &mut ChartContext<'a, DB, CT>,
+    position: SeriesLabelPosition,
+    size: f64,
+) -> DrawResult<DB>
+where
+    DB: DrawingBackend + 'a,
+    CT: plotters::coord::CoordTranslate,
+{
+    chart
+        .configure_series_labels()
+        .position(position)
+        .label_font(font(size))
+        .background_style(WHITE.mix(0.9))
+        .border_style(RGBColor(150, 150, 150))
+        .draw()
+}
+
 /// The pictures' text style at `size` px.
 pub fn font(size: f64) -> TextStyle<'static> {
     TextStyle::from((FAMILY, size).into_font())

@@ -80,13 +80,7 @@ impl Picture for ObjectivePlot {
             )))?
             .label(format!("fitted {} = {}", self.key, tick(self.best.0)))
             .legend(|(x, y)| TriangleMarker::new((x + 12, y), 7, BEST.filled()));
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .label_font(font(14.0))
-            .background_style(WHITE.mix(0.9))
-            .border_style(RGBColor(150, 150, 150))
-            .draw()?;
+        super::legend(&mut chart, SeriesLabelPosition::UpperRight, 14.0)?;
         Ok(())
     }
 }

@@ -204,13 +204,7 @@ impl Picture for SpreadPlot {
                 .legend(move |(x, y)| TriangleMarker::new((x + 12, y), 7, c.filled()));
         }
 
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::LowerRight)
-            .label_font(font(14.0))
-            .background_style(WHITE.mix(0.9))
-            .border_style(RGBColor(150, 150, 150))
-            .draw()?;
+        super::legend(&mut chart, SeriesLabelPosition::LowerRight, 14.0)?;
         Ok(())
     }
 }

@@ -47,3 +47,21 @@ pub fn relax_context(reference_load: f64, domain: f64) -> towspread::solver::Rel
         stop: None,
     }
 }
+
+/// The results with their wall times removed (all else must match exactly).
+#[allow(dead_code)]
+pub fn untimed(
+    results: &[towspread::simulation::HeightResult],
+) -> Vec<towspread::simulation::HeightResult> {
+    results
+        .iter()
+        .cloned()
+        .map(|mut r| {
+            r.seconds = 0.0;
+            if let Some(f) = &mut r.fields {
+                f.seconds = 0.0;
+            }
+            r
+        })
+        .collect()
+}

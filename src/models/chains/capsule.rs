@@ -87,6 +87,22 @@ pub struct LinePoint {
     pub overlap: Real,
 }
 
+impl LinePoint {
+    /// The point at `s` meeting the other axis at `t`, `r` (squared
+    /// length `d2` > 0) from it, for contact distance `reach`.
+    #[inline(always)]
+    fn at(s: Real, t: Real, r: V3, d2: Real, reach: Real) -> Self {
+        let d = d2.sqrt();
+        let inv = 1.0 / d;
+        Self {
+            s,
+            t,
+            n: [r[0] * inv, r[1] * inv, r[2] * inv],
+            overlap: reach - d,
+        }
+    }
+}
+
 /// The point at `s` along p0–p1 against the axis q0–q1 of a capsule, with
 /// contact distance `reach` (the sum of the radii): `Some` where the point
 /// projects inside the second segment (0 ≤ t < 1: each point of a chain
@@ -110,14 +126,7 @@ pub fn line_point(p0: V3, p1: V3, q0: V3, q1: V3, s: Real, reach: Real) -> Optio
     if d2 >= reach * reach || d2 == 0.0 {
         return None;
     }
-    let d = d2.sqrt();
-    let inv = 1.0 / d;
-    Some(LinePoint {
-        s,
-        t,
-        n: [r[0] * inv, r[1] * inv, r[2] * inv],
-        overlap: reach - d,
-    })
+    Some(LinePoint::at(s, t, r, d2, reach))
 }
 
 /// A neighbour chain's segment q0–q1 as its quadrature points are taken
@@ -246,14 +255,7 @@ pub fn chain_point(
     {
         return None;
     }
-    let d = d2.sqrt();
-    let inv = 1.0 / d;
-    Some(LinePoint {
-        s,
-        t,
-        n: [r[0] * inv, r[1] * inv, r[2] * inv],
-        overlap: reach - d,
-    })
+    Some(LinePoint::at(s, t, r, d2, reach))
 }
 
 /// The point at `s` along p0–p1 against the spreader bar, a cylinder of
