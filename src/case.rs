@@ -1348,7 +1348,6 @@ impl Case {
             }
             return Ok(());
         }
-        let not_built = |key: &str, value: String, why: &str| invalid(key, value, why);
         for (key, value) in [
             ("model.friction", m.friction),
             ("model.rolling_friction", m.rolling_friction),
@@ -1356,25 +1355,28 @@ impl Case {
             ("model.cohesion", m.cohesion),
         ] {
             if value != 0.0 {
-                return Err(not_built(
+                return Err(invalid(
                     key,
-                    value.to_string(),
+                    value,
                     "0 with model.kind = \"chains\" (the chain model has no friction between capsules, no cohesion and no thesis wall friction; model.bar_friction is its friction on the bar)",
                 ));
             }
         }
-        if self.protocol.cycles > 0 || self.protocol.slide_speed_mm_per_s > 0.0 {
-            return Err(not_built(
-                if self.protocol.cycles > 0 {
-                    "protocol.cycles"
-                } else {
-                    "protocol.slide_speed_mm_per_s"
-                },
-                if self.protocol.cycles > 0 {
-                    self.protocol.cycles.to_string()
-                } else {
-                    self.protocol.slide_speed_mm_per_s.to_string()
-                },
+        let p = &self.protocol;
+        let staged = if p.cycles > 0 {
+            Some(("protocol.cycles", p.cycles.to_string()))
+        } else if p.slide_speed_mm_per_s > 0.0 {
+            Some((
+                "protocol.slide_speed_mm_per_s",
+                p.slide_speed_mm_per_s.to_string(),
+            ))
+        } else {
+            None
+        };
+        if let Some((key, value)) = staged {
+            return Err(invalid(
+                key,
+                value,
                 "0 with model.kind = \"chains\" (its protocol is one static relaxation per height)",
             ));
         }
@@ -1385,40 +1387,34 @@ impl Case {
                 "\"fire\" or \"auto\" with model.kind = \"chains\" (the chains relax by FIRE)",
             ));
         }
-        let positive_below = |key: &str, v: Real, lo: Real, hi: Real, what: &str| {
-            if v.is_finite() && v >= lo && v <= hi {
-                Ok(())
-            } else {
-                Err(invalid(key, v, &format!("{what} in [{lo}, {hi}]")))
-            }
-        };
-        positive_below(
+        let zc = self.setup.clamp_distance_mm;
+        closed(
             "chains.fine_segment_mm",
             c.fine_segment_mm,
             0.001,
             10.0,
             "a segment length, mm,",
         )?;
-        positive_below(
+        closed(
             "chains.coarse_segment_mm",
             c.coarse_segment_mm,
             c.fine_segment_mm,
-            0.25 * self.setup.clamp_distance_mm,
+            0.25 * zc,
             "a segment length from chains.fine_segment_mm to a quarter of setup.clamp_distance_mm, mm,",
         )?;
-        positive_below("chains.growth", c.growth, 1.0, 2.0, "a length ratio")?;
-        positive_below(
+        closed("chains.growth", c.growth, 1.0, 2.0, "a length ratio")?;
+        closed(
             "chains.fine_margin_mm",
             c.fine_margin_mm,
             0.0,
-            self.setup.clamp_distance_mm,
+            zc,
             "a length, mm,",
         )?;
-        positive_below(
+        closed(
             "chains.contact_margin_mm",
             c.contact_margin_mm,
             0.0,
-            self.setup.clamp_distance_mm,
+            zc,
             "a length, mm,",
         )?;
         if !(1..=MAX_QUADRATURE).contains(&c.quadrature) {
@@ -1960,6 +1956,15 @@ fn non_negative(key: &str, v: Real) -> Result<(), CaseError> {
         Ok(())
     } else {
         Err(invalid(key, v, "a finite number ≥ 0"))
+    }
+}
+
+/// `v` in the closed range [lo, hi], else an error naming `what` and the range.
+fn closed(key: &str, v: Real, lo: Real, hi: Real, what: &str) -> Result<(), CaseError> {
+    if v.is_finite() && v >= lo && v <= hi {
+        Ok(())
+    } else {
+        Err(invalid(key, v, &format!("{what} in [{lo}, {hi}]")))
     }
 }
 
