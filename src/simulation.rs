@@ -792,6 +792,26 @@ impl Simulation {
         Ok(field)
     }
 
+    /// What a relaxation of this run sees: the residual's reference load
+    /// `reference_load` (N), the divergence guard over the clamp distance,
+    /// the history spacing, the progress hook and the stop flag (the chain
+    /// model's stages share it).
+    pub(crate) fn relax_context(&self, reference_load: Real) -> RelaxContext {
+        RelaxContext {
+            reference_load,
+            guard: Guard {
+                domain: self.spec.clamp_distance,
+                overlap_limit: 0.5,
+                every: self.spec.solver.guard_every.max(1),
+                energy_limit: ENERGY_LIMIT,
+                energy_checks: ENERGY_CHECKS,
+            },
+            history_every: self.spec.solver.history_every,
+            progress: self.progress.clone(),
+            stop: self.stop.clone(),
+        }
+    }
+
     /// Run one stage from the current state and measure its result.
     pub fn run_stage(&mut self, stage: &Stage) -> Result<HeightResult, SimulationError> {
         let (h, damping, slide_speed) = (stage.height, stage.damping, stage.slide_speed);
@@ -810,19 +830,7 @@ impl Simulation {
         self.list.update(&mut self.particles);
         field.update_tension(&mut self.particles);
         let (before, _) = observables::balance(&field, &self.particles, &self.list);
-        let ctx = RelaxContext {
-            reference_load: before.mean_load_n,
-            guard: Guard {
-                domain: self.spec.clamp_distance,
-                overlap_limit: 0.5,
-                every: self.spec.solver.guard_every.max(1),
-                energy_limit: ENERGY_LIMIT,
-                energy_checks: ENERGY_CHECKS,
-            },
-            history_every: self.spec.solver.history_every,
-            progress: self.progress.clone(),
-            stop: self.stop.clone(),
-        };
+        let ctx = self.relax_context(before.mean_load_n);
         let mut tow = TowModel::new(&mut field, &mut self.particles, &mut self.list);
         let outcome = if tow.field.turns() {
             relaxer.relax::<_, 3>(&mut tow, &ctx)

@@ -13,10 +13,8 @@ use crate::geometry::BarGeometry;
 use crate::math::{MM, Real};
 use crate::models::chains::ChainTow;
 use crate::models::chains::build::{ChainPath, Grading, TowSpec};
-use crate::simulation::{
-    ENERGY_CHECKS, ENERGY_LIMIT, HeightResult, SimState, Simulation, SimulationError, TensionKind,
-};
-use crate::solver::{Fire, Guard, RelaxContext, Relaxer};
+use crate::simulation::{HeightResult, SimState, Simulation, SimulationError, TensionKind};
+use crate::solver::{Fire, Relaxer};
 
 /// τ of the mass scaling (docs/chains.md §2.3), s: the relaxation's time
 /// unit. FIRE runs at the fixed step τ/2 (its growth off).
@@ -101,12 +99,12 @@ pub fn run_height(
     for i in 0..n {
         radii[p.id[i] as usize] = p.radius[i];
     }
-    let bundle = crate::tow::hex_bundle(&radii);
+    let bundle = (case.chains.start == ChainStart::Bundle).then(|| crate::tow::hex_bundle(&radii));
     for i in 0..n {
         let id = p.id[i] as usize;
-        let top = match case.chains.start {
-            ChainStart::Tow2d => [p.x[i], p.y[i]],
-            ChainStart::Bundle => [bundle[id].x, bundle[id].y],
+        let top = match &bundle {
+            None => [p.x[i], p.y[i]],
+            Some(b) => [b[id].x, b[id].y],
         };
         paths[id] = ChainPath {
             x: top[0],
@@ -129,19 +127,7 @@ pub fn run_height(
     tow.scale_masses(MASS_TIME);
     let s = &sim.spec.solver;
     let fire = Fire::with_defaults(0.5 * MASS_TIME, 1.0, s.force_tolerance, s.max_steps, 1.0);
-    let ctx = RelaxContext {
-        reference_load: spec.reference_load(),
-        guard: Guard {
-            domain: sim.spec.clamp_distance,
-            overlap_limit: 0.5,
-            every: s.guard_every.max(1),
-            energy_limit: ENERGY_LIMIT,
-            energy_checks: ENERGY_CHECKS,
-        },
-        history_every: s.history_every,
-        progress: sim.progress.clone(),
-        stop: sim.stop.clone(),
-    };
+    let ctx = sim.relax_context(spec.reference_load());
     let outcome = Relaxer::Fire(fire)
         .relax::<_, 3>(&mut tow, &ctx)
         .map_err(|source| SimulationError::Diverged {
