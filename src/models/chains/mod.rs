@@ -434,10 +434,20 @@ impl ChainTow {
                 chains.start * self.stations..reach * self.stations
             })
             .collect();
+        let points = self.law.quadrature;
+        // A chunk's own segments and bar-friction points.
+        let owned = |k: usize| {
+            let chains = &self.chain_chunks[k];
+            chains.start * segments..chains.end * segments
+        };
+        let owned_points = |k: usize| {
+            let segments = owned(k);
+            segments.start * points..segments.end * points
+        };
         let energies = parallel::map_items(parts.iter_mut().enumerate(), |(k, part)| {
             let span = spans[k].clone();
-            part.reset(span.start, span.len(), self.chains * segments);
-            part.start_stretch(&self.bar_stretch);
+            part.reset(span.start, span.len(), owned(k));
+            part.start_stretch(&self.bar_stretch, owned_points(k));
             let chains = self.chain_chunks[k].clone();
             let mut e = Energy::default();
             self.axial(part, energy, &mut e, chains.clone());
@@ -451,14 +461,14 @@ impl ChainTow {
             );
             e
         });
-        out.reset(0, n, self.chains * segments);
-        out.start_stretch(&self.bar_stretch);
-        let points = self.law.quadrature;
+        // Every segment and point is some chunk's own: the output's are
+        // copied from the chunks, not started from the last state.
+        out.reset(0, n, 0..self.chains * segments);
+        out.bar_stretch.clear();
+        out.bar_stretch.resize(self.bar_stretch.len(), [0.0; 2]);
         for (k, part) in parts.iter().enumerate() {
             if !self.bar_stretch.is_empty() {
-                let owned = self.chain_chunks[k].start * segments * points
-                    ..self.chain_chunks[k].end * segments * points;
-                out.bar_stretch[owned.clone()].copy_from_slice(&part.bar_stretch[owned]);
+                out.bar_stretch[owned_points(k)].copy_from_slice(&part.bar_stretch);
             }
             let span = spans[k].clone();
             for c in 0..3 {
@@ -466,9 +476,8 @@ impl ChainTow {
                     *o += p;
                 }
             }
-            let owned = self.chain_chunks[k].start * segments..self.chain_chunks[k].end * segments;
-            out.tension[owned.clone()].copy_from_slice(&part.tension[owned.clone()]);
-            out.bar_force[owned.clone()].copy_from_slice(&part.bar_force[owned]);
+            out.tension[owned(k)].copy_from_slice(&part.tension);
+            out.bar_force[owned(k)].copy_from_slice(&part.bar_force);
         }
         *lock(&self.scratch) = parts;
         let mut e = energies.iter().fold(Energy::default(), |a, b| Energy {
@@ -546,7 +555,7 @@ impl ChainTow {
                         stiffness[c] / w * stretch
                     }
                 };
-                out.tension[c * segments + k] = t;
+                out.tension[c * segments + k - out.first_segment] = t;
                 let u = d.map(|x| x / l);
                 out.add(i, t, u);
                 out.add(i + 1, -t, u);
@@ -658,10 +667,10 @@ impl ChainTow {
                 let (p0, p1) = (self.position(i), self.position(i + 1));
                 if p0[2].min(p1[2]) > reach_z || p0[2].max(p1[2]) < -reach_z {
                     if bar.friction.is_some() {
-                        let slots = (c * segments + k) * m..(c * segments + k + 1) * m;
-                        out.bar_stretch[slots].fill([0.0; 2]);
+                        let first = (c * segments + k) * m - out.first_point;
+                        out.bar_stretch[first..first + m].fill([0.0; 2]);
                     }
-                    out.bar_force[c * segments + k] = [0.0; 3];
+                    out.bar_force[c * segments + k - out.first_segment] = [0.0; 3];
                     continue;
                 }
                 let w = self.rest_length[k] / m as Real;
@@ -671,7 +680,8 @@ impl ChainTow {
                     let Some((n, overlap)) = bar_point(p0, p1, s, self.radius[c], bar.radius)
                     else {
                         if bar.friction.is_some() {
-                            out.bar_stretch[(c * segments + k) * m + j] = [0.0; 2];
+                            out.bar_stretch[(c * segments + k) * m + j - out.first_point] =
+                                [0.0; 2];
                         }
                         continue;
                     };
@@ -699,7 +709,7 @@ impl ChainTow {
                             damping: w * law.damping,
                             coefficient: law.coefficient,
                         };
-                        let xi = &mut out.bar_stretch[slot];
+                        let xi = &mut out.bar_stretch[slot - out.first_point];
                         let (ft, _) = point.force_vec(xi, &moved, &speed, f.max(0.0));
                         if energy {
                             e.springs += 0.5 * point.stiffness * (xi[0] * xi[0] + xi[1] * xi[1]);
@@ -712,7 +722,7 @@ impl ChainTow {
                         }
                     }
                 }
-                out.bar_force[c * segments + k] = total;
+                out.bar_force[c * segments + k - out.first_segment] = total;
             }
         }
     }
@@ -764,27 +774,39 @@ struct Evaluation {
     f: [Vec<Real>; 3],
     tension: Vec<Real>,
     bar_force: Vec<V3>,
-    /// The bar friction's stretches after this evaluation (all points).
+    /// The bar friction's stretches after this evaluation, of the points
+    /// from `first_point` on.
     bar_stretch: Vec<[Real; 2]>,
+    /// The first segment of `tension` and `bar_force`.
+    first_segment: usize,
+    /// The first bar-friction point of `bar_stretch`.
+    first_point: usize,
 }
 
 impl Evaluation {
-    fn reset(&mut self, offset: usize, nodes: usize, segments: usize) {
+    /// Zero forces for `nodes` nodes from `offset`, and tensions and bar
+    /// forces for the segments `segments`.
+    fn reset(&mut self, offset: usize, nodes: usize, segments: Range<usize>) {
         self.offset = offset;
         for c in &mut self.f {
             c.clear();
             c.resize(nodes, 0.0);
         }
+        self.first_segment = segments.start;
         self.tension.clear();
-        self.tension.resize(segments, 0.0);
+        self.tension.resize(segments.len(), 0.0);
         self.bar_force.clear();
-        self.bar_force.resize(segments, [0.0; 3]);
+        self.bar_force.resize(segments.len(), [0.0; 3]);
     }
 
-    /// Start the stretches from `stretch`.
-    fn start_stretch(&mut self, stretch: &[[Real; 2]]) {
+    /// Start the stretches of the points `points` from `stretch` (none
+    /// without bar friction, when `stretch` is empty).
+    fn start_stretch(&mut self, stretch: &[[Real; 2]], points: Range<usize>) {
         self.bar_stretch.clear();
-        self.bar_stretch.extend_from_slice(stretch);
+        if !stretch.is_empty() {
+            self.first_point = points.start;
+            self.bar_stretch.extend_from_slice(&stretch[points]);
+        }
     }
 
     /// Add `force` × `weight` to node `i`.
@@ -853,7 +875,7 @@ impl Model<3> for ChainTow {
             f: std::mem::take(&mut self.f),
             tension: std::mem::take(&mut self.tension),
             bar_force: std::mem::take(&mut self.bar_force),
-            bar_stretch: Vec::new(),
+            ..Evaluation::default()
         };
         let friction = self.law.bar.and_then(|b| b.friction).is_some();
         if friction && self.bar_stretch.len() != self.chains * self.segments() * self.law.quadrature
