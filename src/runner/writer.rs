@@ -133,7 +133,9 @@ impl Observer for OutputWriter {
 
     fn height_finished(&mut self, h: &HeightFinished) -> Result<(), RunError> {
         let (case, r) = (h.case, h.result);
-        let run_info = &self.run_info().clone();
+        let run_info = self.run_info();
+        // The time spent on pictures and ParaView files.
+        let mut spent = Duration::ZERO;
         let dir = self.out.join(height_dir(r.h_mm));
         std::fs::create_dir_all(&dir)
             .map_err(|e| RunError::Runtime(format!("cannot create {}: {e}", dir.display())))?;
@@ -180,10 +182,10 @@ impl Observer for OutputWriter {
                 run_info,
                 &HeightInfo::of(r),
             )?;
-            self.output_time += t0.elapsed();
+            spent += t0.elapsed();
         }
-        let chain_files = Instant::now();
         if let Some(tow) = h.chains {
+            let t0 = Instant::now();
             crate::io::chainfiles::height_files(
                 &dir,
                 tow,
@@ -192,8 +194,9 @@ impl Observer for OutputWriter {
                 run_info,
                 &HeightInfo::of(r),
             )?;
-            self.output_time += chain_files.elapsed();
+            spent += t0.elapsed();
         }
+        self.output_time += spent;
         write(
             &self.out.join("spread.csv"),
             &csvfiles::spread_csv(h.results),

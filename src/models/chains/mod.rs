@@ -754,15 +754,21 @@ impl ChainTow {
     /// The tow's spread at z: max(x + a) − min(x − a) over the chains
     /// crossing that plane (docs/model.md §7.1 in the cross-section), m.
     pub fn spread_at(&self, z: Real) -> Real {
-        let (mut lo, mut hi) = (Real::INFINITY, Real::NEG_INFINITY);
-        for c in 0..self.chains {
-            if let Some((x, _)) = self.crossing(c, z) {
-                lo = lo.min(x - self.radius[c]);
-                hi = hi.max(x + self.radius[c]);
-            }
-        }
-        if hi >= lo { hi - lo } else { 0.0 }
+        width(
+            (0..self.chains).filter_map(|c| self.crossing(c, z).map(|(x, _)| (x, self.radius[c]))),
+        )
     }
+}
+
+/// The width max(u + a) − min(u − a) of disks at positions u with radii
+/// a, given as (u, a); 0 for none.
+pub(crate) fn width(disks: impl Iterator<Item = (Real, Real)>) -> Real {
+    let (mut lo, mut hi) = (Real::INFINITY, Real::NEG_INFINITY);
+    for (u, a) in disks {
+        lo = lo.min(u - a);
+        hi = hi.max(u + a);
+    }
+    if hi >= lo { hi - lo } else { 0.0 }
 }
 
 /// The outputs of one force evaluation (of one chunk: forces on the

@@ -5,8 +5,8 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::ChainTow;
 use super::capsule::{dot, sub};
+use super::{ChainTow, width};
 use crate::math::Real;
 
 /// The tow in one plane z = const.
@@ -94,18 +94,10 @@ impl ChainTow {
     /// The tow in the plane z = `z` (m).
     pub fn spread_point(&self, z: Real) -> SpreadPoint {
         let disks = self.section(z);
-        let extent = |f: fn(&SectionDisk) -> Real| {
-            let (mut lo, mut hi) = (Real::INFINITY, Real::NEG_INFINITY);
-            for d in &disks {
-                lo = lo.min(f(d) - d.radius);
-                hi = hi.max(f(d) + d.radius);
-            }
-            if hi >= lo { hi - lo } else { 0.0 }
-        };
         SpreadPoint {
             z_mm: z * 1e3,
-            spread_mm: extent(|d| d.x) * 1e3,
-            depth_mm: extent(|d| d.y) * 1e3,
+            spread_mm: width(disks.iter().map(|d| (d.x, d.radius))) * 1e3,
+            depth_mm: width(disks.iter().map(|d| (d.y, d.radius))) * 1e3,
             chains: disks.len(),
         }
     }
