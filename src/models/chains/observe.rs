@@ -22,6 +22,18 @@ pub struct SpreadPoint {
     pub chains: usize,
 }
 
+impl SpreadPoint {
+    /// The tow in the plane z = `z` (m) that the chains cross as `disks`.
+    fn of(z: Real, disks: &[SectionDisk]) -> Self {
+        Self {
+            z_mm: z * 1e3,
+            spread_mm: width(disks.iter().map(|d| (d.x, d.radius))) * 1e3,
+            depth_mm: width(disks.iter().map(|d| (d.y, d.radius))) * 1e3,
+            chains: disks.len(),
+        }
+    }
+}
+
 /// One chain where it crosses a plane z = const: a disk of the 2D model.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SectionDisk {
@@ -93,13 +105,7 @@ impl ChainTow {
 
     /// The tow in the plane z = `z` (m).
     pub fn spread_point(&self, z: Real) -> SpreadPoint {
-        let disks = self.section(z);
-        SpreadPoint {
-            z_mm: z * 1e3,
-            spread_mm: width(disks.iter().map(|d| (d.x, d.radius))) * 1e3,
-            depth_mm: width(disks.iter().map(|d| (d.y, d.radius))) * 1e3,
-            chains: disks.len(),
-        }
+        SpreadPoint::of(z, &self.section(z))
     }
 
     /// The spread along the tow, at [`ChainTow::profile_planes`].
@@ -151,7 +157,7 @@ impl ChainTow {
     /// leaves the bar.
     pub fn summary(&self, start: &str, tangent_z: Real) -> ChainSummary {
         let top = self.section(0.0);
-        let point = self.spread_point(0.0);
+        let point = SpreadPoint::of(0.0, &top);
         let tensions: Vec<Real> = top.iter().map(|d| d.tension).collect();
         let n = tensions.len().max(1) as Real;
         let bar_force: Real = self.bar_force.iter().map(|f| f[1]).sum();
