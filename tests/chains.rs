@@ -61,6 +61,7 @@ fn law(axial: Axial, bending: Real, chains: usize, nodes: usize) -> ChainLaw {
         virtual_damping: vec![0.0; chains * nodes],
         quadrature: 2,
         contact_zone: None,
+        spacing: 0.0,
     }
 }
 
@@ -228,6 +229,35 @@ fn a_chain_over_a_frictionless_bar_has_one_tension_and_pushes_t_over_r() {
 }
 
 #[test]
+fn the_node_spacing_keeps_a_uniformly_pulled_chain_evenly_divided() {
+    // The strain law pulls with one tension along the chain, so nothing
+    // but the node spacing holds a node at its place along it, while the
+    // bar's quadrature points push it along where a segment meets the
+    // wrap at an angle. With κ = T/L_0 the chain relaxes to the residual
+    // 10⁻³ with every segment within 10⁻³ of its rest length, and its
+    // tension within 10⁻³ of the dead weight's everywhere.
+    let t = 3.924e-3;
+    let axial = Axial::Strain {
+        stiffness: vec![53.0 / 0.2],
+        load: t,
+    };
+    let (mut tow, _) = over_bar(axial, 0.0);
+    let l0: Real = tow.rest_length.iter().sum();
+    tow.law.spacing = t / l0;
+    let reference = t * 0.05e-3 / 3e-3;
+    relax(&mut tow, reference, 1e-3, 200_000);
+    for k in 0..tow.segments() {
+        let ratio = tow.segment_length(0, k) / tow.rest_length[k];
+        assert!((ratio - 1.0).abs() < 1e-3, "segment {k}: l/l0 = {ratio}");
+        assert!(
+            (tow.tension[k] / t - 1.0).abs() < 1e-3,
+            "segment {k}: {}",
+            tow.tension[k]
+        );
+    }
+}
+
+#[test]
 fn two_side_by_side_chains_push_with_the_contact_stiffness_per_unit_length() {
     // Two straight parallel chains 2a − δ apart, their nodes staggered by
     // a third of a segment or two: the contact force per unit length is
@@ -291,17 +321,28 @@ fn two_side_by_side_chains_push_with_the_contact_stiffness_per_unit_length() {
 
 #[test]
 fn every_force_is_minus_the_gradient_of_the_energy() {
-    gradient_check(Axial::Strain {
+    let strain = Axial::Strain {
         stiffness: vec![53.0 / 0.2; 2],
         load: 2.0 * 3.924e-3,
-    });
-    gradient_check(Axial::Elastic {
-        stiffness: vec![53.0 / 0.2; 2],
-        load: Some(2.0 * 3.924e-3),
-    });
+    };
+    gradient_check(strain.clone(), 0.0);
+    // The node spacing, as stiff as the chain itself so that its share
+    // of every force is large.
+    gradient_check(strain, 53.0 / 0.2);
+    let constant = Axial::Constant {
+        tension: vec![3.924e-3; 2],
+    };
+    gradient_check(constant, 53.0 / 0.2);
+    gradient_check(
+        Axial::Elastic {
+            stiffness: vec![53.0 / 0.2; 2],
+            load: Some(2.0 * 3.924e-3),
+        },
+        0.0,
+    );
 }
 
-fn gradient_check(axial: Axial) {
+fn gradient_check(axial: Axial, spacing: Real) {
     // A bent, strained chain over the bar beside a second one, touching
     // it: axial strain with the dead weight's ℓ, bending, line contacts
     // and the bar, against central differences of the energy.
@@ -327,6 +368,7 @@ fn gradient_check(axial: Axial) {
     law.contact_stiffness = 4e8;
     law.virtual_damping = vec![0.0; 2 * n];
     law.axial = axial;
+    law.spacing = spacing;
     let rest = tow.rest_length.clone();
     let mut two = ChainTow::new(2, n, x, vec![1.0; 2 * n], vec![8.56e-6; 2], rest, law, 4e-6);
     assert!(!two.list.pairs.is_empty());

@@ -47,9 +47,11 @@ fn a_chain_case_writes_its_files_and_ties_to_the_2d_model_and_the_load() {
         assert_eq!((c.chains, c.start.as_str()), (20, "tow2d"));
         // The 2D measures are those of the chains' cross-section at the top.
         assert!((r.spread_mm - c.top_spread_mm).abs() < 1e-12, "{r:?}");
-        // The strain law's tensions add up to the dead weight.
+        // The strain law's tensions add up to the dead weight (the node
+        // spacing carries the discrete bar's push along a chain: 3·10⁻⁴
+        // of the tension measured, docs/chains.md §2.1).
         assert!(
-            (c.tension_mean_n * 20.0 / total_tension - 1.0).abs() < 1e-6,
+            (c.tension_mean_n * 20.0 / total_tension - 1.0).abs() < 1e-3,
             "{c:?}"
         );
         // The bar carries the spans' pull, 2 T sin β, within the spread of
@@ -162,5 +164,31 @@ fn chains_from_the_bundle_run_without_the_2d_relaxation() {
         (1.2..1.34).contains(&results[0].spread_mm),
         "{}",
         results[0].spread_mm
+    );
+}
+
+#[test]
+fn a_strain_tension_tow_converges_at_twenty_millimetres() {
+    // Without the node spacing the uniform tension's nodes drift along
+    // their chains and bunch at the tangent points: FIRE restarted every
+    // ~20 iterations and the residual stalled at 10⁻² (40 000 iterations
+    // at 50 µm). With it: converged within 30 000 (9 650 measured).
+    let tmp = tempfile::tempdir().unwrap();
+    let results = Runner::new(
+        case(&["setup.heights_mm=[20]", "solver.max_steps=30000"]),
+        tmp.path(),
+        None,
+    )
+    .unwrap()
+    .run()
+    .unwrap();
+    let r = &results[0];
+    assert!(r.converged, "{r:?}");
+    let c = r.chains.as_ref().unwrap();
+    let tow2d = c.tow2d_spread_mm.unwrap();
+    assert!(
+        (r.spread_mm / tow2d - 1.0).abs() < 0.12,
+        "{} vs {tow2d}",
+        r.spread_mm
     );
 }

@@ -101,6 +101,11 @@ pub struct ChainLaw {
     pub virtual_damping: Vec<Real>,
     /// Quadrature points per segment of the line contacts.
     pub quadrature: usize,
+    /// The node spacing's stiffness κ, N/m (docs/chains.md §2.1): every
+    /// segment pulls with κ (l_s / w_s − L_c) more, which holds each
+    /// node at its share w_s of its chain's length L_c. The uniform laws
+    /// (constant, strain) have no other stiffness along a chain; 0: none.
+    pub spacing: Real,
     /// Capsules touch only within this distance along z of the bar's top,
     /// m (None: everywhere, the physical choice; a window leaves out the
     /// free spans' contacts, as the 2D model does).
@@ -320,6 +325,7 @@ impl ChainTow {
                         Axial::Strain { load, .. } => load / self.chains as Real / l,
                         Axial::Elastic { stiffness, .. } => stiffness[c] / self.rest_fraction[s],
                     };
+                    stiffness += self.law.spacing / self.rest_fraction[s];
                     stiffness += 16.0 * self.law.bending[c] / l.powi(3);
                     // A segment pairs with up to three of a neighbour
                     // chain's; about one of them faces each point.
@@ -520,13 +526,24 @@ impl ChainTow {
         e
     }
 
-    /// Tension along every segment.
+    /// Tension along every segment: the law's, plus the node spacing's
+    /// κ (l_s / w_s − L_c) (docs/chains.md §2.1).
     fn axial(&self, out: &mut Evaluation, energy: bool, e: &mut Energy, chains: Range<usize>) {
         let segments = self.segments();
+        let kappa = self.law.spacing;
+        // Each segment's axis and length, measured once per chain.
+        let mut axes: Vec<(V3, Real)> = Vec::with_capacity(segments);
         for c in chains {
+            axes.clear();
+            axes.extend((0..segments).map(|k| {
+                let i = self.node(c, k);
+                let d = sub(self.position(i + 1), self.position(i));
+                (d, dot(d, d).sqrt())
+            }));
+            let length: Real = axes.iter().map(|a| a.1).sum();
             let chain_tension = match &self.law.axial {
                 Axial::Strain { stiffness, .. } => {
-                    let stretch = (self.chain_length(c) - self.natural_length).max(0.0);
+                    let stretch = (length - self.natural_length).max(0.0);
                     if energy {
                         e.springs += 0.5 * stiffness[c] * stretch * stretch;
                     }
@@ -534,11 +551,10 @@ impl ChainTow {
                 }
                 _ => 0.0,
             };
-            for k in 0..segments {
+            for (k, &(d, l)) in axes.iter().enumerate() {
                 let i = self.node(c, k);
-                let d = sub(self.position(i + 1), self.position(i));
-                let l = dot(d, d).sqrt();
-                let t = match &self.law.axial {
+                let w = self.rest_fraction[k];
+                let mut t = match &self.law.axial {
                     Axial::Constant { tension } => {
                         if energy {
                             e.tension += tension[c] * l;
@@ -547,7 +563,6 @@ impl ChainTow {
                     }
                     Axial::Strain { .. } => chain_tension,
                     Axial::Elastic { stiffness, .. } => {
-                        let w = self.rest_fraction[k];
                         let stretch = (l - w * self.natural_length).max(0.0);
                         if energy {
                             e.springs += 0.5 * stiffness[c] / w * stretch * stretch;
@@ -555,6 +570,13 @@ impl ChainTow {
                         stiffness[c] / w * stretch
                     }
                 };
+                if kappa != 0.0 {
+                    let uneven = l / w - length;
+                    if energy {
+                        e.springs += 0.5 * kappa * w * uneven * uneven;
+                    }
+                    t += kappa * uneven;
+                }
                 out.tension[c * segments + k - out.first_segment] = t;
                 let u = d.map(|x| x / l);
                 out.add(i, t, u);
