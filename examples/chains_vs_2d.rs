@@ -65,13 +65,7 @@ fn main() {
     );
     let ctx = RelaxContext {
         reference_load: spec.reference_load(),
-        guard: Guard {
-            domain: 1.0,
-            overlap_limit: 0.5,
-            every: 1000,
-            energy_limit: 0.5,
-            energy_checks: 3,
-        },
+        guard: Guard::standard(1.0, 1000),
         history_every: 0,
         progress: None,
         stop: None,

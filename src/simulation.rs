@@ -23,12 +23,7 @@ use crate::solver::{DampedDynamics, Divergence, Fire, Guard, HistoryPoint, Relax
 use crate::tow::{RadiusMoments, SizeDistribution, TowMaterial, hex_bundle};
 use crate::wilson;
 
-/// Energy created beyond this share of the vibrational energy at
-/// [`ENERGY_CHECKS`] divergence checks in a row stops a run as diverged
-/// (see [`crate::solver::EnergyWatch`]).
-pub const ENERGY_LIMIT: Real = 0.5;
-/// Consecutive divergence checks over [`ENERGY_LIMIT`] that stop a run as diverged.
-pub const ENERGY_CHECKS: u32 = 3;
+pub use crate::solver::{ENERGY_CHECKS, ENERGY_LIMIT};
 
 /// Positions and radii `(x, y, radius)` of a given configuration, m.
 pub type InitialState = (Vec<Real>, Vec<Real>, Vec<Real>);
@@ -799,13 +794,10 @@ impl Simulation {
     pub(crate) fn relax_context(&self, reference_load: Real) -> RelaxContext {
         RelaxContext {
             reference_load,
-            guard: Guard {
-                domain: self.spec.clamp_distance,
-                overlap_limit: 0.5,
-                every: self.spec.solver.guard_every.max(1),
-                energy_limit: ENERGY_LIMIT,
-                energy_checks: ENERGY_CHECKS,
-            },
+            guard: Guard::standard(
+                self.spec.clamp_distance,
+                self.spec.solver.guard_every.max(1),
+            ),
             history_every: self.spec.solver.history_every,
             progress: self.progress.clone(),
             stop: self.stop.clone(),

@@ -310,7 +310,27 @@ pub struct Divergence {
 /// The hint of a divergence that a too large time step explains.
 pub const HINT_TIME_STEP: &str = "the time step is probably too large for the stiffness: lower solver.time_step_fraction (or raise solver.max_overlap); if solver.stiffness_n_per_m is set, it may be too soft for the load";
 
+/// Energy created beyond this share of the vibrational energy at
+/// [`ENERGY_CHECKS`] divergence checks in a row stops a run as diverged
+/// (see [`EnergyWatch`]).
+pub const ENERGY_LIMIT: Real = 0.5;
+/// Consecutive divergence checks over [`ENERGY_LIMIT`] that stop a run as diverged.
+pub const ENERGY_CHECKS: u32 = 3;
+
 impl Guard {
+    /// The guard every run uses: bodies within ±`domain` m, overlaps
+    /// below half a radius, the energy watch's [`ENERGY_LIMIT`] and
+    /// [`ENERGY_CHECKS`], checked every `every` iterations.
+    pub fn standard(domain: Real, every: u64) -> Self {
+        Self {
+            domain,
+            overlap_limit: 0.5,
+            every,
+            energy_limit: ENERGY_LIMIT,
+            energy_checks: ENERGY_CHECKS,
+        }
+    }
+
     /// Ok, or the first sign of divergence found in `model`: a non-finite
     /// number, energy created for several checks in a row ([`EnergyWatch`]),
     /// then the model's own signs ([`Model::check`]: a body out of the

@@ -35,13 +35,7 @@ pub fn on_threads<R: Send>(threads: usize, f: impl FnOnce() -> R + Send) -> R {
 pub fn relax_context(reference_load: f64, domain: f64) -> towspread::solver::RelaxContext {
     towspread::solver::RelaxContext {
         reference_load,
-        guard: towspread::solver::Guard {
-            domain,
-            overlap_limit: 0.5,
-            every: 1000,
-            energy_limit: 0.5,
-            energy_checks: 3,
-        },
+        guard: towspread::solver::Guard::standard(domain, 1000),
         history_every: 0,
         progress: None,
         stop: None,
