@@ -63,13 +63,7 @@ fn main() {
         tow.list.pairs.len(),
         tow.law.contact_stiffness
     );
-    let ctx = RelaxContext {
-        reference_load: spec.reference_load(),
-        guard: Guard::standard(1.0, 1000),
-        history_every: 0,
-        progress: None,
-        stop: None,
-    };
+    let ctx = RelaxContext::quiet(spec.reference_load(), Guard::standard(1.0, 1000));
     let t = Instant::now();
     let mut total = 0;
     for round in 0..15 {

@@ -133,6 +133,18 @@ pub struct RelaxContext {
 }
 
 impl RelaxContext {
+    /// A context that records no history, shows no progress and cannot
+    /// be stopped: the tests' and the examples'.
+    pub fn quiet(reference_load: Real, guard: Guard) -> Self {
+        Self {
+            reference_load,
+            guard,
+            history_every: 0,
+            progress: None,
+            stop: None,
+        }
+    }
+
     /// True once a stop was asked for.
     #[inline]
     pub fn stop_requested(&self) -> bool {

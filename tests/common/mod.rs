@@ -33,13 +33,10 @@ pub fn on_threads<R: Send>(threads: usize, f: impl FnOnce() -> R + Send) -> R {
 /// no history, progress or stop flag.
 #[allow(dead_code)]
 pub fn relax_context(reference_load: f64, domain: f64) -> towspread::solver::RelaxContext {
-    towspread::solver::RelaxContext {
+    towspread::solver::RelaxContext::quiet(
         reference_load,
-        guard: towspread::solver::Guard::standard(domain, 1000),
-        history_every: 0,
-        progress: None,
-        stop: None,
-    }
+        towspread::solver::Guard::standard(domain, 1000),
+    )
 }
 
 /// The results with their wall times removed (all else must match exactly).
