@@ -204,6 +204,18 @@ pub enum ChainContacts {
     Everywhere,
 }
 
+/// `chains.fire_mixing`: how FIRE mixes the chains' velocities with their
+/// forces (docs/chains.md §2.3).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ChainMixing {
+    /// In the mass metric: FIRE in the coordinates √m x.
+    #[default]
+    Mass,
+    /// With the plain norms |v| and |F|, as for the 2D tow.
+    Plain,
+}
+
 /// `[chains]`: the 3D chain model's keys (docs/chains.md §8).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -226,6 +238,8 @@ pub struct ChainKeys {
     pub contacts: ChainContacts,
     /// With `contacts = "wrap"`: how far beyond the wrap, mm.
     pub contact_margin_mm: Real,
+    /// How FIRE mixes velocities with forces.
+    pub fire_mixing: ChainMixing,
     /// Planes z (mm, 0 at the top of the bar) whose cross-sections are
     /// written as particle files besides z = 0.
     pub sections_mm: Vec<Real>,
@@ -243,6 +257,7 @@ impl Default for ChainKeys {
             bending: ChainBending::None,
             contacts: ChainContacts::Wrap,
             contact_margin_mm: 2.0,
+            fire_mixing: ChainMixing::Mass,
             sections_mm: Vec::new(),
         }
     }
@@ -2247,6 +2262,7 @@ mod tests {
         for bad in [
             "chains.start=middle",
             "chains.bending=rod",
+            "chains.fire_mixing=fast",
             "chains.segments=5",
         ] {
             let sets = vec!["model.kind=chains".to_string(), bad.to_string()];

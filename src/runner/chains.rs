@@ -7,7 +7,7 @@
 
 use std::time::Instant;
 
-use crate::case::{Case, ChainBending, ChainContacts, ChainStart};
+use crate::case::{Case, ChainBending, ChainContacts, ChainMixing, ChainStart};
 use crate::force::tangential::CundallStrack;
 use crate::geometry::BarGeometry;
 use crate::math::{MM, Real};
@@ -125,6 +125,7 @@ pub fn run_height(
         });
     }
     tow.scale_masses(MASS_TIME);
+    tow.mass_metric_mixing = case.chains.fire_mixing == ChainMixing::Mass;
     let s = &sim.spec.solver;
     let fire = Fire::with_defaults(0.5 * MASS_TIME, 1.0, s.force_tolerance, s.max_steps, 1.0);
     let ctx = sim.relax_context(spec.reference_load());

@@ -268,6 +268,7 @@ impl Fire {
     ) -> Result<(), Divergence> {
         let mut dt = self.time_step;
         let mut alpha = self.alpha_start;
+        let in_mass_metric = !preconditioned && model.mixes_in_mass_metric();
         let (mut downhill, mut uphill) = (0u64, 0u64);
         let tol2 = (self.force_tolerance * ctx.reference_load).powi(2);
         let mut settled_reference = false;
@@ -315,6 +316,8 @@ impl Fire {
             // The norms are those of the metric: |v|²_M and |M⁻¹F|²_M.
             let (v2, f2) = if preconditioned {
                 model.preconditioned_kick(dt, it)
+            } else if in_mass_metric {
+                mass_metric_kick(model, dt)
             } else {
                 (plain_kick(model, dt), acc[1])
             };
@@ -326,7 +329,7 @@ impl Fire {
             let keep = 1.0 - alpha;
             // Mix and drift in one pass (the same operations as two). The
             // preconditioned kick left m M⁻¹F in the forces.
-            if preconditioned {
+            if preconditioned || in_mass_metric {
                 update_drift(model, dt, |v, f, inv_m| keep * v + mix * f * inv_m);
             } else {
                 update_drift(model, dt, |v, f, _| keep * v + mix * f);
@@ -413,9 +416,182 @@ fn plain_kick<M: Model<D>, const D: usize>(model: &mut M, dt: Real) -> Real {
     crate::parallel::combine_all(&norms)[0]
 }
 
+/// FIRE's kick `v += Δt F/m`; returns `(Σ m |v|², Σ |F|²/m)` after it,
+/// the norms of [`Model::mixes_in_mass_metric`].
+fn mass_metric_kick<M: Model<D>, const D: usize>(model: &mut M, dt: Real) -> (Real, Real) {
+    let Dofs {
+        v,
+        f,
+        mass,
+        inv_mass,
+        chunks,
+        ..
+    } = model.dofs();
+    let f: [&[Real]; D] = f.map(|f| &*f);
+    let norms = crate::parallel::for_chunks(chunks, v, |c, v| {
+        let (mut v2, mut f2) = (0.0, 0.0);
+        let r = c.start..c.end;
+        let (m, inv_m) = (&mass[r.clone()], &inv_mass[r.clone()]);
+        let f: [&[Real]; D] = std::array::from_fn(|k| &f[k][r.clone()]);
+        let v = v.map(|v| &mut v[..c.len()]);
+        for l in 0..c.len() {
+            let (mut sv, mut sf) = (0.0, 0.0);
+            for k in 0..D {
+                v[k][l] += dt * f[k][l] * inv_m[l];
+                sv += v[k][l] * v[k][l];
+                sf += f[k][l] * f[k][l];
+            }
+            v2 += m[l] * sv;
+            f2 += inv_m[l] * sf;
+        }
+        [v2, f2, 0.0, 0.0]
+    });
+    let total = crate::parallel::combine_all(&norms);
+    (total[0], total[1])
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::parallel::{Acc, Chunk, combine};
+    use crate::solver::{Guard, MechanicalEnergy, model::Finish};
+
+    /// Independent springs at rest at 0: body i of stiffness k_i with the
+    /// scaled mass k_i τ², as the chains' mass scaling gives its nodes.
+    struct Springs {
+        x: Vec<Real>,
+        v: Vec<Real>,
+        f: Vec<Real>,
+        k: Vec<Real>,
+        m: Vec<Real>,
+        inv_m: Vec<Real>,
+        chunks: Vec<Chunk>,
+        reference: Vec<Real>,
+        in_mass_metric: bool,
+    }
+
+    impl Springs {
+        fn new(k: Vec<Real>, tau: Real, in_mass_metric: bool) -> Self {
+            let n = k.len();
+            let m: Vec<Real> = k.iter().map(|k| k * tau * tau).collect();
+            Self {
+                x: vec![1e-3; n],
+                v: vec![0.0; n],
+                f: vec![0.0; n],
+                inv_m: m.iter().map(|m| 1.0 / m).collect(),
+                m,
+                k,
+                chunks: crate::parallel::chunks_for(n),
+                reference: vec![0.0; n],
+                in_mass_metric,
+            }
+        }
+    }
+
+    impl Model<1> for Springs {
+        type WatchMemory = ();
+        fn len(&self) -> usize {
+            self.x.len()
+        }
+        fn id(&self, i: usize) -> u32 {
+            i as u32
+        }
+        fn dofs(&mut self) -> Dofs<'_, 1> {
+            Dofs {
+                x: [&mut self.x],
+                v: [&mut self.v],
+                f: [&mut self.f],
+                mass: &self.m,
+                inv_mass: &self.inv_m,
+                chunks: &self.chunks,
+                reference: [&self.reference],
+                spatial: 1,
+                rebuild_limit2: Real::INFINITY,
+            }
+        }
+        fn rebuild_neighbours(&mut self) {}
+        fn update_neighbours(&mut self) {}
+        fn forces_then<F: Finish<1>>(&mut self, _: bool, finish: F) -> (Real, Acc) {
+            let mut acc = [0.0; 4];
+            for i in 0..self.x.len() {
+                self.f[i] = -self.k[i] * self.x[i];
+                let mut v = [self.v[i]];
+                acc = combine(acc, finish(&[self.f[i]], &mut v, self.inv_m[i], self.m[i]));
+                self.v[i] = v[0];
+            }
+            (0.0, acc)
+        }
+        fn refresh(&mut self) -> Real {
+            0.0
+        }
+        fn set_time_step(&mut self, _: Real) {}
+        fn set_dissipation(&mut self, _: bool) {}
+        fn allows_soft_start(&self) -> bool {
+            false
+        }
+        fn soften(&mut self, _: Real) {}
+        fn match_soft_contacts(&mut self, _: Real) {}
+        fn harden(&mut self) {}
+        fn energy(&self, _: &mut ()) -> MechanicalEnergy {
+            let e: Real = (self.k.iter().zip(&self.x))
+                .map(|(k, x)| 0.5 * k * x * x)
+                .sum();
+            MechanicalEnergy {
+                potential: e,
+                elastic: e,
+                ..Default::default()
+            }
+        }
+        fn check(&self, _: u64, _: &Guard) -> Result<(), Divergence> {
+            Ok(())
+        }
+        fn observable(&self) -> Real {
+            0.0
+        }
+        fn mixes_in_mass_metric(&self) -> bool {
+            self.in_mass_metric
+        }
+    }
+
+    /// FIRE on `springs` at Δt = τ/2 to 10⁻⁶ of the softest spring's
+    /// first force: (converged, iterations).
+    fn relax_springs(springs: &mut Springs, tau: Real, budget: u64) -> (bool, u64) {
+        let fire = Fire::with_defaults(0.5 * tau, 1.0, 1e-6, budget, 1.0);
+        let reference = springs.k[0] * 1e-3;
+        let ctx = RelaxContext::quiet(reference, Guard::standard(1.0, 100));
+        let out = fire.relax::<_, 1>(springs, &ctx).unwrap();
+        (out.converged, out.iterations)
+    }
+
+    #[test]
+    fn mixing_in_the_mass_metric_relaxes_springs_whose_scaled_masses_span_four_decades() {
+        let tau = 1e-3;
+        let k: Vec<Real> = (0..5).map(|i| 10f64.powf(i as Real)).collect();
+        let mut metric = Springs::new(k.clone(), tau, true);
+        let (converged, iterations) = relax_springs(&mut metric, tau, 20_000);
+        assert!(converged && iterations < 200, "{iterations}");
+        // 60 iterations; plain mixing takes 3 877. It gives the stiff,
+        // heavy springs α |v|/|F| F_i, far beyond their own dynamics: they
+        // flip every step and FIRE restarts until its step has shrunk.
+        let mut plain = Springs::new(k, tau, false);
+        let (converged, iterations) = relax_springs(&mut plain, tau, 20_000);
+        assert!(!converged || iterations > 1000, "{iterations}");
+    }
+
+    #[test]
+    fn mixing_in_the_mass_metric_is_plain_mixing_for_equal_masses() {
+        let tau = 1e-3;
+        let mut metric = Springs::new(vec![2.0; 4], tau, true);
+        metric.x = vec![1e-3, -2e-3, 3e-3, 0.5e-3];
+        let mut plain = Springs::new(vec![2.0; 4], tau, false);
+        plain.x = metric.x.clone();
+        let a = relax_springs(&mut metric, tau, 50);
+        let b = relax_springs(&mut plain, tau, 50);
+        assert_eq!(a, b);
+        for (p, q) in metric.x.iter().zip(&plain.x) {
+            assert!((p - q).abs() <= 1e-12 * 3e-3, "{p} {q}");
+        }
+    }
 
     #[test]
     fn a_divergence_names_the_coarse_preconditioner_when_it_was_on() {

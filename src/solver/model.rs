@@ -145,6 +145,17 @@ pub trait Model<const D: usize> {
     /// The model's headline observable for the history (the tow's spread), m.
     fn observable(&self) -> Real;
 
+    /// Whether FIRE mixes its velocities in the mass metric,
+    /// `v ← (1 − α) v + α (|v|_M / |F|_M⁻¹) M⁻¹F`, FIRE in the coordinates
+    /// √m x, instead of `v ← (1 − α) v + α (|v| / |F|) F`
+    /// (docs/relaxers.md). The two agree for equal masses; a model whose
+    /// fictitious masses span orders of magnitude needs the first, since
+    /// the second gives a stiff, heavy body a velocity out of all proportion
+    /// to its own dynamics.
+    fn mixes_in_mass_metric(&self) -> bool {
+        false
+    }
+
     /// Start a preconditioner of gain `gain` for FIRE's next stage; false
     /// when the model has none (FIRE then kicks with the plain masses).
     fn start_preconditioner(&mut self, _gain: Real) -> bool {

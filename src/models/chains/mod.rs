@@ -166,6 +166,10 @@ pub struct ChainTow {
     pub time_step: Real,
     /// The segment pairs that may touch.
     pub list: SegmentList,
+    /// Whether FIRE mixes the velocities in the mass metric
+    /// ([`Model::mixes_in_mass_metric`]; docs/chains.md §2.3): true unless
+    /// set otherwise (`chains.fire_mixing = "plain"`).
+    pub mass_metric_mixing: bool,
     chunks: Vec<Chunk>,
     /// The chains of each chunk of the parallel force pass.
     chain_chunks: Vec<Range<usize>>,
@@ -245,6 +249,7 @@ impl ChainTow {
             list: SegmentList::new(skin),
             chunks: parallel::chunks_for(n),
             mass_scale: None,
+            mass_metric_mixing: true,
             chain_chunks: {
                 // Chunks of about 2500 nodes (fixed by the tow, not by the
                 // threads): a chunk's buffer spans its chains and the
@@ -972,6 +977,12 @@ impl Model<3> for ChainTow {
         false
     }
 
+    /// The scaled masses follow each node's stiffness (docs/chains.md
+    /// §2.3) and span four orders of magnitude.
+    fn mixes_in_mass_metric(&self) -> bool {
+        self.mass_metric_mixing
+    }
+
     fn soften(&mut self, factor: Real) {
         let law = &mut self.law;
         if self.saved_stiffness.is_none() {
@@ -1100,6 +1111,7 @@ impl Clone for ChainTow {
             chain_chunks: self.chain_chunks.clone(),
             scratch: Mutex::new(Vec::new()),
             mass_scale: self.mass_scale,
+            mass_metric_mixing: self.mass_metric_mixing,
             saved_dissipation: self.saved_dissipation.clone(),
             saved_stiffness: self.saved_stiffness,
         }
