@@ -317,9 +317,9 @@ impl Fire {
             let (v2, f2) = if preconditioned {
                 model.preconditioned_kick(dt, it)
             } else if in_mass_metric {
-                mass_metric_kick(model, dt)
+                kick(model, dt, true)
             } else {
-                (plain_kick(model, dt), acc[1])
+                (kick(model, dt, false).0, acc[1])
             };
             let mix = if f2 > 0.0 {
                 alpha * (v2 / f2).sqrt()
@@ -387,38 +387,14 @@ fn step_back<M: Model<D>, const D: usize>(model: &mut M, back: Real) {
     }
 }
 
-/// FIRE's kick `v += Δt F/m`; returns `Σ |v|²` after it.
-fn plain_kick<M: Model<D>, const D: usize>(model: &mut M, dt: Real) -> Real {
-    let Dofs {
-        v,
-        f,
-        inv_mass,
-        chunks,
-        ..
-    } = model.dofs();
-    let f: [&[Real]; D] = f.map(|f| &*f);
-    let norms = crate::parallel::for_chunks(chunks, v, |c, v| {
-        let mut v2 = 0.0;
-        let r = c.start..c.end;
-        let inv_m = &inv_mass[r.clone()];
-        let f: [&[Real]; D] = std::array::from_fn(|k| &f[k][r.clone()]);
-        let v = v.map(|v| &mut v[..c.len()]);
-        for l in 0..c.len() {
-            let mut s = 0.0;
-            for k in 0..D {
-                v[k][l] += dt * f[k][l] * inv_m[l];
-                s += v[k][l] * v[k][l];
-            }
-            v2 += s;
-        }
-        [v2, 0.0, 0.0, 0.0]
-    });
-    crate::parallel::combine_all(&norms)[0]
-}
-
-/// FIRE's kick `v += Δt F/m`; returns `(Σ m |v|², Σ |F|²/m)` after it,
-/// the norms of [`Model::mixes_in_mass_metric`].
-fn mass_metric_kick<M: Model<D>, const D: usize>(model: &mut M, dt: Real) -> (Real, Real) {
+/// FIRE's kick `v += Δt F/m`; returns the norms after it: `(Σ |v|², 0)`,
+/// or in the mass metric ([`Model::mixes_in_mass_metric`])
+/// `(Σ m |v|², Σ |F|²/m)`.
+fn kick<M: Model<D>, const D: usize>(
+    model: &mut M,
+    dt: Real,
+    in_mass_metric: bool,
+) -> (Real, Real) {
     let Dofs {
         v,
         f,
@@ -441,8 +417,12 @@ fn mass_metric_kick<M: Model<D>, const D: usize>(model: &mut M, dt: Real) -> (Re
                 sv += v[k][l] * v[k][l];
                 sf += f[k][l] * f[k][l];
             }
-            v2 += m[l] * sv;
-            f2 += inv_m[l] * sf;
+            if in_mass_metric {
+                v2 += m[l] * sv;
+                f2 += inv_m[l] * sf;
+            } else {
+                v2 += sv;
+            }
         }
         [v2, f2, 0.0, 0.0]
     });

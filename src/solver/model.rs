@@ -148,7 +148,7 @@ pub trait Model<const D: usize> {
     /// Whether FIRE mixes its velocities in the mass metric,
     /// `v ← (1 − α) v + α (|v|_M / |F|_M⁻¹) M⁻¹F`, FIRE in the coordinates
     /// √m x, instead of `v ← (1 − α) v + α (|v| / |F|) F`
-    /// (docs/relaxers.md). The two agree for equal masses; a model whose
+    /// (docs/chains.md §2.3). The two agree for equal masses; a model whose
     /// fictitious masses span orders of magnitude needs the first, since
     /// the second gives a stiff, heavy body a velocity out of all proportion
     /// to its own dynamics.
