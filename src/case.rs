@@ -1364,7 +1364,6 @@ impl Case {
             return Ok(());
         }
         for (key, value) in [
-            ("model.friction", m.friction),
             ("model.rolling_friction", m.rolling_friction),
             ("model.wall_friction", m.wall_friction),
             ("model.cohesion", m.cohesion),
@@ -1373,7 +1372,7 @@ impl Case {
                 return Err(invalid(
                     key,
                     value,
-                    "0 with model.kind = \"chains\" (the chain model has no friction between capsules, no cohesion and no thesis wall friction; model.bar_friction is its friction on the bar)",
+                    "0 with model.kind = \"chains\" (the chain model's capsules do not turn, so they have no rolling resistance; it has no cohesion and no thesis wall friction: model.friction and model.bar_friction are its Cundall–Strack friction between capsules and on the bar)",
                 ));
             }
         }
@@ -2219,6 +2218,13 @@ mod tests {
         let c = Case::default_case(&["model.kind=chains".into()]).unwrap();
         assert_eq!(c.model.kind, ModelKind::Chains);
         assert_eq!(c.chains, ChainKeys::default());
+        // Friction between capsules and on the bar is theirs.
+        let sets = [
+            "model.kind=chains",
+            "model.friction=0.2",
+            "model.bar_friction=0.2",
+        ];
+        Case::default_case(&sets.map(String::from)).unwrap();
         // The copy of a plain case names neither.
         let plain = toml::to_string(&Case::default_case(&[]).unwrap()).unwrap();
         assert!(!plain.contains("kind") && !plain.contains("[chains]"));
@@ -2248,7 +2254,7 @@ mod tests {
                 "chains.sections_mm=[1, 100]",
                 "|z| < setup.clamp_distance_mm",
             ),
-            ("model.friction=0.2", "no friction between capsules"),
+            ("model.rolling_friction=0.1", "no rolling resistance"),
             ("model.cohesion=1", "no cohesion"),
             ("protocol.cycles=1", "one static relaxation"),
             ("solver.method=damped", "relax by FIRE"),

@@ -61,6 +61,7 @@ fn law(axial: Axial, bending: Real, chains: usize, nodes: usize) -> ChainLaw {
         virtual_damping: vec![0.0; chains * nodes],
         quadrature: 2,
         contact_zone: None,
+        contact_friction: None,
         spacing: 0.0,
     }
 }
@@ -405,13 +406,25 @@ fn gradient_check(axial: Axial, spacing: Real) {
 #[test]
 fn a_tow_of_chains_steps_to_the_same_bits_on_one_and_two_threads() {
     // 60 chains (two chunks of the parallel pass) over the bar, 300
-    // damped steps from the bundle, with its rebuilds.
+    // damped steps from the bundle, with its rebuilds; frictionless, and
+    // with friction between the capsules (whose stretches each chunk
+    // writes for the pairs it owns).
+    use towspread::force::tangential::CundallStrack;
     use towspread::solver::DampedDynamics;
     let g = BarGeometry::new(96.2 * MM, 3.0 * MM, 10.0 * MM).expect("geometry");
-    let trajectory = |threads: usize| {
+    let trajectory = |threads: usize, friction: bool| {
         common::on_threads(threads, || {
             let mut tow = TowSpec::t300(g, 60).build();
+            if friction {
+                let k = tow.law.contact_stiffness;
+                tow.law.contact_friction = Some(CundallStrack {
+                    stiffness: 2.0 / 7.0 * k,
+                    damping: 0.0,
+                    coefficient: 0.2,
+                });
+            }
             tow.scale_masses(1e-6);
+            towspread::solver::Model::<3>::set_time_step(&mut tow, 0.5e-6);
             let stepper = DampedDynamics {
                 time_step: 0.5e-6,
                 energy_tolerance: 0.0,
@@ -422,13 +435,21 @@ fn a_tow_of_chains_steps_to_the_same_bits_on_one_and_two_threads() {
                 stepper.step::<_, 3>(&mut tow);
             }
             assert!(tow.list.rebuilds > 1);
+            if friction {
+                assert!(tow.contact_history.stuck_points() > 1000);
+            }
             (tow.x.clone(), tow.v.clone())
         })
     };
-    let one = trajectory(1);
-    let two = trajectory(2);
-    assert!(one == two, "one and two threads differ");
-    assert!(one.0[0].iter().all(|x| x.is_finite()));
+    for friction in [false, true] {
+        let one = trajectory(1, friction);
+        let two = trajectory(2, friction);
+        assert!(
+            one == two,
+            "one and two threads differ (friction {friction})"
+        );
+        assert!(one.0[0].iter().all(|x| x.is_finite()));
+    }
 }
 
 /// A chain wrapped θ round a bar with friction μ, its two ends pulled
@@ -590,4 +611,174 @@ fn capsules_pressed_into_each_other_are_a_divergence_with_a_diagnosis() {
         .check(3, &context(1.0).guard)
         .expect_err("out of the domain");
     assert!(e.quantity.contains("left the domain"), "{}", e.quantity);
+}
+
+/// Chain A pressed onto chain B (held in place) with N over its length
+/// and pulled along its axis by `pull`: two straight chains of 20
+/// segments over 1 mm, capsule friction μ = 0.3, k_t = 2/7 k. Returns the
+/// tow and N.
+fn pressed_pair(pull_ratio: Real) -> (ChainTow, Real) {
+    use towspread::force::tangential::CundallStrack;
+    let (a, length, segments, normal) = (1e-5, 1e-3, 20, 1e-3);
+    let k = 1e8;
+    let nodes = segments + 1;
+    let delta = normal / (k * length);
+    let (mut x, rest) = straight(segments, length, 0.0);
+    let (mut top, _) = straight(segments, length, 0.0);
+    top[1].iter_mut().for_each(|y| *y = 2.0 * a - delta);
+    for c in 0..3 {
+        x[c].append(&mut top[c]);
+    }
+    let axial = Axial::Elastic {
+        stiffness: vec![2000.0 / length; 2],
+        load: None,
+    };
+    let mut law = law(axial, 0.0, 2, nodes);
+    law.contact_stiffness = k;
+    law.contact_friction = Some(CundallStrack {
+        stiffness: 2.0 / 7.0 * k,
+        damping: 0.0,
+        coefficient: 0.3,
+    });
+    let mut tow = ChainTow::new(
+        2,
+        nodes,
+        x,
+        vec![1.0; 2 * nodes],
+        vec![a; 2],
+        rest,
+        law,
+        1e-6,
+    );
+    let l = length / segments as Real;
+    for j in 0..nodes {
+        tow.set_fixed(j, true);
+        tow.set_fixed(nodes + j, false);
+        let share = if j == 0 || j == segments { 0.5 } else { 1.0 };
+        tow.loads
+            .push((nodes + j, [0.0, -normal / length * l * share, 0.0]));
+    }
+    tow.loads
+        .push((2 * nodes - 1, [0.0, 0.0, pull_ratio * 0.3 * normal]));
+    (tow, normal)
+}
+
+/// Damped steps of [`pressed_pair`] at 0.3 τ with light virtual damping:
+/// A's mean z displacement at the end and its mean speed over the second
+/// half, and the summed virtual damping of A's nodes.
+fn pull_pressed_pair(tow: &mut ChainTow, steps: usize) -> (Real, Real, Real) {
+    use towspread::solver::DampedDynamics;
+    let nodes = tow.stations;
+    let tau = 1e-3;
+    tow.scale_masses(tau);
+    tow.law.virtual_damping = tow.mass.iter().map(|m| 0.005 * m / tau).collect();
+    let dt = 0.3 * tau;
+    towspread::solver::Model::<3>::set_time_step(tow, dt);
+    let stepper = DampedDynamics {
+        time_step: dt,
+        energy_tolerance: 0.0,
+        window: 1,
+        max_steps: 1,
+    };
+    let mean_z = |tow: &ChainTow| {
+        (nodes..2 * nodes)
+            .map(|i| tow.x[2][i] - tow.x[2][i - nodes])
+            .sum::<Real>()
+            / nodes as Real
+    };
+    let mut half = 0.0;
+    for step in 0..steps {
+        stepper.step::<_, 3>(tow);
+        if step + 1 == steps / 2 {
+            half = mean_z(tow);
+        }
+    }
+    let z = mean_z(tow);
+    let speed = (z - half) / (dt * (steps - steps / 2) as Real);
+    let damping: Real = tow.law.virtual_damping[nodes..].iter().sum();
+    (z, speed, damping)
+}
+
+#[test]
+fn a_capsule_pulled_along_a_rough_neighbour_sticks_below_mu_n_and_slides_above() {
+    let steps = 20_000;
+    // Below the limit: it holds, stretched by P / (k_t L) (every point
+    // of A and of B carries half its length's spring).
+    let (mut tow, normal) = pressed_pair(0.9);
+    let (z, speed, _) = pull_pressed_pair(&mut tow, steps);
+    let expected = 0.9 * 0.3 * normal / (2.0 / 7.0 * 1e8 * 1e-3);
+    assert!(
+        (z / expected - 1.0).abs() < 0.005,
+        "stick: {z:.4e} m against P/(k_t L) = {expected:.4e} m"
+    );
+    let crept = speed * 0.3e-3 * (steps / 2) as Real;
+    eprintln!(
+        "stick {z:.4e} m (P/(k_t L) {expected:.4e}), crept {crept:.3e} m over the second half"
+    );
+    assert!(crept.abs() < 1e-2 * expected, "crept {crept:.3e} m");
+    assert!(tow.contact_history.stuck_points() > 0);
+    // Above it, A slides at the speed where the virtual damping takes
+    // what μN leaves of the pull: (P − μN) / Σ b.
+    let (mut tow, normal) = pressed_pair(1.5);
+    let (z, speed, damping) = pull_pressed_pair(&mut tow, steps);
+    let terminal = 0.5 * 0.3 * normal / damping;
+    eprintln!("slide {speed:.4e} m/s ((P − μN)/Σb {terminal:.4e}), moved {z:.3e} m");
+    assert!(
+        (speed / terminal - 1.0).abs() < 0.005,
+        "slide: {speed:.4e} m/s against (P − μN)/Σb = {terminal:.4e} m/s"
+    );
+    assert!(z > 10.0 * expected);
+}
+
+#[test]
+fn capsule_friction_keeps_newtons_third_law_and_its_stretch_through_a_rebuild() {
+    // A slides over B (both free, no loads, no virtual damping): every
+    // evaluation's forces add up to zero with the tangential springs
+    // stretched, and a rebuild of the list at the same state changes no
+    // force.
+    let (mut tow, _) = pressed_pair(0.0);
+    let nodes = tow.stations;
+    tow.loads.clear();
+    for i in 0..2 * nodes {
+        tow.set_fixed(i, false);
+        if i >= nodes {
+            tow.v[0][i] = 3e-3;
+            tow.v[2][i] = 1e-2;
+        }
+    }
+    towspread::solver::Model::<3>::set_time_step(&mut tow, 1e-7);
+    let mut largest: Real = 0.0;
+    for _ in 0..5 {
+        tow.forces_then(false, |_, _, _, _| [0.0; 4]);
+        for c in 0..3 {
+            let total: Real = tow.f[c].iter().sum();
+            largest = tow.f[c].iter().fold(largest, |m, f| m.max(f.abs()));
+            assert!(total.abs() < 1e-12 * largest, "component {c}: {total}");
+        }
+    }
+    assert!(
+        tow.f[2][..nodes].iter().sum::<Real>() > 0.0,
+        "B dragged along z"
+    );
+    assert_eq!(tow.contact_history.stuck_points(), 4 * 20);
+    // The same state after a rebuild: no slip (v = 0), the same forces.
+    for c in 0..3 {
+        tow.v[c].fill(0.0);
+    }
+    tow.forces_then(false, |_, _, _, _| [0.0; 4]);
+    let before = tow.f.clone();
+    let builds = tow.list.rebuilds;
+    tow.rebuild();
+    assert!(tow.list.rebuilds > builds);
+    tow.forces_then(false, |_, _, _, _| [0.0; 4]);
+    for c in 0..3 {
+        for i in 0..2 * nodes {
+            assert!(
+                (tow.f[c][i] - before[c][i]).abs() <= 1e-12 * largest,
+                "node {i}, component {c}: {} vs {}",
+                tow.f[c][i],
+                before[c][i]
+            );
+        }
+    }
 }

@@ -137,27 +137,27 @@ impl CundallStrack {
         }
     }
 
-    /// [`CundallStrack::force`] for a stretch of one or two components
-    /// (the bar's contact in the sliding protocol: along the bar's tangent
-    /// and along the tow's axis z); the Coulomb limit caps the force
-    /// vector's length. Returns the force's components (the first
-    /// `xi.len()` entries) and whether the contact slid.
+    /// [`CundallStrack::force`] for a stretch of several components (the
+    /// bar's contact in the sliding protocol: along the bar's tangent and
+    /// along the tow's axis z; a capsule contact's tangent plane in 3D);
+    /// the Coulomb limit caps the force vector's length. Returns the
+    /// force's components and whether the contact slid.
     #[inline(always)]
-    pub fn force_vec(
+    pub fn force_vec<const N: usize>(
         &self,
-        xi: &mut [Real],
-        slip: &[Real],
-        slip_speed: &[Real],
+        xi: &mut [Real; N],
+        slip: &[Real; N],
+        slip_speed: &[Real; N],
         normal: Real,
-    ) -> ([Real; 2], bool) {
+    ) -> ([Real; N], bool) {
         let limit = self.coefficient * normal.abs();
         if limit == 0.0 || self.stiffness == 0.0 {
-            xi.fill(0.0);
-            return ([0.0; 2], false);
+            *xi = [0.0; N];
+            return ([0.0; N], false);
         }
-        let mut trial = [0.0; 2];
+        let mut trial = [0.0; N];
         let mut size2 = 0.0;
-        for k in 0..xi.len() {
+        for k in 0..N {
             xi[k] += slip[k];
             trial[k] = -self.stiffness * xi[k] - self.damping * slip_speed[k];
             size2 += trial[k] * trial[k];
@@ -166,7 +166,7 @@ impl CundallStrack {
             (trial, false)
         } else {
             let scale = limit / size2.sqrt();
-            for k in 0..xi.len() {
+            for k in 0..N {
                 trial[k] *= scale;
                 xi[k] = -trial[k] / self.stiffness;
             }

@@ -124,6 +124,16 @@ pub fn run_height(
             coefficient: sim.spec.friction.bar,
         });
     }
+    if sim.spec.friction.filaments > 0.0 {
+        let law = &mut tow.law;
+        law.contact_friction = Some(CundallStrack::from_normal(
+            law.contact_stiffness,
+            law.contact_damping,
+            sim.spec.friction.stiffness_ratio,
+            sim.spec.friction.damping_ratio,
+            sim.spec.friction.filaments,
+        ));
+    }
     tow.scale_masses(MASS_TIME);
     tow.mass_metric_mixing = case.chains.fire_mixing == ChainMixing::Mass;
     let s = &sim.spec.solver;

@@ -411,6 +411,7 @@ impl TowSpec {
             virtual_damping: vec![0.0; nodes],
             quadrature: self.quadrature,
             contact_zone: self.contact_zone,
+            contact_friction: None,
             spacing: self.tension / n / reference_length,
         };
         let mut tow = super::ChainTow::new(

@@ -16,10 +16,12 @@
 
 pub mod build;
 pub mod capsule;
+pub mod friction;
 pub mod observe;
 pub mod search;
 
 use capsule::{ChainSegment, V3, bar_point, chain_point, dot, line_point, sub};
+use friction::ContactHistory;
 use search::SegmentList;
 
 use std::ops::Range;
@@ -78,9 +80,9 @@ pub struct Bar {
     pub stiffness: Real,
     /// Contact damping per unit length, N·s/m².
     pub damping: Real,
-    /// Cundall–Strack friction on the bar (docs/chains.md §3.1): its
-    /// stiffness and damping per unit length (N/m², N·s/m²) and μ; None:
-    /// frictionless.
+    /// Cundall–Strack friction on the bar (docs/friction.md, "Friction in
+    /// the chain model"): its stiffness and damping per unit length (N/m²,
+    /// N·s/m²) and μ; None: frictionless.
     pub friction: Option<CundallStrack>,
 }
 
@@ -95,6 +97,10 @@ pub struct ChainLaw {
     pub contact_stiffness: Real,
     /// Capsule–capsule damping per unit length, N·s/m².
     pub contact_damping: Real,
+    /// Cundall–Strack friction between capsules (docs/friction.md,
+    /// "Friction in the chain model"): its stiffness and damping per unit
+    /// length (N/m², N·s/m²) and μ; None: frictionless.
+    pub contact_friction: Option<CundallStrack>,
     /// The spreader bar (None: no bar, for the analytic tests).
     pub bar: Option<Bar>,
     /// Virtual damping b_j per node, kg/s.
@@ -112,9 +118,16 @@ pub struct ChainLaw {
     pub contact_zone: Option<Real>,
 }
 
-/// What [`Model::set_dissipation`] switches off and restores: the
-/// contacts' damping, the bar's damping and friction, the virtual damping.
-type SavedDissipation = (Real, Option<(Real, Option<CundallStrack>)>, Vec<Real>);
+/// What [`Model::set_dissipation`] switches off and restores.
+#[derive(Clone, Debug)]
+struct SavedDissipation {
+    /// The capsule contacts' damping, and their friction's.
+    contact: (Real, Option<CundallStrack>),
+    /// The bar's damping and friction.
+    bar: Option<(Real, Option<CundallStrack>)>,
+    /// The virtual damping per node.
+    virtual_damping: Vec<Real>,
+}
 
 /// The 3D tow: nodes (structure of arrays), chains, law and neighbour list.
 #[derive(Debug)]
@@ -159,6 +172,8 @@ pub struct ChainTow {
     /// The bar friction's stretch at every quadrature point (segment ·
     /// quadrature + j): along the bar's axis x and round the bar, m.
     pub bar_stretch: Vec<[Real; 2]>,
+    /// The capsule friction's stretches (empty without it).
+    pub contact_history: ContactHistory,
     /// The relaxer's time step (the slip of a step is its speed × Δt), s.
     /// FIRE sets it at every step through [`Model::set_time_step`],
     /// damped dynamics at the start of its relaxation (set it by hand
@@ -245,6 +260,7 @@ impl ChainTow {
             tension: vec![0.0; chains * (stations - 1)],
             bar_force: vec![[0.0; 3]; chains * (stations - 1)],
             bar_stretch: Vec::new(),
+            contact_history: ContactHistory::default(),
             time_step: 0.0,
             list: SegmentList::new(skin),
             chunks: parallel::chunks_for(n),
@@ -358,6 +374,26 @@ impl ChainTow {
         self.list
             .build(&self.x, self.chains, self.stations, &self.radius);
         self.rescale_masses();
+        self.follow_list_with_history();
+    }
+
+    /// With capsule friction, the stretches keyed for the current list
+    /// (carried over from the last keys); without, none.
+    fn follow_list_with_history(&mut self) {
+        if self.law.contact_friction.is_none() {
+            self.contact_history = ContactHistory::default();
+        } else if self.contact_history.built_for != self.list.rebuilds
+            || self.contact_history.pair_keys.len() != self.list.pairs.len()
+        {
+            self.contact_history = ContactHistory::build(
+                &self.list.pairs,
+                self.chains,
+                self.segments(),
+                self.law.quadrature,
+                &self.contact_history,
+                self.list.rebuilds,
+            );
+        }
     }
 
     /// The length of segment k of chain c, m.
@@ -455,21 +491,18 @@ impl ChainTow {
             let segments = owned(k);
             segments.start * points..segments.end * points
         };
+        let owned_slots = |k: usize| self.contact_history.slots(self.chain_chunks[k].clone());
         let energies = parallel::map_items(parts.iter_mut().enumerate(), |(k, part)| {
             let span = spans[k].clone();
             part.reset(span.start, span.len(), owned(k));
             part.start_stretch(&self.bar_stretch, owned_points(k));
+            part.start_contact_stretch(owned_slots(k));
             let chains = self.chain_chunks[k].clone();
             let mut e = Energy::default();
             self.axial(part, energy, &mut e, chains.clone());
             self.bending(part, energy, &mut e, chains.clone());
             self.bar(part, energy, &mut e, chains);
-            self.contacts(
-                part,
-                energy,
-                &mut e,
-                &self.list.pairs[starts[k]..starts[k + 1]],
-            );
+            self.contacts(part, energy, &mut e, starts[k]..starts[k + 1]);
             e
         });
         // Every segment and point is some chunk's own: the output's are
@@ -477,10 +510,14 @@ impl ChainTow {
         out.reset(0, n, 0..self.chains * segments);
         out.bar_stretch.clear();
         out.bar_stretch.resize(self.bar_stretch.len(), [0.0; 2]);
+        out.contact_stretch.clear();
+        out.contact_stretch
+            .resize(self.contact_history.stretch.len(), [0.0; 3]);
         for (k, part) in parts.iter().enumerate() {
             if !self.bar_stretch.is_empty() {
                 out.bar_stretch[owned_points(k)].copy_from_slice(&part.bar_stretch);
             }
+            out.contact_stretch[owned_slots(k)].copy_from_slice(&part.contact_stretch);
             let span = spans[k].clone();
             for c in 0..3 {
                 for (o, p) in out.f[c][span.clone()].iter_mut().zip(&part.f[c]) {
@@ -627,30 +664,37 @@ impl ChainTow {
         std::array::from_fn(|c| (1.0 - s) * self.v[c][i] + s * self.v[c][i + 1])
     }
 
-    /// The line contacts of every listed pair: each segment's quadrature
-    /// points against the other's axis, half the weight each way
-    /// (docs/chains.md §3).
-    fn contacts(&self, out: &mut Evaluation, energy: bool, e: &mut Energy, pairs: &[(u32, u32)]) {
+    /// The line contacts of the listed pairs `pairs` (indices into the
+    /// list): each segment's quadrature points against the other's axis,
+    /// half the weight each way (docs/chains.md §3), with their friction
+    /// (§3.2).
+    fn contacts(&self, out: &mut Evaluation, energy: bool, e: &mut Energy, pairs: Range<usize>) {
         let segments = self.segments();
         let m = self.law.quadrature;
         let (k, gamma) = (self.law.contact_stiffness, self.law.contact_damping);
+        let friction = self.law.contact_friction;
+        let history = &self.contact_history;
         // The stations whose segments take contacts: a segment's neighbour
         // outside them is no competitor for a point (`chain_point`).
         let window = self.list.window.clone().unwrap_or(0..segments);
         let window = window.start..window.end.min(segments);
         let prev = |i: usize, kq: usize| (kq > window.start).then(|| self.position(i - 1));
         let next = |i: usize, kq: usize| (kq + 1 < window.end).then(|| self.position(i + 2));
-        for &(sa, sb) in pairs {
+        for pair in pairs {
+            let (sa, sb) = self.list.pairs[pair];
             let (sa, sb) = (sa as usize, sb as usize);
             let (ca, ka, cb, kb) = (sa / segments, sa % segments, sb / segments, sb % segments);
             let (ia, ib) = (self.node(ca, ka), self.node(cb, kb));
             let reach = self.radius[ca] + self.radius[cb];
             let (a0, a1) = (self.position(ia), self.position(ia + 1));
             let (b0, b1) = (self.position(ib), self.position(ib + 1));
-            for (first, second, p, q, rest, kq) in [
+            for (d, (first, second, p, q, rest, kq)) in [
                 (ia, ib, (a0, a1), [b0, b1], self.rest_length[ka], kb),
                 (ib, ia, (b0, b1), [a0, a1], self.rest_length[kb], ka),
-            ] {
+            ]
+            .into_iter()
+            .enumerate()
+            {
                 let w = 0.5 * rest / m as Real;
                 let segment = ChainSegment::new(prev(second, kq), q[0], q[1], next(second, kq));
                 for j in 0..m {
@@ -658,22 +702,50 @@ impl ChainTow {
                     let Some(lp) = chain_point(p.0, p.1, s, &segment, reach) else {
                         continue;
                     };
+                    let dv = (gamma != 0.0 || friction.is_some())
+                        .then(|| sub(self.velocity_at(first, s), self.velocity_at(second, lp.t)));
                     // The dashpot only where there is one (a static
                     // relaxer switches it off).
-                    let approach = if gamma != 0.0 {
-                        let dv = sub(self.velocity_at(first, s), self.velocity_at(second, lp.t));
-                        -dot(dv, lp.n)
-                    } else {
-                        0.0
+                    let approach = match dv {
+                        Some(dv) if gamma != 0.0 => -dot(dv, lp.n),
+                        _ => 0.0,
                     };
                     let f = w * (k * lp.overlap + gamma * approach);
                     if energy {
                         e.springs += w * 0.5 * k * lp.overlap * lp.overlap;
                     }
-                    out.add(first, (1.0 - s) * f, lp.n);
-                    out.add(first + 1, s * f, lp.n);
-                    out.add(second, -(1.0 - lp.t) * f, lp.n);
-                    out.add(second + 1, -lp.t * f, lp.n);
+                    let (Some(law), Some(dv)) = (&friction, dv) else {
+                        out.add(first, (1.0 - s) * f, lp.n);
+                        out.add(first + 1, s * f, lp.n);
+                        out.add(second, -(1.0 - lp.t) * f, lp.n);
+                        out.add(second + 1, -lp.t * f, lp.n);
+                        continue;
+                    };
+                    {
+                        let slot = history.pair_keys[pair][d] as usize * m + j;
+                        let point = CundallStrack {
+                            stiffness: w * law.stiffness,
+                            damping: w * law.damping,
+                            coefficient: law.coefficient,
+                        };
+                        let (xi, ft) = friction::slide(
+                            &point,
+                            history.stretch[slot],
+                            lp.n,
+                            dv,
+                            self.time_step,
+                            f.max(0.0),
+                        );
+                        if energy {
+                            e.springs += 0.5 * point.stiffness * dot(xi, xi);
+                        }
+                        out.contact_stretch[slot - out.first_slot] = xi;
+                        let force: V3 = std::array::from_fn(|a| lp.n[a] * f + ft[a]);
+                        out.add(first, 1.0 - s, force);
+                        out.add(first + 1, s, force);
+                        out.add(second, -(1.0 - lp.t), force);
+                        out.add(second + 1, -lp.t, force);
+                    }
                 }
             }
         }
@@ -814,6 +886,11 @@ struct Evaluation {
     first_segment: usize,
     /// The first bar-friction point of `bar_stretch`.
     first_point: usize,
+    /// The capsule friction's stretches after this evaluation, of the
+    /// slots from `first_slot` on (zero where a point touches nothing).
+    contact_stretch: Vec<V3>,
+    /// The first slot of `contact_stretch`.
+    first_slot: usize,
 }
 
 impl Evaluation {
@@ -840,6 +917,14 @@ impl Evaluation {
             self.first_point = points.start;
             self.bar_stretch.extend_from_slice(&stretch[points]);
         }
+    }
+
+    /// Start the capsule friction's stretches of `slots` at zero: a point
+    /// that touches nothing in this evaluation keeps none.
+    fn start_contact_stretch(&mut self, slots: Range<usize>) {
+        self.first_slot = slots.start;
+        self.contact_stretch.clear();
+        self.contact_stretch.resize(slots.len(), [0.0; 3]);
     }
 
     /// Add `force` × `weight` to node `i`.
@@ -915,10 +1000,14 @@ impl Model<3> for ChainTow {
         {
             self.bar_stretch = vec![[0.0; 2]; self.chains * self.segments() * self.law.quadrature];
         }
+        self.follow_list_with_history();
         let e = self.evaluate(&mut out, with_energy);
         (self.f, self.tension, self.bar_force) = (out.f, out.tension, out.bar_force);
         if friction {
             self.bar_stretch = out.bar_stretch;
+        }
+        if self.law.contact_friction.is_some() {
+            self.contact_history.stretch = out.contact_stretch;
         }
         let mut acc = [0.0; 4];
         for chunk in &self.chunks {
@@ -948,27 +1037,35 @@ impl Model<3> for ChainTow {
     fn set_dissipation(&mut self, on: bool) {
         let law = &mut self.law;
         if on {
-            if let Some((contact, bar, virtual_damping)) = self.saved_dissipation.take() {
-                law.contact_damping = contact;
-                if let (Some(b), Some(d)) = (&mut law.bar, bar) {
+            if let Some(saved) = self.saved_dissipation.take() {
+                (law.contact_damping, law.contact_friction) = saved.contact;
+                if let (Some(b), Some(d)) = (&mut law.bar, saved.bar) {
                     (b.damping, b.friction) = d;
                 }
-                law.virtual_damping = virtual_damping;
+                law.virtual_damping = saved.virtual_damping;
             }
         } else if self.saved_dissipation.is_none() {
+            let undamped = |f: &mut Option<CundallStrack>| {
+                let saved = *f;
+                if let Some(f) = f {
+                    f.damping = 0.0;
+                }
+                saved
+            };
             let zeros = vec![0.0; law.virtual_damping.len()];
-            self.saved_dissipation = Some((
-                std::mem::replace(&mut law.contact_damping, 0.0),
-                law.bar.as_mut().map(|b| {
-                    let saved = (b.damping, b.friction);
-                    b.damping = 0.0;
-                    if let Some(f) = &mut b.friction {
-                        f.damping = 0.0;
-                    }
-                    saved
+            self.saved_dissipation = Some(SavedDissipation {
+                contact: (
+                    std::mem::replace(&mut law.contact_damping, 0.0),
+                    undamped(&mut law.contact_friction),
+                ),
+                bar: law.bar.as_mut().map(|b| {
+                    (
+                        std::mem::replace(&mut b.damping, 0.0),
+                        undamped(&mut b.friction),
+                    )
                 }),
-                std::mem::replace(&mut law.virtual_damping, zeros),
-            ));
+                virtual_damping: std::mem::replace(&mut law.virtual_damping, zeros),
+            });
         }
     }
 
@@ -1105,6 +1202,7 @@ impl Clone for ChainTow {
             tension: self.tension.clone(),
             bar_force: self.bar_force.clone(),
             bar_stretch: self.bar_stretch.clone(),
+            contact_history: self.contact_history.clone(),
             time_step: self.time_step,
             list: self.list.clone(),
             chunks: self.chunks.clone(),

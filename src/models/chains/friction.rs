@@ -1,0 +1,205 @@
+//! Friction between capsules (docs/friction.md, "Friction in the chain
+//! model"): every quadrature point of a line contact keeps a
+//! Cundall–Strack stretch ξ against the other chain it touches, in the
+//! lab frame, turned into the contact's current tangent plane with its
+//! length kept before each step's slip is added (what LAMMPS's granular
+//! pair styles do).
+//!
+//! A point's stretch belongs to the chain it touches, not to the segment
+//! of that chain: a point that slides from one segment of the neighbour
+//! to the next keeps its stretch. So the stretches are kept by key
+//! (point segment, other chain), one per listed pair direction, and are
+//! carried over by key when the neighbour list is rebuilt.
+//!
+//! Each key belongs to the lower of its two chains (the first chain of
+//! every pair that produces it), so the chunk of the parallel force pass
+//! that owns that chain is the only one to write it.
+
+use std::ops::Range;
+
+use super::capsule::{V3, dot, sub};
+use crate::force::tangential::CundallStrack;
+use crate::math::Real;
+
+/// One point's stretch against one chain: (owner chain, the point's
+/// segment, the other chain), sorted in that order.
+type Key = (u32, u32, u32);
+
+/// The stretches of every capsule contact the neighbour list may hold.
+#[derive(Clone, Debug, Default)]
+pub struct ContactHistory {
+    /// The keys, sorted (by owner chain first).
+    keys: Vec<Key>,
+    /// For every listed pair (sa, sb), its two keys: sa's points against
+    /// sb's chain, and sb's points against sa's chain.
+    pub pair_keys: Vec<[u32; 2]>,
+    /// ξ of every key's quadrature points (key · quadrature + j), m.
+    pub stretch: Vec<V3>,
+    /// The first key of each chain as owner (chains + 1 entries).
+    owner_start: Vec<u32>,
+    /// Quadrature points per segment.
+    quadrature: usize,
+    /// The neighbour list's build count these keys were made for.
+    pub built_for: u64,
+}
+
+impl ContactHistory {
+    /// The keys of `pairs` (of `chains` chains of `segments` segments, with
+    /// `quadrature` points per segment), their stretches carried over from
+    /// `old` where it has the same key, zero where it has not.
+    pub fn build(
+        pairs: &[(u32, u32)],
+        chains: usize,
+        segments: usize,
+        quadrature: usize,
+        old: &ContactHistory,
+        built_for: u64,
+    ) -> Self {
+        let chain = |s: u32| s / segments as u32;
+        let mut keys: Vec<Key> = pairs
+            .iter()
+            .flat_map(|&(sa, sb)| [(chain(sa), sa, chain(sb)), (chain(sa), sb, chain(sa))])
+            .collect();
+        keys.sort_unstable();
+        keys.dedup();
+        let index = |key: &Key| keys.binary_search(key).expect("a pair's key") as u32;
+        let pair_keys = pairs
+            .iter()
+            .map(|&(sa, sb)| {
+                [
+                    index(&(chain(sa), sa, chain(sb))),
+                    index(&(chain(sa), sb, chain(sa))),
+                ]
+            })
+            .collect();
+        let m = quadrature;
+        let mut stretch = vec![[0.0; 3]; keys.len() * m];
+        if old.quadrature == m {
+            for (k, key) in keys.iter().enumerate() {
+                if let Ok(o) = old.keys.binary_search(key) {
+                    stretch[k * m..(k + 1) * m].copy_from_slice(&old.stretch[o * m..(o + 1) * m]);
+                }
+            }
+        }
+        let owner_start = (0..=chains as u32)
+            .map(|c| keys.partition_point(|k| k.0 < c) as u32)
+            .collect();
+        Self {
+            keys,
+            pair_keys,
+            stretch,
+            owner_start,
+            quadrature,
+            built_for,
+        }
+    }
+
+    /// The stretch slots (key · quadrature + j) of the keys owned by
+    /// `chains`.
+    pub fn slots(&self, chains: Range<usize>) -> Range<usize> {
+        if self.owner_start.is_empty() {
+            return 0..0;
+        }
+        let m = self.quadrature;
+        self.owner_start[chains.start] as usize * m..self.owner_start[chains.end] as usize * m
+    }
+
+    /// Contact points that hold a stretch now.
+    pub fn stuck_points(&self) -> usize {
+        self.stretch.iter().filter(|x| dot(**x, **x) > 0.0).count()
+    }
+}
+
+/// One step of a capsule contact's friction: the point's stretch `xi`
+/// from the last step, turned into the tangent plane of the normal `n`
+/// (its length kept), plus the tangential slip of the relative velocity
+/// `dv` (first point's minus second's) over `dt`; the Cundall–Strack
+/// force on the first capsule for the normal force `normal` (the law's
+/// stiffness and damping already weighted by the point's length).
+/// Returns the new stretch and the force.
+#[inline(always)]
+pub fn slide(law: &CundallStrack, xi: V3, n: V3, dv: V3, dt: Real, normal: Real) -> (V3, V3) {
+    let size2 = dot(xi, xi);
+    let mut turned = sub(xi, n.map(|c| c * dot(xi, n)));
+    let in_plane2 = dot(turned, turned);
+    if in_plane2 > 0.0 {
+        let keep = (size2 / in_plane2).sqrt();
+        turned = turned.map(|c| c * keep);
+    }
+    let vn = dot(dv, n);
+    let vt: V3 = std::array::from_fn(|a| dv[a] - vn * n[a]);
+    let moved = vt.map(|u| u * dt);
+    let (force, _) = law.force_vec(&mut turned, &moved, &vt, normal);
+    (turned, force)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const LAW: CundallStrack = CundallStrack {
+        stiffness: 100.0,
+        damping: 0.0,
+        coefficient: 0.5,
+    };
+
+    #[test]
+    fn a_sticking_point_stretches_by_its_tangential_slip_only() {
+        // Normal along y; the slip has a normal part that must not count.
+        let n = [0.0, 1.0, 0.0];
+        let (xi, f) = slide(&LAW, [0.0; 3], n, [1.0, 5.0, -2.0], 1e-3, 1.0);
+        assert_eq!(xi, [1e-3, 0.0, -2e-3]);
+        assert!((f[0] + 0.1).abs() < 1e-15 && f[1] == 0.0 && (f[2] - 0.2).abs() < 1e-15);
+    }
+
+    #[test]
+    fn a_sliding_point_is_held_at_mu_n_and_its_stretch_rescaled() {
+        let n = [0.0, 0.0, 1.0];
+        let (xi, f) = slide(&LAW, [0.0; 3], n, [3.0, 4.0, 0.0], 1e-2, 0.2);
+        let size = dot(f, f).sqrt();
+        assert!((size - 0.1).abs() < 1e-15, "μN = 0.1, got {size}");
+        // Against the slip, and ξ = −F/k_t.
+        assert!((f[0] / f[1] - 0.75).abs() < 1e-12 && f[0] < 0.0);
+        for a in 0..3 {
+            assert!((xi[a] + f[a] / LAW.stiffness).abs() < 1e-16);
+        }
+    }
+
+    #[test]
+    fn a_stretch_turns_with_its_contact_and_keeps_its_length() {
+        // The normal turns by 30° about z: the old stretch along x loses
+        // its part along the new normal and is scaled back to its length.
+        let xi = [2e-4, 0.0, 0.0];
+        let (c, s) = (30f64.to_radians().cos(), 30f64.to_radians().sin());
+        let n = [s, c, 0.0];
+        let (turned, f) = slide(&LAW, xi, n, [0.0; 3], 1e-3, 1.0);
+        assert!(dot(turned, n).abs() < 1e-18);
+        assert!((dot(turned, turned).sqrt() - 2e-4).abs() < 1e-16);
+        assert!((dot(f, f).sqrt() - 100.0 * 2e-4).abs() < 1e-14);
+    }
+
+    #[test]
+    fn stretches_follow_their_keys_through_a_rebuild() {
+        // Two chains of 4 segments; pairs (1, 5), (1, 6) then (2, 6).
+        let pairs = [(1, 5), (1, 6)];
+        let mut h = ContactHistory::build(&pairs, 2, 4, 2, &ContactHistory::default(), 1);
+        // (0, 1, 1): segment 1's points against chain 1, shared by both pairs.
+        assert_eq!(h.pair_keys[0][0], h.pair_keys[1][0]);
+        let k = h.pair_keys[0][0] as usize;
+        h.stretch[2 * k + 1] = [1.0, 2.0, 3.0];
+        let k6 = h.pair_keys[1][1] as usize;
+        h.stretch[2 * k6] = [4.0, 5.0, 6.0];
+        let next = ContactHistory::build(&[(1, 6), (2, 6)], 2, 4, 2, &h, 2);
+        let k = next.pair_keys[0][0] as usize;
+        assert_eq!(next.stretch[2 * k + 1], [1.0, 2.0, 3.0]);
+        // Segment 6's points against chain 0 are kept too; segment 2's new.
+        assert_eq!(
+            next.stretch[2 * next.pair_keys[1][1] as usize],
+            [4.0, 5.0, 6.0]
+        );
+        assert_eq!(next.stretch[2 * next.pair_keys[1][0] as usize], [0.0; 3]);
+        // Every key is owned by chain 0 here.
+        assert_eq!(next.slots(0..1), 0..next.stretch.len());
+        assert_eq!(next.slots(1..2), next.stretch.len()..next.stretch.len());
+    }
+}
