@@ -216,6 +216,19 @@ pub enum ChainMixing {
     Plain,
 }
 
+/// `chains.tension`: how the strain model's tension runs along a chain
+/// (docs/chains.md §2.1).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ChainTension {
+    /// One tension per chain, from its whole length.
+    #[default]
+    Uniform,
+    /// Elastic segments: the tension may change along a chain (bar
+    /// friction along the tow, the sliding protocol).
+    Elastic,
+}
+
 /// `[chains]`: the 3D chain model's keys (docs/chains.md §8).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -240,6 +253,10 @@ pub struct ChainKeys {
     pub contact_margin_mm: Real,
     /// How FIRE mixes velocities with forces.
     pub fire_mixing: ChainMixing,
+    /// How the strain model's tension runs along a chain.
+    pub tension: ChainTension,
+    /// The node spacing's stiffness κ in units of (T/N)/L_0.
+    pub spacing: Real,
     /// Planes z (mm, 0 at the top of the bar) whose cross-sections are
     /// written as particle files besides z = 0.
     pub sections_mm: Vec<Real>,
@@ -258,6 +275,8 @@ impl Default for ChainKeys {
             contacts: ChainContacts::Wrap,
             contact_margin_mm: 2.0,
             fire_mixing: ChainMixing::Mass,
+            tension: ChainTension::Uniform,
+            spacing: 1.0,
             sections_mm: Vec::new(),
         }
     }
@@ -1377,21 +1396,25 @@ impl Case {
             }
         }
         let p = &self.protocol;
-        let staged = if p.cycles > 0 {
-            Some(("protocol.cycles", p.cycles.to_string()))
-        } else if p.slide_speed_mm_per_s > 0.0 {
-            Some((
-                "protocol.slide_speed_mm_per_s",
-                p.slide_speed_mm_per_s.to_string(),
-            ))
-        } else {
-            None
-        };
-        if let Some((key, value)) = staged {
+        if p.cycles > 0 {
             return Err(invalid(
-                key,
-                value,
-                "0 with model.kind = \"chains\" (its protocol is one static relaxation per height)",
+                "protocol.cycles",
+                p.cycles,
+                "0 with model.kind = \"chains\" (its protocol is one relaxation per height)",
+            ));
+        }
+        if p.slide_speed_mm_per_s > 0.0 && m.bar_friction == 0.0 {
+            return Err(invalid(
+                "protocol.slide_speed_mm_per_s",
+                p.slide_speed_mm_per_s,
+                "0 with model.kind = \"chains\" unless model.bar_friction > 0 (the sliding bar acts through its friction)",
+            ));
+        }
+        if c.tension == ChainTension::Elastic && m.tension != TensionKind::Strain {
+            return Err(invalid(
+                "chains.tension",
+                "\"elastic\"",
+                "\"uniform\" with model.tension = \"constant\" (elastic segments are the strain model's)",
             ));
         }
         if self.solver.method == MethodRequest::Damped {
@@ -1431,6 +1454,7 @@ impl Case {
             zc,
             "a length, mm,",
         )?;
+        closed("chains.spacing", c.spacing, 1e-3, 1e4, "a stiffness factor")?;
         if !(1..=MAX_QUADRATURE).contains(&c.quadrature) {
             return Err(invalid(
                 "chains.quadrature",
@@ -2225,6 +2249,18 @@ mod tests {
             "model.bar_friction=0.2",
         ];
         Case::default_case(&sets.map(String::from)).unwrap();
+        // So is the sliding bar, over elastic segments.
+        let sets = [
+            "model.kind=chains",
+            "model.tension=strain",
+            "chains.tension=elastic",
+            "chains.spacing=30",
+            "model.bar_friction=0.2",
+            "protocol.slide_speed_mm_per_s=100",
+        ];
+        let c = Case::default_case(&sets.map(String::from)).unwrap();
+        assert_eq!(c.chains.tension, ChainTension::Elastic);
+        assert_eq!(c.chains.spacing, 30.0);
         // The copy of a plain case names neither.
         let plain = toml::to_string(&Case::default_case(&[]).unwrap()).unwrap();
         assert!(!plain.contains("kind") && !plain.contains("[chains]"));
@@ -2255,8 +2291,17 @@ mod tests {
                 "|z| < setup.clamp_distance_mm",
             ),
             ("model.rolling_friction=0.1", "no rolling resistance"),
+            (
+                "chains.tension=elastic",
+                "with model.tension = \"constant\"",
+            ),
             ("model.cohesion=1", "no cohesion"),
-            ("protocol.cycles=1", "one static relaxation"),
+            ("protocol.cycles=1", "one relaxation per height"),
+            (
+                "protocol.slide_speed_mm_per_s=100",
+                "model.bar_friction > 0",
+            ),
+            ("chains.spacing=0", "a stiffness factor"),
             ("solver.method=damped", "relax by FIRE"),
         ] {
             let sets = vec!["model.kind=chains".to_string(), bad.to_string()];
@@ -2269,6 +2314,7 @@ mod tests {
             "chains.start=middle",
             "chains.bending=rod",
             "chains.fire_mixing=fast",
+            "chains.tension=stretchy",
             "chains.segments=5",
         ] {
             let sets = vec!["model.kind=chains".to_string(), bad.to_string()];

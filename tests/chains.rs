@@ -173,6 +173,7 @@ fn over_bar(axial: Axial, bending: Real) -> (ChainTow, BarGeometry) {
         stiffness: 5e8,
         damping: 0.0,
         friction: None,
+        slide_speed: 0.0,
     });
     (
         ChainTow::new(1, n, x, vec![1.0; n], vec![a], rest, law, 2e-6),
@@ -452,12 +453,12 @@ fn a_tow_of_chains_steps_to_the_same_bits_on_one_and_two_threads() {
     }
 }
 
-/// A chain wrapped θ round a bar with friction μ, its two ends pulled
-/// along their tails with T₁ and T₂: damped dynamics for `steps` steps;
-/// returns how far its T₂ end moved over the last tenth of them, m.
-fn capstan(mu: Real, theta: Real, ratio: Real, steps: usize) -> Real {
+/// A chain wrapped θ round a bar (R = 3 mm) with friction μ, a tail of
+/// 1 mm on each side, the bar sliding at `slide_speed` under it, its
+/// stiffness for end tensions up to `ratio` T₁ (T₁ = 1 mN); with the
+/// outward directions of its two tails in the (z, y) plane.
+fn wrapped(mu: Real, theta: Real, ratio: Real, slide_speed: Real) -> (ChainTow, [[Real; 2]; 2]) {
     use towspread::force::tangential::CundallStrack;
-    use towspread::solver::DampedDynamics;
     let (r, a, t1) = (3e-3, 1e-5, 1e-3);
     let k_bar = t1 * ratio.max(1.0) / r / (2e-3 * a);
     let (arc_step, tail, tail_nodes) = (0.05e-3, 1e-3, 10);
@@ -507,35 +508,58 @@ fn capstan(mu: Real, theta: Real, ratio: Real, steps: usize) -> Real {
             damping: 0.0,
             coefficient: mu,
         }),
+        slide_speed,
     });
     law.quadrature = 2;
-    let mut tow = ChainTow::new(1, n, x, vec![1.0; n], vec![a], rest, law, 1e-6);
-    tow.set_fixed(0, false);
-    tow.set_fixed(n - 1, false);
-    let out_a = tangent(pa).map(|t| -t);
-    let out_b = tangent(pb);
-    tow.loads.push((0, [0.0, t1 * out_a[1], t1 * out_a[0]]));
-    let t2 = ratio * t1;
-    tow.loads.push((n - 1, [0.0, t2 * out_b[1], t2 * out_b[0]]));
+    let tow = ChainTow::new(1, n, x, vec![1.0; n], vec![a], rest, law, 1e-6);
+    (tow, [tangent(pa).map(|t| -t), tangent(pb)])
+}
+
+/// Damped dynamics of `tow` for `steps` steps at 0.3 τ with virtual
+/// damping b = `damping` m/τ, calling `each` after every step.
+fn damped_run(
+    tow: &mut ChainTow,
+    steps: usize,
+    damping: Real,
+    mut each: impl FnMut(usize, &ChainTow),
+) {
+    use towspread::solver::DampedDynamics;
     let tau = 1e-3;
     tow.scale_masses(tau);
-    tow.law.virtual_damping = tow.mass.iter().map(|m| 0.005 * m / tau).collect();
+    tow.law.virtual_damping = tow.mass.iter().map(|m| damping * m / tau).collect();
     let dt = 0.3 * tau;
-    towspread::solver::Model::<3>::set_time_step(&mut tow, dt);
+    towspread::solver::Model::<3>::set_time_step(tow, dt);
     let stepper = DampedDynamics {
         time_step: dt,
         energy_tolerance: 0.0,
         window: 1,
         max_steps: 1,
     };
-    let mut mark = 0.0;
     for step in 0..steps {
-        stepper.step::<_, 3>(&mut tow);
+        stepper.step::<_, 3>(tow);
+        each(step, tow);
+    }
+}
+
+/// [`wrapped`] on a still bar, its two ends pulled along their tails with
+/// T₁ and T₂ = `ratio` T₁: damped dynamics for `steps` steps; returns how
+/// far its T₂ end moved over the last tenth of them, m.
+fn capstan(mu: Real, theta: Real, ratio: Real, steps: usize) -> Real {
+    let t1 = 1e-3;
+    let (mut tow, [out_a, out_b]) = wrapped(mu, theta, ratio, 0.0);
+    let n = tow.stations;
+    tow.set_fixed(0, false);
+    tow.set_fixed(n - 1, false);
+    tow.loads.push((0, [0.0, t1 * out_a[1], t1 * out_a[0]]));
+    let t2 = ratio * t1;
+    tow.loads.push((n - 1, [0.0, t2 * out_b[1], t2 * out_b[0]]));
+    let mut mark = 0.0;
+    damped_run(&mut tow, steps, 0.005, |step, tow| {
         if step == 9 * steps / 10 {
             mark = tow.x[2][n - 1];
         }
-    }
-    ((tow.x[2][n - 1] - mark).powi(2) + 0.0).sqrt()
+    });
+    (tow.x[2][n - 1] - mark).abs()
 }
 
 #[test]
@@ -555,6 +579,102 @@ fn a_chain_on_a_rough_bar_holds_below_the_capstan_ratio_and_slides_above() {
             "μθ = {}: below {below}, above {above}",
             mu * theta
         );
+    }
+}
+
+#[test]
+fn a_chain_over_a_sliding_bar_carries_the_capstan_ratio_across_the_wrap() {
+    // The +z end held, the −z end pulled with T₁ along its tail, the tow
+    // sliding over the bar towards +z (or −z): kinetic friction all along
+    // the wrap, so the held side's tension is T₁ e^{±μθ}.
+    let t1 = 1e-3;
+    for (mu, theta) in [(0.5f64, 2.0f64), (0.5, 4.0)] {
+        for sign in [1.0, -1.0] {
+            let (mut tow, [out_a, _]) = wrapped(mu, theta, (mu * theta).exp(), sign * 0.1);
+            tow.set_fixed(0, false);
+            tow.loads.push((0, [0.0, t1 * out_a[1], t1 * out_a[0]]));
+            // Light damping (0.005 m/τ) leaves the μθ = 2 belt ringing by
+            // ±10 %.
+            damped_run(&mut tow, 150_000, 0.02, |_, _| {});
+            let segments = tow.segments();
+            let (first, last) = (tow.tension[0], tow.tension[segments - 1]);
+            let expected = (sign * mu * theta).exp();
+            eprintln!(
+                "μθ = {}, sliding {sign:+}: T₁ {first:.5e} N, T₂/T₁ {:.5} against {expected:.5}",
+                mu * theta,
+                last / first
+            );
+            assert!((first / t1 - 1.0).abs() < 1e-3, "T₁ = {first}");
+            assert!(
+                (last / first / expected - 1.0).abs() < 0.005,
+                "μθ = {}, sliding {sign:+}: {} against {expected}",
+                mu * theta,
+                last / first
+            );
+        }
+    }
+}
+
+#[test]
+fn a_strain_chain_over_a_sliding_bar_takes_the_capstan_gradient_through_its_spacing() {
+    // Both ends held, the strain law's dead weight, bar friction μ = 2 on
+    // a bar sliding towards +z, relaxed by FIRE: the kinetic friction runs
+    // along the wrap, the node spacing κ carries the tension's change
+    // along the chain, and the +z span's tension is the −z span's times
+    // e^{μθ}, θ the angle between the spans. The strain law fixes the
+    // mean: the tensions weighted by the rest shares add up to T.
+    use towspread::force::tangential::CundallStrack;
+    let (t, mu) = (3.924e-3, 2.0);
+    for spacing in [300.0, 3000.0] {
+        let (mut tow, _) = over_bar(
+            Axial::Strain {
+                stiffness: vec![53.0 / 0.2],
+                load: t,
+            },
+            0.0,
+        );
+        let l0: Real = tow.rest_length.iter().sum();
+        tow.law.spacing = spacing * t / l0;
+        let bar = tow.law.bar.as_mut().unwrap();
+        bar.friction = Some(CundallStrack {
+            stiffness: 2.0 / 7.0 * bar.stiffness,
+            damping: 0.0,
+            coefficient: mu,
+        });
+        bar.slide_speed = 0.1;
+        // 354 370 and 482 221 iterations.
+        relax(&mut tow, t * 0.05e-3 / 3e-3, 1e-4, 1_000_000);
+        let segments = tow.segments();
+        let unit = |k: usize| {
+            let i = tow.node(0, k);
+            let d = [0, 1, 2].map(|c| tow.x[c][i + 1] - tow.x[c][i]);
+            let l = d.iter().map(|v| v * v).sum::<Real>().sqrt();
+            d.map(|v| v / l)
+        };
+        let (first, last) = (unit(0), unit(segments - 1));
+        let theta = (0..3).map(|c| first[c] * last[c]).sum::<Real>().acos();
+        let (t1, t2) = (tow.tension[0], tow.tension[segments - 1]);
+        let mean: Real = (0..segments)
+            .map(|k| tow.rest_fraction[k] * tow.tension[k])
+            .sum();
+        // How far the nodes left their shares of the chain's length.
+        let length = tow.chain_length(0);
+        let shift = (0..segments)
+            .map(|k| (tow.segment_length(0, k) / tow.rest_fraction[k] / length - 1.0).abs())
+            .fold(0.0, Real::max);
+        eprintln!(
+            "κ = {spacing} T/L₀: T₂/T₁ = {:.5} against e^(μθ) = {:.5} (θ = {theta:.5}), mean {:.6e} N, segments off their share by {shift:.2e}",
+            t2 / t1,
+            (mu * theta).exp(),
+            mean
+        );
+        assert!(
+            ((t2 / t1).ln() / (mu * theta) - 1.0).abs() < 0.005,
+            "κ = {spacing}: T₂/T₁ = {} against {}",
+            t2 / t1,
+            (mu * theta).exp()
+        );
+        assert!((mean / t - 1.0).abs() < 1e-3, "mean {mean} against {t}");
     }
 }
 
@@ -667,19 +787,7 @@ fn pressed_pair(pull_ratio: Real) -> (ChainTow, Real) {
 /// A's mean z displacement at the end and its mean speed over the second
 /// half, and the summed virtual damping of A's nodes.
 fn pull_pressed_pair(tow: &mut ChainTow, steps: usize) -> (Real, Real, Real) {
-    use towspread::solver::DampedDynamics;
     let nodes = tow.stations;
-    let tau = 1e-3;
-    tow.scale_masses(tau);
-    tow.law.virtual_damping = tow.mass.iter().map(|m| 0.005 * m / tau).collect();
-    let dt = 0.3 * tau;
-    towspread::solver::Model::<3>::set_time_step(tow, dt);
-    let stepper = DampedDynamics {
-        time_step: dt,
-        energy_tolerance: 0.0,
-        window: 1,
-        max_steps: 1,
-    };
     let mean_z = |tow: &ChainTow| {
         (nodes..2 * nodes)
             .map(|i| tow.x[2][i] - tow.x[2][i - nodes])
@@ -687,13 +795,13 @@ fn pull_pressed_pair(tow: &mut ChainTow, steps: usize) -> (Real, Real, Real) {
             / nodes as Real
     };
     let mut half = 0.0;
-    for step in 0..steps {
-        stepper.step::<_, 3>(tow);
+    damped_run(tow, steps, 0.005, |step, tow| {
         if step + 1 == steps / 2 {
             half = mean_z(tow);
         }
-    }
+    });
     let z = mean_z(tow);
+    let dt = tow.time_step;
     let speed = (z - half) / (dt * (steps - steps / 2) as Real);
     let damping: Real = tow.law.virtual_damping[nodes..].iter().sum();
     (z, speed, damping)

@@ -54,6 +54,10 @@ fn a_chain_case_writes_its_files_and_ties_to_the_2d_model_and_the_load() {
             (c.tension_mean_n * 20.0 / total_tension - 1.0).abs() < 1e-3,
             "{c:?}"
         );
+        // Frictionless: the clamps hold the weight on each side.
+        for t in c.clamp_tension_n {
+            assert!((t / total_tension - 1.0).abs() < 1e-3, "{c:?}");
+        }
         // The bar carries the spans' pull, 2 T sin β, within the spread of
         // the chains' own wrap angles.
         let pull = 2.0 * total_tension * r.beta_deg.to_radians().sin();

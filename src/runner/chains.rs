@@ -7,7 +7,7 @@
 
 use std::time::Instant;
 
-use crate::case::{Case, ChainBending, ChainContacts, ChainMixing, ChainStart};
+use crate::case::{Case, ChainBending, ChainContacts, ChainMixing, ChainStart, ChainTension};
 use crate::force::tangential::CundallStrack;
 use crate::geometry::BarGeometry;
 use crate::math::{MM, Real};
@@ -44,6 +44,8 @@ pub fn tow_spec(case: &Case, sim: &Simulation, geometry: BarGeometry) -> TowSpec
         modulus: spec.material.modulus,
         tension: spec.weight * crate::math::G,
         hanging_length: (spec.tension == TensionKind::Strain).then_some(spec.extra_length),
+        elastic_segments: keys.tension == ChainTension::Elastic,
+        spacing: keys.spacing,
         bending: 0.0,
         cross_section: spec.material.cross_section,
         max_overlap: spec.solver.numerics.max_overlap,
@@ -123,6 +125,7 @@ pub fn run_height(
             damping: 0.0,
             coefficient: sim.spec.friction.bar,
         });
+        bar.slide_speed = sim.spec.friction.slide_speed;
     }
     if sim.spec.friction.filaments > 0.0 {
         let law = &mut tow.law;

@@ -247,6 +247,13 @@ pub struct TowSpec {
     /// L_e, the extra length of the strain model (docs/model.md §4.7), m;
     /// None: the constant model (T/N per chain).
     pub hanging_length: Option<Real>,
+    /// With the strain model: elastic segments ([`super::Axial::Elastic`],
+    /// the tension may vary along a chain, as bar friction along the tow
+    /// needs) instead of one tension per chain ([`super::Axial::Strain`]).
+    pub elastic_segments: bool,
+    /// The node spacing's stiffness κ in units of (T/N)/L_0
+    /// ([`super::ChainLaw::spacing`]).
+    pub spacing: Real,
     /// Bending stiffness of a chain, N·m².
     pub bending: Real,
     /// Nominal tow cross-section for Wilson's width (the stiffness), m².
@@ -276,6 +283,8 @@ impl TowSpec {
             modulus: 230e9,
             tension: 0.2 * crate::math::G,
             hanging_length: Some(0.0),
+            elastic_segments: false,
+            spacing: 1.0,
             bending: 0.0,
             cross_section: 0.11e-6,
             max_overlap: 0.005,
@@ -384,13 +393,23 @@ impl TowSpec {
         let rest: Vec<Real> = s.windows(2).map(|w| w[1] - w[0]).collect();
         let reference_length: Real = rest.iter().sum();
         let axial = match self.hanging_length {
-            Some(le) => super::Axial::Strain {
-                stiffness: radii
+            Some(le) => {
+                let stiffness = radii
                     .iter()
                     .map(|a| self.modulus * std::f64::consts::PI * a * a / (reference_length + le))
-                    .collect(),
-                load: self.tension,
-            },
+                    .collect();
+                if self.elastic_segments {
+                    super::Axial::Elastic {
+                        stiffness,
+                        load: Some(self.tension),
+                    }
+                } else {
+                    super::Axial::Strain {
+                        stiffness,
+                        load: self.tension,
+                    }
+                }
+            }
             None => super::Axial::Constant {
                 tension: vec![self.tension / n; self.chains],
             },
@@ -407,12 +426,13 @@ impl TowSpec {
                 stiffness: k,
                 damping: 0.0,
                 friction: None,
+                slide_speed: 0.0,
             }),
             virtual_damping: vec![0.0; nodes],
             quadrature: self.quadrature,
             contact_zone: self.contact_zone,
             contact_friction: None,
-            spacing: self.tension / n / reference_length,
+            spacing: self.spacing * self.tension / n / reference_length,
         };
         let mut tow = super::ChainTow::new(
             self.chains,

@@ -84,6 +84,10 @@ pub struct Bar {
     /// the chain model"): its stiffness and damping per unit length (N/m²,
     /// N·s/m²) and μ; None: frictionless.
     pub friction: Option<CundallStrack>,
+    /// The sliding protocol (docs/friction.md, "Friction in the chain
+    /// model"): the tow slides over the bar towards +z at this speed, m/s
+    /// (the bar's surface turns under the clamped tow); 0: a still bar.
+    pub slide_speed: Real,
 }
 
 /// The forces of the chain model, chosen once per run.
@@ -174,6 +178,9 @@ pub struct ChainTow {
     pub bar_stretch: Vec<[Real; 2]>,
     /// The capsule friction's stretches (empty without it).
     pub contact_history: ContactHistory,
+    /// The work the sliding bar has done on the tow so far, J (the
+    /// energy watch's non-conservative work).
+    pub slide_work: Real,
     /// The relaxer's time step (the slip of a step is its speed × Δt), s.
     /// FIRE sets it at every step through [`Model::set_time_step`],
     /// damped dynamics at the start of its relaxation (set it by hand
@@ -261,6 +268,7 @@ impl ChainTow {
             bar_force: vec![[0.0; 3]; chains * (stations - 1)],
             bar_stretch: Vec::new(),
             contact_history: ContactHistory::default(),
+            slide_work: 0.0,
             time_step: 0.0,
             list: SegmentList::new(skin),
             chunks: parallel::chunks_for(n),
@@ -532,6 +540,7 @@ impl ChainTow {
             springs: a.springs + b.springs,
             tension: a.tension + b.tension,
             loads: a.loads + b.loads,
+            slide_work: a.slide_work + b.slide_work,
         });
         if energy {
             match &self.law.axial {
@@ -801,7 +810,7 @@ impl ChainTow {
                         // times the point's weight.
                         let slot = (c * segments + k) * m + j;
                         let t = [0.0, n[2], -n[1]];
-                        let speed = [v[0], dot(v, t)];
+                        let speed = [v[0], dot(v, t) - bar.slide_speed];
                         let moved = speed.map(|u| u * self.time_step);
                         let point = CundallStrack {
                             stiffness: w * law.stiffness,
@@ -813,6 +822,7 @@ impl ChainTow {
                         if energy {
                             e.springs += 0.5 * point.stiffness * (xi[0] * xi[0] + xi[1] * xi[1]);
                         }
+                        e.slide_work += ft[1] * bar.slide_speed * self.time_step;
                         let force = [ft[0], ft[1] * t[1], ft[1] * t[2]];
                         out.add(i, 1.0 - s, force);
                         out.add(i + 1, s, force);
@@ -937,7 +947,8 @@ impl Evaluation {
     }
 }
 
-/// The potential energy of a state by term, J.
+/// The potential energy of a state by term, J, and the sliding bar's
+/// work over the step.
 #[derive(Clone, Copy, Debug, Default)]
 struct Energy {
     /// Elastic springs: contacts, bar, axial strain, bending.
@@ -946,6 +957,10 @@ struct Energy {
     tension: Real,
     /// The external loads' potential, −F·x.
     loads: Real,
+    /// The work the sliding bar's surface did on its friction springs
+    /// over the step that led here (its force times V Δt), J; always
+    /// added up, whether or not the energy is asked for.
+    slide_work: Real,
 }
 
 impl Model<3> for ChainTow {
@@ -1002,6 +1017,7 @@ impl Model<3> for ChainTow {
         }
         self.follow_list_with_history();
         let e = self.evaluate(&mut out, with_energy);
+        self.slide_work += e.slide_work;
         (self.f, self.tension, self.bar_force) = (out.f, out.tension, out.bar_force);
         if friction {
             self.bar_stretch = out.bar_stretch;
@@ -1109,7 +1125,7 @@ impl Model<3> for ChainTow {
             potential: e.springs + e.tension + e.loads,
             elastic: e.springs,
             magnitude: e.tension.abs() + e.loads.abs(),
-            nonconservative_work: 0.0,
+            nonconservative_work: self.slide_work,
             reference: 0.0,
         }
     }
@@ -1203,6 +1219,7 @@ impl Clone for ChainTow {
             bar_force: self.bar_force.clone(),
             bar_stretch: self.bar_stretch.clone(),
             contact_history: self.contact_history.clone(),
+            slide_work: self.slide_work,
             time_step: self.time_step,
             list: self.list.clone(),
             chunks: self.chunks.clone(),

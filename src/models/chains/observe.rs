@@ -76,6 +76,10 @@ pub struct ChainSummary {
     pub tension_mean_n: Real,
     /// Largest chain tension at the top of the bar, N.
     pub tension_max_n: Real,
+    /// The tow's tension at its two clamps, z = −z_c and +z_c: the sum of
+    /// the chains' first and last segments' tensions, N (equal without
+    /// friction along the tow; e^{μθ} apart over a sliding bar).
+    pub clamp_tension_n: [Real; 2],
     /// The bar's total push on the tow (its y component), N.
     pub bar_force_n: Real,
     /// The natural length ℓ of the strain law, mm (the centre line's
@@ -161,6 +165,7 @@ impl ChainTow {
         let tensions: Vec<Real> = top.iter().map(|d| d.tension).collect();
         let n = tensions.len().max(1) as Real;
         let bar_force: Real = self.bar_force.iter().map(|f| f[1]).sum();
+        let segments = self.segments();
         let tangent = 0.5
             * (self.spread_point(-tangent_z).spread_mm + self.spread_point(tangent_z).spread_mm);
         ChainSummary {
@@ -175,6 +180,11 @@ impl ChainTow {
             tension_min_n: tensions.iter().copied().fold(Real::INFINITY, Real::min),
             tension_mean_n: tensions.iter().sum::<Real>() / n,
             tension_max_n: tensions.iter().copied().fold(Real::NEG_INFINITY, Real::max),
+            clamp_tension_n: [0, segments - 1].map(|k| {
+                (0..self.chains)
+                    .map(|c| self.tension[c * segments + k])
+                    .sum()
+            }),
             bar_force_n: bar_force,
             natural_length_mm: self.natural_length * 1e3,
             tow2d_spread_mm: None,
