@@ -1,4 +1,4 @@
-//! The 3D chain model against analytic limits (docs/chains.md §7): an
+//! The 3D chain model against analytic limits (docs/chains.md §6): an
 //! elastic chain's stretch, a cantilever's deflection, a chain over a
 //! frictionless bar (equal tension both sides, the bar's push T/R per unit
 //! length, the force balance), two side-by-side chains' line contact, and
