@@ -66,6 +66,28 @@ fn law(axial: Axial, bending: Real, chains: usize, nodes: usize) -> ChainLaw {
     }
 }
 
+/// Two chains of `nodes` nodes each (unit masses, radius `a`), their
+/// positions `x` one after the other, with neighbour skin `skin`.
+fn two_chains(
+    x: [Vec<Real>; 3],
+    nodes: usize,
+    a: Real,
+    rest: Vec<Real>,
+    law: ChainLaw,
+    skin: Real,
+) -> ChainTow {
+    ChainTow::new(
+        2,
+        nodes,
+        x,
+        vec![1.0; 2 * nodes],
+        vec![a; 2],
+        rest,
+        law,
+        skin,
+    )
+}
+
 /// A straight chain along z of `segments` equal segments of total length `length`.
 fn straight(segments: usize, length: Real, x0: Real) -> ([Vec<Real>; 3], Vec<Real>) {
     let n = segments + 1;
@@ -283,16 +305,7 @@ fn two_side_by_side_chains_push_with_the_contact_stiffness_per_unit_length() {
         let mut law = law(axial, 0.0, 2, nodes);
         law.contact_stiffness = k;
         law.quadrature = 4;
-        let mut tow = ChainTow::new(
-            2,
-            nodes,
-            x,
-            vec![1.0; 2 * nodes],
-            vec![a; 2],
-            rest,
-            law,
-            1e-4,
-        );
+        let mut tow = two_chains(x, nodes, a, rest, law, 1e-4);
         for i in 0..2 * nodes {
             tow.set_fixed(i, false);
         }
@@ -760,16 +773,7 @@ fn pressed_pair(pull_ratio: Real) -> (ChainTow, Real) {
         damping: 0.0,
         coefficient: 0.3,
     });
-    let mut tow = ChainTow::new(
-        2,
-        nodes,
-        x,
-        vec![1.0; 2 * nodes],
-        vec![a; 2],
-        rest,
-        law,
-        1e-6,
-    );
+    let mut tow = two_chains(x, nodes, a, rest, law, 1e-6);
     let l = length / segments as Real;
     for j in 0..nodes {
         tow.set_fixed(j, true);
