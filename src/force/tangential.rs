@@ -77,6 +77,17 @@ impl CundallStrack {
         coefficient: 0.0,
     };
 
+    /// The law per unit length (stiffness and damping) taken over a
+    /// length `weight`: the same μ, k_t and γ_t times `weight` (a
+    /// quadrature point of the chain model's line contacts).
+    pub fn weighted(&self, weight: Real) -> Self {
+        Self {
+            stiffness: weight * self.stiffness,
+            damping: weight * self.damping,
+            coefficient: self.coefficient,
+        }
+    }
+
     /// The law with k_t = `stiffness_ratio` · k_n and γ_t = `damping_ratio`
     /// · γ_n.
     pub fn from_normal(

@@ -117,24 +117,24 @@ pub fn run_height(
     }
     let spec = tow_spec(case, sim, geometry);
     let mut tow = spec.build_paths(&paths, &radii);
-    if sim.spec.friction.bar > 0.0
+    // Cundall–Strack on the bar and between capsules: the tangential
+    // spring and dashpot from each contact's normal ones.
+    let fr = &sim.spec.friction;
+    let tangential = |stiffness: Real, damping: Real, mu: Real| {
+        CundallStrack::from_normal(stiffness, damping, fr.stiffness_ratio, fr.damping_ratio, mu)
+    };
+    if fr.bar > 0.0
         && let Some(bar) = tow.law.bar.as_mut()
     {
-        bar.friction = Some(CundallStrack {
-            stiffness: sim.spec.friction.stiffness_ratio * bar.stiffness,
-            damping: 0.0,
-            coefficient: sim.spec.friction.bar,
-        });
-        bar.slide_speed = sim.spec.friction.slide_speed;
+        bar.friction = Some(tangential(bar.stiffness, bar.damping, fr.bar));
+        bar.slide_speed = fr.slide_speed;
     }
-    if sim.spec.friction.filaments > 0.0 {
+    if fr.filaments > 0.0 {
         let law = &mut tow.law;
-        law.contact_friction = Some(CundallStrack::from_normal(
+        law.contact_friction = Some(tangential(
             law.contact_stiffness,
             law.contact_damping,
-            sim.spec.friction.stiffness_ratio,
-            sim.spec.friction.damping_ratio,
-            sim.spec.friction.filaments,
+            fr.filaments,
         ));
     }
     tow.scale_masses(MASS_TIME);

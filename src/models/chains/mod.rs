@@ -389,10 +389,10 @@ impl ChainTow {
     /// (carried over from the last keys); without, none.
     fn follow_list_with_history(&mut self) {
         if self.law.contact_friction.is_none() {
-            self.contact_history = ContactHistory::default();
-        } else if self.contact_history.built_for != self.list.rebuilds
-            || self.contact_history.pair_keys.len() != self.list.pairs.len()
-        {
+            if !self.contact_history.stretch.is_empty() {
+                self.contact_history = ContactHistory::default();
+            }
+        } else if self.contact_history.built_for != self.list.rebuilds {
             self.contact_history = ContactHistory::build(
                 &self.list.pairs,
                 self.chains,
@@ -676,7 +676,7 @@ impl ChainTow {
     /// The line contacts of the listed pairs `pairs` (indices into the
     /// list): each segment's quadrature points against the other's axis,
     /// half the weight each way (docs/chains.md §3), with their friction
-    /// (§3.2).
+    /// (docs/friction.md, "Friction in the chain model").
     fn contacts(&self, out: &mut Evaluation, energy: bool, e: &mut Energy, pairs: Range<usize>) {
         let segments = self.segments();
         let m = self.law.quadrature;
@@ -730,31 +730,25 @@ impl ChainTow {
                         out.add(second + 1, -lp.t * f, lp.n);
                         continue;
                     };
-                    {
-                        let slot = history.pair_keys[pair][d] as usize * m + j;
-                        let point = CundallStrack {
-                            stiffness: w * law.stiffness,
-                            damping: w * law.damping,
-                            coefficient: law.coefficient,
-                        };
-                        let (xi, ft) = friction::slide(
-                            &point,
-                            history.stretch[slot],
-                            lp.n,
-                            dv,
-                            self.time_step,
-                            f.max(0.0),
-                        );
-                        if energy {
-                            e.springs += 0.5 * point.stiffness * dot(xi, xi);
-                        }
-                        out.contact_stretch[slot - out.first_slot] = xi;
-                        let force: V3 = std::array::from_fn(|a| lp.n[a] * f + ft[a]);
-                        out.add(first, 1.0 - s, force);
-                        out.add(first + 1, s, force);
-                        out.add(second, -(1.0 - lp.t), force);
-                        out.add(second + 1, -lp.t, force);
+                    let slot = history.pair_keys[pair][d] as usize * m + j;
+                    let point = law.weighted(w);
+                    let (xi, ft) = friction::slide(
+                        &point,
+                        history.stretch[slot],
+                        lp.n,
+                        dv,
+                        self.time_step,
+                        f.max(0.0),
+                    );
+                    if energy {
+                        e.springs += 0.5 * point.stiffness * dot(xi, xi);
                     }
+                    out.contact_stretch[slot - out.first_slot] = xi;
+                    let force: V3 = std::array::from_fn(|a| lp.n[a] * f + ft[a]);
+                    out.add(first, 1.0 - s, force);
+                    out.add(first + 1, s, force);
+                    out.add(second, -(1.0 - lp.t), force);
+                    out.add(second + 1, -lp.t, force);
                 }
             }
         }
@@ -812,11 +806,7 @@ impl ChainTow {
                         let t = [0.0, n[2], -n[1]];
                         let speed = [v[0], dot(v, t) - bar.slide_speed];
                         let moved = speed.map(|u| u * self.time_step);
-                        let point = CundallStrack {
-                            stiffness: w * law.stiffness,
-                            damping: w * law.damping,
-                            coefficient: law.coefficient,
-                        };
+                        let point = law.weighted(w);
                         let xi = &mut out.bar_stretch[slot - out.first_point];
                         let (ft, _) = point.force_vec(xi, &moved, &speed, f.max(0.0));
                         if energy {
