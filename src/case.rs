@@ -1396,11 +1396,18 @@ impl Case {
             }
         }
         let p = &self.protocol;
-        if p.cycles > 0 {
+        if p.cycles > 0 && !(m.bar_friction > 0.0 && p.slide_speed_mm_per_s > 0.0) {
             return Err(invalid(
                 "protocol.cycles",
                 p.cycles,
-                "0 with model.kind = \"chains\" (its protocol is one relaxation per height)",
+                "0 with model.kind = \"chains\" unless model.bar_friction > 0 and protocol.slide_speed_mm_per_s > 0 (a pull slides the tow over the bar at that speed against the bar's friction)",
+            ));
+        }
+        if p.amplitude != ProtocolKeys::default().amplitude {
+            return Err(invalid(
+                "protocol.amplitude",
+                p.amplitude,
+                "unset with model.kind = \"chains\" (a pull slides the tow at protocol.slide_speed_mm_per_s; the pulled side carries the bar friction's capstan tension, not a set weight)",
             ));
         }
         if p.slide_speed_mm_per_s > 0.0 && m.bar_friction == 0.0 {
@@ -2257,8 +2264,11 @@ mod tests {
             "chains.spacing=30",
             "model.bar_friction=0.2",
             "protocol.slide_speed_mm_per_s=100",
+            "protocol.cycles=2",
+            "protocol.first=right",
         ];
         let c = Case::default_case(&sets.map(String::from)).unwrap();
+        assert_eq!(c.protocol.cycles, 2);
         assert_eq!(c.chains.tension, ChainTension::Elastic);
         assert_eq!(c.chains.spacing, 30.0);
         // The copy of a plain case names neither.
@@ -2296,7 +2306,11 @@ mod tests {
                 "with model.tension = \"constant\"",
             ),
             ("model.cohesion=1", "no cohesion"),
-            ("protocol.cycles=1", "one relaxation per height"),
+            (
+                "protocol.cycles=1",
+                "model.bar_friction > 0 and protocol.slide_speed_mm_per_s > 0",
+            ),
+            ("protocol.amplitude=0.3", "capstan tension"),
             (
                 "protocol.slide_speed_mm_per_s=100",
                 "model.bar_friction > 0",

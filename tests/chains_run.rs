@@ -196,3 +196,69 @@ fn a_strain_tension_tow_converges_at_twenty_millimetres() {
         r.spread_mm
     );
 }
+
+#[test]
+fn a_tension_cycle_slides_the_tow_both_ways_and_the_release_keeps_the_last_pull() {
+    // One cycle at h = 10 mm over a rough bar (μ = 0.2), right pulled
+    // first: each pull slides the tow over the bar towards its side, so
+    // the last (the left) leaves the −z span e^{2μβ} times the +z one;
+    // the release stops the bar and static friction holds what the pull
+    // left (measured: 1.04280 against 1.04244; the release took no
+    // iteration).
+    let tmp = tempfile::tempdir().unwrap();
+    let c = case(&[
+        "setup.heights_mm=[10]",
+        "model.bar_friction=0.2",
+        "protocol.slide_speed_mm_per_s=100",
+        "protocol.cycles=1",
+        "protocol.first=right",
+        "chains.spacing=300",
+        "solver.max_steps=200000",
+        "output.plots=false",
+        "output.fields=false",
+        "output.vtk=false",
+    ]);
+    let results = Runner::new(c, tmp.path(), None).unwrap().run().unwrap();
+    let r = &results[0];
+    let labels: Vec<&str> = r.stages.iter().map(|s| s.label.as_str()).collect();
+    assert_eq!(
+        labels,
+        [
+            "chains at h = 10 mm",
+            "chains at h = 10 mm, cycle 1: right pulled",
+            "chains at h = 10 mm, cycle 1: left pulled",
+            "chains at h = 10 mm, cycle 1: released",
+        ]
+    );
+    assert!(r.converged && r.stages.iter().all(|s| s.converged), "{r:?}");
+    let total: u64 = r.stages.iter().map(|s| s.iterations).sum();
+    assert_eq!(r.iterations, total);
+    let chains = r.chains.as_ref().unwrap();
+    let [minus, plus] = chains.clamp_tension_n;
+    let capstan = (2.0 * 0.2 * r.beta_deg.to_radians()).exp();
+    eprintln!(
+        "stages {:?}; T(−z)/T(+z) = {:.5} against e^(2μβ) = {capstan:.5}",
+        r.stages,
+        minus / plus
+    );
+    assert!(
+        ((minus / plus).ln() / capstan.ln() - 1.0).abs() < 0.02,
+        "{} against {capstan}",
+        minus / plus
+    );
+    // The strain law still carries the weight: its mean along the chains
+    // is the spans' (the wrap is 0.3 % of their length), and the top of
+    // the bar carries a tension between the two spans'.
+    let weight = 0.2 * 9.81;
+    assert!(
+        (0.5 * (minus + plus) / weight - 1.0).abs() < 1e-3,
+        "{chains:?}"
+    );
+    assert!((plus..minus).contains(&(chains.tension_mean_n * 20.0)));
+    let (pulled, released) = (&r.stages[2], &r.stages[3]);
+    assert!(
+        (released.spread_mm / pulled.spread_mm - 1.0).abs() < 1e-6,
+        "{pulled:?} then {released:?}"
+    );
+    assert!((r.spread_mm - released.spread_mm).abs() < 1e-12);
+}

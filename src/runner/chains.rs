@@ -13,8 +13,10 @@ use crate::geometry::BarGeometry;
 use crate::math::{MM, Real};
 use crate::models::chains::ChainTow;
 use crate::models::chains::build::{ChainPath, Grading, TowSpec};
-use crate::simulation::{HeightResult, SimState, Simulation, SimulationError, TensionKind};
-use crate::solver::{Fire, Relaxer};
+use crate::simulation::{
+    HeightResult, SimState, Simulation, SimulationError, Stage, StageSpread, TensionKind,
+};
+use crate::solver::{Fire, RelaxOutcome, Relaxer};
 
 /// τ of the mass scaling (docs/chains.md §2.3), s: the relaxation's time
 /// unit. FIRE runs at the fixed step τ/2 (its growth off).
@@ -65,6 +67,37 @@ pub fn tow_spec(case: &Case, sim: &Simulation, geometry: BarGeometry) -> TowSpec
         tow.bending = tow.filament_bending();
     }
     tow
+}
+
+/// The chains' stages of a height whose protocol stages are `stages`
+/// (docs/chains.md §8): their labels (after `name`) and the speed at
+/// which the tow slides over the bar towards +z in each, m/s. A height
+/// of one stage slides at its own speed (the sliding bar); with tension
+/// cycles the bar is still in the relaxation and the releases, and a
+/// pull slides the tow towards the heavier side at the protocol's speed.
+pub fn chain_stages(name: &str, stages: &[Stage]) -> Vec<(String, Real)> {
+    if let [only] = stages {
+        return vec![(name.to_string(), only.slide_speed)];
+    }
+    stages
+        .iter()
+        .enumerate()
+        .map(|(k, s)| {
+            let label = match s.label.split_once(", ") {
+                Some((_, cycle)) if k > 0 => format!("{name}, {cycle}"),
+                _ => name.to_string(),
+            };
+            let [left, right] = s.weights;
+            let speed = if right > left {
+                s.slide_speed
+            } else if left > right {
+                -s.slide_speed
+            } else {
+                0.0
+            };
+            (label, speed)
+        })
+        .collect()
 }
 
 /// Run height `k` of `case` with the chain model: the 2D relaxation first
@@ -127,7 +160,6 @@ pub fn run_height(
         && let Some(bar) = tow.law.bar.as_mut()
     {
         bar.friction = Some(tangential(bar.stiffness, bar.damping, fr.bar));
-        bar.slide_speed = fr.slide_speed;
     }
     if fr.filaments > 0.0 {
         let law = &mut tow.law;
@@ -142,18 +174,43 @@ pub fn run_height(
     let s = &sim.spec.solver;
     let fire = Fire::with_defaults(0.5 * MASS_TIME, 1.0, s.force_tolerance, s.max_steps, 1.0);
     let ctx = sim.relax_context(spec.reference_load());
-    let outcome = Relaxer::Fire(fire)
-        .relax::<_, 3>(&mut tow, &ctx)
-        .map_err(|source| SimulationError::Diverged {
-            stage: stage.clone(),
-            source,
-        })?;
-    if outcome.interrupted {
-        return Err(SimulationError::Interrupted {
-            stage,
-            iteration: outcome.iterations,
+    // The height's stages: one relaxation, or with tension cycles the
+    // relaxation on the still bar and every pull and release after it,
+    // each from the state the one before left (friction included).
+    let mut done: Option<RelaxOutcome> = None;
+    let mut record = Vec::new();
+    for (label, slide_speed) in chain_stages(&stage, sim.protocol.height_stages(k)) {
+        if let Some(bar) = tow.law.bar.as_mut() {
+            bar.slide_speed = slide_speed;
+        }
+        let mut outcome = Relaxer::Fire(fire.clone())
+            .relax::<_, 3>(&mut tow, &ctx)
+            .map_err(|source| SimulationError::Diverged {
+                stage: label.clone(),
+                source,
+            })?;
+        let before = done.as_ref().map_or(0, |d| d.iterations);
+        if outcome.interrupted {
+            return Err(SimulationError::Interrupted {
+                stage: label,
+                iteration: before + outcome.iterations,
+            });
+        }
+        record.push(StageSpread {
+            label,
+            spread_mm: tow.spread_at(0.0) / MM,
+            iterations: outcome.iterations,
+            converged: outcome.converged,
+        });
+        for point in &mut outcome.history {
+            point.iteration += before;
+        }
+        done = Some(match done {
+            Some(d) => d.followed_by(outcome),
+            None => outcome,
         });
     }
+    let outcome = done.expect("a height has a stage");
     // The cross-section at the top of the bar into the 2D simulation.
     let saved = sim.state();
     let section = tow.section(0.0);
@@ -173,6 +230,9 @@ pub fn run_height(
         }
     }
     let mut result = sim.measure(&field, &geometry, outcome, started);
+    if record.len() > 1 {
+        result.stages = record;
+    }
     // The residual that stopped the chains (the 2D balance of their
     // cross-section stays in `balance`: the 2D forces at the 3D state).
     result.max_residual = result.stop_measure;
@@ -191,4 +251,48 @@ pub fn run_height(
         result,
         tow2d: saved,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A height's stages as the chains run them: one relaxation slides at
+    /// the protocol's speed; with cycles the relaxation and the releases
+    /// are still, and each pull slides the tow towards its side.
+    #[test]
+    fn tension_cycles_become_pulls_of_the_tow_over_the_bar() {
+        let stages = |sets: &[&str]| {
+            let mut all = vec!["model.kind=chains", "model.bar_friction=0.2"];
+            all.extend(sets);
+            let sets: Vec<String> = all.into_iter().map(String::from).collect();
+            let case = Case::default_case(&sets).unwrap();
+            let protocol = crate::simulation::Protocol::settle_then_heights(&case.spec());
+            chain_stages("chains at h = 10 mm", protocol.height_stages(1))
+        };
+        let v = 0.1;
+        assert_eq!(
+            stages(&["protocol.slide_speed_mm_per_s=100"]),
+            [("chains at h = 10 mm".to_string(), v)]
+        );
+        let label = |s: &str| format!("chains at h = 10 mm{s}");
+        let one_cycle = [
+            (label(""), 0.0),
+            (label(", cycle 1: left pulled"), -v),
+            (label(", cycle 1: right pulled"), v),
+            (label(", cycle 1: released"), 0.0),
+        ];
+        assert_eq!(
+            stages(&["protocol.slide_speed_mm_per_s=100", "protocol.cycles=1"]),
+            one_cycle
+        );
+        let right_first = stages(&[
+            "protocol.slide_speed_mm_per_s=100",
+            "protocol.cycles=2",
+            "protocol.first=right",
+        ]);
+        let speeds: Vec<Real> = right_first.iter().map(|s| s.1).collect();
+        assert_eq!(speeds, [0.0, v, -v, 0.0, v, -v, 0.0]);
+        assert_eq!(right_first[4].0, label(", cycle 2: right pulled"));
+    }
 }
