@@ -165,15 +165,16 @@ impl ChainSegment {
     /// Whether a point at distance² `d2` from this segment, `gap` (in u)
     /// from its end, can be nearer the neighbouring segment along `b`:
     /// inside a bend by θ only where gap · l < d tan(θ/2), and tan(θ/2) ≤
-    /// sin θ for θ < 90° (squared, so no root).
+    /// sin θ for θ < 90° (squared, so no root; and times l² |b|², so no
+    /// division).
     #[inline(always)]
     fn may_be_nearer(&self, b: V3, gap: Real, d2: Real) -> bool {
         let (ab, bb) = (dot(self.dq, b), dot(b, b));
         if ab <= 0.0 {
             return true;
         }
-        let sin2 = 1.0 - ab * ab / (self.len2 * bb);
-        gap * gap * self.len2 < d2 * sin2
+        let scale = self.len2 * bb;
+        gap * gap * self.len2 * scale < d2 * (scale - ab * ab)
     }
 }
 

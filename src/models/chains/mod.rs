@@ -689,6 +689,8 @@ impl ChainTow {
         let window = window.start..window.end.min(segments);
         let prev = |i: usize, kq: usize| (kq > window.start).then(|| self.position(i - 1));
         let next = |i: usize, kq: usize| (kq + 1 < window.end).then(|| self.position(i + 2));
+        // The quadrature points' places along a segment.
+        let stations: Vec<Real> = (0..m).map(|j| (j as Real + 0.5) / m as Real).collect();
         for pair in pairs {
             let (sa, sb) = self.list.pairs[pair];
             let (sa, sb) = (sa as usize, sb as usize);
@@ -706,8 +708,7 @@ impl ChainTow {
             {
                 let w = 0.5 * rest / m as Real;
                 let segment = ChainSegment::new(prev(second, kq), q[0], q[1], next(second, kq));
-                for j in 0..m {
-                    let s = (j as Real + 0.5) / m as Real;
+                for (j, &s) in stations.iter().enumerate() {
                     let Some(lp) = chain_point(p.0, p.1, s, &segment, reach) else {
                         continue;
                     };
