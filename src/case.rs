@@ -1385,13 +1385,12 @@ impl Case {
         for (key, value) in [
             ("model.rolling_friction", m.rolling_friction),
             ("model.wall_friction", m.wall_friction),
-            ("model.cohesion", m.cohesion),
         ] {
             if value != 0.0 {
                 return Err(invalid(
                     key,
                     value,
-                    "0 with model.kind = \"chains\" (the chain model's capsules do not turn, so they have no rolling resistance; it has no cohesion and no thesis wall friction: model.friction and model.bar_friction are its Cundall–Strack friction between capsules and on the bar)",
+                    "0 with model.kind = \"chains\" (the chain model's capsules do not turn, so they have no rolling resistance; it has no thesis wall friction: model.friction and model.bar_friction are its Cundall–Strack friction between capsules and on the bar)",
                 ));
             }
         }
@@ -2249,11 +2248,13 @@ mod tests {
         let c = Case::default_case(&["model.kind=chains".into()]).unwrap();
         assert_eq!(c.model.kind, ModelKind::Chains);
         assert_eq!(c.chains, ChainKeys::default());
-        // Friction between capsules and on the bar is theirs.
+        // Friction between capsules and on the bar is theirs, and the
+        // sizing's cohesion.
         let sets = [
             "model.kind=chains",
             "model.friction=0.2",
             "model.bar_friction=0.2",
+            "model.cohesion=4",
         ];
         Case::default_case(&sets.map(String::from)).unwrap();
         // So is the sliding bar, over elastic segments.
@@ -2305,7 +2306,6 @@ mod tests {
                 "chains.tension=elastic",
                 "with model.tension = \"constant\"",
             ),
-            ("model.cohesion=1", "no cohesion"),
             (
                 "protocol.cycles=1",
                 "model.bar_friction > 0 and protocol.slide_speed_mm_per_s > 0",

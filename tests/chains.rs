@@ -62,6 +62,7 @@ fn law(axial: Axial, bending: Real, chains: usize, nodes: usize) -> ChainLaw {
         quadrature: 2,
         contact_zone: None,
         contact_friction: None,
+        cohesion: None,
         spacing: 0.0,
     }
 }
@@ -285,11 +286,23 @@ fn the_node_spacing_keeps_a_uniformly_pulled_chain_evenly_divided() {
 fn two_side_by_side_chains_push_with_the_contact_stiffness_per_unit_length() {
     // Two straight parallel chains 2a − δ apart, their nodes staggered by
     // a third of a segment or two: the contact force per unit length is
-    // k δ whatever the stagger, equal and opposite.
+    // k δ whatever the stagger, equal and opposite; with cohesion s F_a
+    // less, and F_a refreshes to k δ / (1 + s), the mean at the core.
+    use towspread::force::law::Cohesion;
+    use towspread::solver::Model;
     let (a, k, delta, segments) = (1e-3, 1e4, 1e-5, 10);
     let length = 0.1;
     let stagger = length / segments as Real / 3.0;
-    for shift in [0.0, stagger, 2.0 * stagger] {
+    let sized = Cohesion {
+        factor: 4.0,
+        reference_force: 0.03 * k * delta,
+    };
+    for (shift, cohesion) in [
+        (0.0, None),
+        (stagger, None),
+        (2.0 * stagger, None),
+        (stagger, Some(sized)),
+    ] {
         let (mut x, rest) = straight(segments, length, 0.0);
         let (x2, _) = straight(segments, length, 2.0 * a - delta);
         for c in 0..3 {
@@ -299,17 +312,23 @@ fn two_side_by_side_chains_push_with_the_contact_stiffness_per_unit_length() {
         for z in &mut x[2][nodes..] {
             *z += shift;
         }
+        // Both about z = 0, where the cohesion's core is.
+        for z in &mut x[2] {
+            *z -= 0.5 * length;
+        }
         let axial = Axial::Constant {
             tension: vec![0.0; 2],
         };
         let mut law = law(axial, 0.0, 2, nodes);
         law.contact_stiffness = k;
         law.quadrature = 4;
+        law.cohesion = cohesion;
         let mut tow = two_chains(x, nodes, a, rest, law, 1e-4);
         for i in 0..2 * nodes {
             tow.set_fixed(i, false);
         }
         tow.forces_then(false, |_, _, _, _| [0.0; 4]);
+        let pull = cohesion.map_or(0.0, |c| c.attraction());
         let (f1, f2): (Real, Real) = (
             tow.f[0][..nodes].iter().sum(),
             tow.f[0][nodes..].iter().sum(),
@@ -319,13 +338,23 @@ fn two_side_by_side_chains_push_with_the_contact_stiffness_per_unit_length() {
         // k δ over its segment length, half from its own quadrature points
         // and half from the other chain's.
         let l = length / segments as Real;
+        let per_node = (k * delta - pull) * l;
         for j in 2..nodes - 2 {
             let fx = tow.f[0][j];
             assert!(
-                (-fx / (k * delta * l) - 1.0).abs() < 1e-9,
-                "shift {shift}, node {j}: {fx} vs {}",
-                k * delta * l
+                (-fx / per_node - 1.0).abs() < 1e-9,
+                "shift {shift}, node {j}: {fx} vs {per_node}"
             );
+        }
+        if let Some(c) = cohesion {
+            // The chains run along z through the plane z = 0 and touch
+            // all along: every point of the core carries k δ.
+            let change = Model::<3>::refresh(&mut tow);
+            let reference = tow.law.cohesion.unwrap().reference_force;
+            let expected = k * delta / (1.0 + c.factor);
+            assert!((reference / expected - 1.0).abs() < 1e-12, "{reference}");
+            assert!((change - (1.0 - c.reference_force / expected)).abs() < 1e-12);
+            assert_eq!(Model::<3>::refresh(&mut tow), 0.0);
         }
         for c in 1..3 {
             let total: Real = tow.f[c].iter().sum();
@@ -340,24 +369,32 @@ fn every_force_is_minus_the_gradient_of_the_energy() {
         stiffness: vec![53.0 / 0.2; 2],
         load: 2.0 * 3.924e-3,
     };
-    gradient_check(strain.clone(), 0.0);
+    gradient_check(strain.clone(), 0.0, None);
     // The node spacing, as stiff as the chain itself so that its share
     // of every force is large.
-    gradient_check(strain, 53.0 / 0.2);
+    gradient_check(strain.clone(), 53.0 / 0.2, None);
+    // Cohesion: −s F_a per unit length of overlap, a third of the
+    // contacts' typical push.
+    let sized = towspread::force::law::Cohesion {
+        factor: 4.0,
+        reference_force: 4e8 * 1e-7,
+    };
+    gradient_check(strain, 0.0, Some(sized));
     let constant = Axial::Constant {
         tension: vec![3.924e-3; 2],
     };
-    gradient_check(constant, 53.0 / 0.2);
+    gradient_check(constant, 53.0 / 0.2, None);
     gradient_check(
         Axial::Elastic {
             stiffness: vec![53.0 / 0.2; 2],
             load: Some(2.0 * 3.924e-3),
         },
         0.0,
+        None,
     );
 }
 
-fn gradient_check(axial: Axial, spacing: Real) {
+fn gradient_check(axial: Axial, spacing: Real, cohesion: Option<towspread::force::law::Cohesion>) {
     // A bent, strained chain over the bar beside a second one, touching
     // it: axial strain with the dead weight's ℓ, bending, line contacts
     // and the bar, against central differences of the energy.
@@ -384,6 +421,7 @@ fn gradient_check(axial: Axial, spacing: Real) {
     law.virtual_damping = vec![0.0; 2 * n];
     law.axial = axial;
     law.spacing = spacing;
+    law.cohesion = cohesion;
     let rest = tow.rest_length.clone();
     let mut two = ChainTow::new(2, n, x, vec![1.0; 2 * n], vec![8.56e-6; 2], rest, law, 4e-6);
     assert!(!two.list.pairs.is_empty());

@@ -262,3 +262,46 @@ fn a_tension_cycle_slides_the_tow_both_ways_and_the_release_keeps_the_last_pull(
     );
     assert!((r.spread_mm - released.spread_mm).abs() < 1e-12);
 }
+
+#[test]
+fn a_sized_tow_of_chains_spreads_less_and_finds_its_cohesion_force() {
+    // The sizing's cohesion (s = 4) between the capsules of 50 chains at
+    // h = 10 mm: the tow holds together, as the 2D one does (measured:
+    // 3D 1.680 → 1.191 mm, 2D 1.763 → 1.137 mm), and F_a settles to a
+    // force per unit length of the order of the bar's push per chain,
+    // T/(N R) (2.29 against 13.1 N/m).
+    let run = |s: &str| {
+        let tmp = tempfile::tempdir().unwrap();
+        let c = case(&[
+            "model.particles=50",
+            "setup.heights_mm=[10]",
+            &format!("model.cohesion={s}"),
+            "output.plots=false",
+            "output.fields=false",
+            "output.vtk=false",
+        ]);
+        let r = Runner::new(c, tmp.path(), None).unwrap().run().unwrap();
+        r.into_iter().next().unwrap()
+    };
+    let (plain, sized) = (run("0"), run("4"));
+    assert!(plain.converged && sized.converged);
+    let (c0, c4) = (plain.chains.unwrap(), sized.chains.unwrap());
+    eprintln!(
+        "3D {} → {} mm, 2D {:?} → {:?} mm, F_a {:?} N/m",
+        plain.spread_mm,
+        sized.spread_mm,
+        c0.tow2d_spread_mm,
+        c4.tow2d_spread_mm,
+        c4.cohesion_reference_n_per_m
+    );
+    assert!(c0.cohesion_reference_n_per_m.is_none());
+    assert!(sized.spread_mm < 0.8 * plain.spread_mm);
+    let tow2d = c4.tow2d_spread_mm.unwrap();
+    assert!((sized.spread_mm / tow2d - 1.0).abs() < 0.1, "{tow2d}");
+    let fa = c4.cohesion_reference_n_per_m.unwrap();
+    let push = 0.2 * 9.81 / 50.0 / 3e-3;
+    assert!(
+        (0.05..1.0).contains(&(fa / push)),
+        "F_a {fa} N/m, T/(N R) {push}"
+    );
+}

@@ -8,6 +8,7 @@
 use std::time::Instant;
 
 use crate::case::{Case, ChainBending, ChainContacts, ChainMixing, ChainStart, ChainTension};
+use crate::force::law::Cohesion;
 use crate::force::tangential::CundallStrack;
 use crate::geometry::BarGeometry;
 use crate::math::{MM, Real};
@@ -168,6 +169,14 @@ pub fn run_height(
             law.contact_damping,
             fr.filaments,
         ));
+    }
+    // The sizing's cohesion between capsules, its F_a refreshed by the
+    // relaxer from zero.
+    if sim.spec.cohesion > 0.0 {
+        tow.law.cohesion = Some(Cohesion {
+            factor: sim.spec.cohesion,
+            reference_force: 0.0,
+        });
     }
     tow.scale_masses(MASS_TIME);
     tow.mass_metric_mixing = case.chains.fire_mixing == ChainMixing::Mass;

@@ -432,6 +432,7 @@ impl TowSpec {
             quadrature: self.quadrature,
             contact_zone: self.contact_zone,
             contact_friction: None,
+            cohesion: None,
             spacing: self.spacing * self.tension / n / reference_length,
         };
         let mut tow = super::ChainTow::new(

@@ -16,6 +16,7 @@
 
 pub mod build;
 pub mod capsule;
+pub mod cohesion;
 pub mod friction;
 pub mod observe;
 pub mod search;
@@ -27,6 +28,7 @@ use search::SegmentList;
 use std::ops::Range;
 use std::sync::Mutex;
 
+use crate::force::law::Cohesion;
 use crate::force::tangential::CundallStrack;
 use crate::math::Real;
 use crate::parallel::{self, Acc, Chunk};
@@ -105,6 +107,11 @@ pub struct ChainLaw {
     /// "Friction in the chain model"): its stiffness and damping per unit
     /// length (N/m², N·s/m²) and μ; None: frictionless.
     pub contact_friction: Option<CundallStrack>,
+    /// Cohesion between capsules (docs/chains.md §3.2): every touching
+    /// point pulls with s F_a per unit length, F_a (N/m) the mean contact
+    /// force per unit length at the core of the tow over the top of the
+    /// bar, refreshed by [`Model::refresh`]; None: no cohesion.
+    pub cohesion: Option<Cohesion>,
     /// The spreader bar (None: no bar, for the analytic tests).
     pub bar: Option<Bar>,
     /// Virtual damping b_j per node, kg/s.
@@ -120,6 +127,29 @@ pub struct ChainLaw {
     /// m (None: everywhere, the physical choice; a window leaves out the
     /// free spans' contacts, as the 2D model does).
     pub contact_zone: Option<Real>,
+}
+
+/// A touching quadrature point of a listed pair of segments
+/// ([`ChainTow::for_each_touching`]).
+#[derive(Clone, Copy, Debug)]
+struct Touching {
+    /// The pair's index in the list.
+    pair: usize,
+    /// 0: a point of the pair's first segment against the second; 1: the
+    /// other way.
+    side: usize,
+    /// The point's index along its segment.
+    station: usize,
+    /// The first node of the point's segment and of the other one.
+    first: usize,
+    second: usize,
+    /// The point's share of its segment's length, halved (each pair
+    /// counts both ways), m.
+    weight: Real,
+    /// The radius of the point's chain, m.
+    radius: Real,
+    /// Where it meets the other segment's axis.
+    point: capsule::LinePoint,
 }
 
 /// What [`Model::set_dissipation`] switches off and restores.
@@ -673,16 +703,13 @@ impl ChainTow {
         std::array::from_fn(|c| (1.0 - s) * self.v[c][i] + s * self.v[c][i + 1])
     }
 
-    /// The line contacts of the listed pairs `pairs` (indices into the
-    /// list): each segment's quadrature points against the other's axis,
-    /// half the weight each way (docs/chains.md §3), with their friction
-    /// (docs/friction.md, "Friction in the chain model").
-    fn contacts(&self, out: &mut Evaluation, energy: bool, e: &mut Energy, pairs: Range<usize>) {
+    /// Every touching quadrature point of the listed pairs `pairs`
+    /// (indices into the list): each segment's points against the other's
+    /// axis, half the weight each way (docs/chains.md §3), in list order.
+    #[inline(always)]
+    fn for_each_touching(&self, pairs: Range<usize>, mut each: impl FnMut(&Touching)) {
         let segments = self.segments();
         let m = self.law.quadrature;
-        let (k, gamma) = (self.law.contact_stiffness, self.law.contact_damping);
-        let friction = self.law.contact_friction;
-        let history = &self.contact_history;
         // The stations whose segments take contacts: a segment's neighbour
         // outside them is no competitor for a point (`chain_point`).
         let window = self.list.window.clone().unwrap_or(0..segments);
@@ -699,60 +726,108 @@ impl ChainTow {
             let reach = self.radius[ca] + self.radius[cb];
             let (a0, a1) = (self.position(ia), self.position(ia + 1));
             let (b0, b1) = (self.position(ib), self.position(ib + 1));
-            for (d, (first, second, p, q, rest, kq)) in [
-                (ia, ib, (a0, a1), [b0, b1], self.rest_length[ka], kb),
-                (ib, ia, (b0, b1), [a0, a1], self.rest_length[kb], ka),
+            for (side, (first, second, p, q, rest, kq, radius)) in [
+                (
+                    ia,
+                    ib,
+                    (a0, a1),
+                    [b0, b1],
+                    self.rest_length[ka],
+                    kb,
+                    self.radius[ca],
+                ),
+                (
+                    ib,
+                    ia,
+                    (b0, b1),
+                    [a0, a1],
+                    self.rest_length[kb],
+                    ka,
+                    self.radius[cb],
+                ),
             ]
             .into_iter()
             .enumerate()
             {
-                let w = 0.5 * rest / m as Real;
+                let weight = 0.5 * rest / m as Real;
                 let segment = ChainSegment::new(prev(second, kq), q[0], q[1], next(second, kq));
                 for (j, &s) in stations.iter().enumerate() {
-                    let Some(lp) = chain_point(p.0, p.1, s, &segment, reach) else {
+                    let Some(point) = chain_point(p.0, p.1, s, &segment, reach) else {
                         continue;
                     };
-                    let dv = (gamma != 0.0 || friction.is_some())
-                        .then(|| sub(self.velocity_at(first, s), self.velocity_at(second, lp.t)));
-                    // The dashpot only where there is one (a static
-                    // relaxer switches it off).
-                    let approach = match dv {
-                        Some(dv) if gamma != 0.0 => -dot(dv, lp.n),
-                        _ => 0.0,
-                    };
-                    let f = w * (k * lp.overlap + gamma * approach);
-                    if energy {
-                        e.springs += w * 0.5 * k * lp.overlap * lp.overlap;
-                    }
-                    let (Some(law), Some(dv)) = (&friction, dv) else {
-                        out.add(first, (1.0 - s) * f, lp.n);
-                        out.add(first + 1, s * f, lp.n);
-                        out.add(second, -(1.0 - lp.t) * f, lp.n);
-                        out.add(second + 1, -lp.t * f, lp.n);
-                        continue;
-                    };
-                    let slot = history.pair_keys[pair][d] as usize * m + j;
-                    let point = law.weighted(w);
-                    let (xi, ft) = friction::slide(
-                        &point,
-                        history.stretch[slot],
-                        lp.n,
-                        dv,
-                        self.time_step,
-                        f.max(0.0),
-                    );
-                    if energy {
-                        e.springs += 0.5 * point.stiffness * dot(xi, xi);
-                    }
-                    out.contact_stretch[slot - out.first_slot] = xi;
-                    let force: V3 = std::array::from_fn(|a| lp.n[a] * f + ft[a]);
-                    out.add(first, 1.0 - s, force);
-                    out.add(first + 1, s, force);
-                    out.add(second, -(1.0 - lp.t), force);
-                    out.add(second + 1, -lp.t, force);
+                    each(&Touching {
+                        pair,
+                        side,
+                        station: j,
+                        first,
+                        second,
+                        weight,
+                        radius,
+                        point,
+                    });
                 }
             }
         }
+    }
+
+    /// The line contacts of the listed pairs `pairs` (indices into the
+    /// list) at their touching points ([`Self::for_each_touching`]), with
+    /// their friction (docs/friction.md, "Friction in the chain model")
+    /// and cohesion (docs/chains.md §3.2).
+    fn contacts(&self, out: &mut Evaluation, energy: bool, e: &mut Energy, pairs: Range<usize>) {
+        let m = self.law.quadrature;
+        let (k, gamma) = (self.law.contact_stiffness, self.law.contact_damping);
+        let pull = self.law.cohesion.map_or(0.0, |c| c.attraction());
+        let friction = self.law.contact_friction;
+        let history = &self.contact_history;
+        self.for_each_touching(pairs, |t| {
+            let (first, second, w, lp) = (t.first, t.second, t.weight, &t.point);
+            let s = lp.s;
+            let dv = (gamma != 0.0 || friction.is_some())
+                .then(|| sub(self.velocity_at(first, s), self.velocity_at(second, lp.t)));
+            // The dashpot only where there is one (a static relaxer
+            // switches it off).
+            let approach = match dv {
+                Some(dv) if gamma != 0.0 => -dot(dv, lp.n),
+                _ => 0.0,
+            };
+            // The repulsion caps the friction; the cohesion pulls the
+            // capsules together beside it (docs/model.md §4.9).
+            let repulsion = w * (k * lp.overlap + gamma * approach);
+            let f = repulsion - w * pull;
+            if energy {
+                e.springs += w * 0.5 * k * lp.overlap * lp.overlap;
+                if pull != 0.0 {
+                    e.springs -= w * pull * lp.overlap;
+                }
+            }
+            let (Some(law), Some(dv)) = (&friction, dv) else {
+                out.add(first, (1.0 - s) * f, lp.n);
+                out.add(first + 1, s * f, lp.n);
+                out.add(second, -(1.0 - lp.t) * f, lp.n);
+                out.add(second + 1, -lp.t * f, lp.n);
+                return;
+            };
+            let slot = history.pair_keys[t.pair][t.side] as usize * m + t.station;
+            let point = law.weighted(w);
+            let (xi, ft) = friction::slide(
+                &point,
+                history.stretch[slot],
+                lp.n,
+                dv,
+                self.time_step,
+                repulsion.max(0.0),
+            );
+            if energy {
+                e.springs += 0.5 * point.stiffness * dot(xi, xi);
+            }
+            out.contact_stretch[slot - out.first_slot] = xi;
+            let force: V3 = std::array::from_fn(|a| lp.n[a] * f + ft[a]);
+            out.add(first, 1.0 - s, force);
+            out.add(first + 1, s, force);
+            out.add(second, -(1.0 - lp.t), force);
+            out.add(second + 1, -lp.t, force);
+        });
     }
 
     /// The bar's push on every segment's quadrature points.
@@ -1034,7 +1109,16 @@ impl Model<3> for ChainTow {
     }
 
     fn refresh(&mut self) -> Real {
-        0.0
+        let Some(reference) = self.cohesion_reference() else {
+            return 0.0;
+        };
+        let cohesion = self.law.cohesion.as_mut().expect("a cohesion to refresh");
+        let old = std::mem::replace(&mut cohesion.reference_force, reference);
+        if reference == old {
+            0.0
+        } else {
+            (reference - old).abs() / reference.abs().max(old.abs())
+        }
     }
 
     fn set_time_step(&mut self, dt: Real) {

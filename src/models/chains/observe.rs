@@ -92,6 +92,10 @@ pub struct ChainSummary {
     /// The 2D relaxation's iterations, when it ran.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub tow2d_iterations: Option<u64>,
+    /// F_a of the cohesion between capsules at the end, N per metre of
+    /// contact (docs/chains.md §3.2), with cohesion.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cohesion_reference_n_per_m: Option<Real>,
 }
 
 impl ChainTow {
@@ -189,6 +193,7 @@ impl ChainTow {
             natural_length_mm: self.natural_length * 1e3,
             tow2d_spread_mm: None,
             tow2d_iterations: None,
+            cohesion_reference_n_per_m: self.law.cohesion.map(|c| c.reference_force),
         }
     }
 }

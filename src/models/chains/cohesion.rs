@@ -1,0 +1,56 @@
+//! Cohesion between capsules (docs/chains.md §3.2): the 2D model's sizing
+//! law (docs/model.md §4.9) along the line contacts. Every touching
+//! quadrature point pulls with s F_a per unit length beside its
+//! repulsion, F_a (N/m) taken self-consistently from the contacts at the
+//! tow's core over the top of the bar, as the 2D model takes its F_a (N)
+//! from the contacts at the core of its cross-section.
+
+use super::ChainTow;
+use super::capsule::{add_scaled, dot, sub};
+use crate::math::Real;
+
+impl ChainTow {
+    /// F_a per unit length, N/m: ⟨k δ⟩ / (1 + s) over the touching
+    /// points whose contact point lies within 6 ā of the tow's bottom
+    /// centre at the top of the bar, (x_c, 0, 0), x_c the median of the
+    /// chains' crossings of z = 0; each point weighted by its share of
+    /// its segment. So the net force per unit length there, k δ − s F_a,
+    /// is F_a on average (docs/model.md §4.9). None without cohesion; 0
+    /// where no point touches there.
+    pub fn cohesion_reference(&self) -> Option<Real> {
+        let cohesion = self.law.cohesion?;
+        let mut xs: Vec<Real> = (0..self.chains)
+            .filter_map(|c| self.crossing(c, 0.0).map(|p| p.0))
+            .collect();
+        if xs.is_empty() {
+            return Some(0.0);
+        }
+        xs.sort_by(Real::total_cmp);
+        let centre = [xs[xs.len() / 2], 0.0, 0.0];
+        let mean_radius = self.radius.iter().sum::<Real>() / self.chains as Real;
+        let core2 = (6.0 * mean_radius).powi(2);
+        let k = self.law.contact_stiffness;
+        let (mut sum, mut weight) = (0.0, 0.0);
+        self.for_each_touching(0..self.list.pairs.len(), |t| {
+            let lp = &t.point;
+            let on_axis = add_scaled(
+                self.position(t.first),
+                lp.s,
+                sub(self.position(t.first + 1), self.position(t.first)),
+            );
+            // The contact point: a − δ/2 back from the point's surface
+            // along the normal, i.e. halfway into the overlap.
+            let contact = add_scaled(on_axis, -(t.radius - 0.5 * lp.overlap), lp.n);
+            let d = sub(contact, centre);
+            if dot(d, d) <= core2 {
+                sum += t.weight * k * lp.overlap;
+                weight += t.weight;
+            }
+        });
+        Some(if weight > 0.0 {
+            (sum / weight / (1.0 + cohesion.factor)).max(0.0)
+        } else {
+            0.0
+        })
+    }
+}
