@@ -305,3 +305,26 @@ fn a_sized_tow_of_chains_spreads_less_and_finds_its_cohesion_force() {
         "F_a {fa} N/m, T/(N R) {push}"
     );
 }
+
+#[test]
+fn a_tension_cycle_whose_pull_stops_short_is_not_converged() {
+    // The pulls need ~30 000 iterations here: cut at 3 000, the height is
+    // not converged even where its release is.
+    let tmp = tempfile::tempdir().unwrap();
+    let c = case(&[
+        "setup.heights_mm=[10]",
+        "model.bar_friction=0.2",
+        "protocol.slide_speed_mm_per_s=100",
+        "protocol.cycles=1",
+        "chains.spacing=300",
+        "solver.max_steps=3000",
+        "output.plots=false",
+        "output.fields=false",
+        "output.vtk=false",
+    ]);
+    let r = Runner::new(c, tmp.path(), None).unwrap().run().unwrap();
+    let stages = &r[0].stages;
+    assert_eq!(stages.len(), 4);
+    assert!(!stages[1].converged, "{stages:?}");
+    assert!(!r[0].converged, "{:?}", r[0]);
+}

@@ -219,7 +219,10 @@ pub fn run_height(
             None => outcome,
         });
     }
-    let outcome = done.expect("a height has a stage");
+    let mut outcome = done.expect("a height has a stage");
+    // A release converges at once where a pull stopped short: the height
+    // converged only if every stage did.
+    outcome.converged = record.iter().all(|s| s.converged);
     // The cross-section at the top of the bar into the 2D simulation.
     let saved = sim.state();
     let section = tow.section(0.0);
