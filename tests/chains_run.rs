@@ -7,6 +7,7 @@ mod common;
 use towspread::case::Case;
 use towspread::io::checkpoint::Checkpoint;
 use towspread::runner::{RunError, Runner};
+use towspread::simulation::HeightResult;
 
 /// 20 chains at h = 5 and 10 mm, strain tension with bundle clamps, over
 /// the 2D equilibrium of each height; 100 µm segments over the bar.
@@ -23,6 +24,36 @@ fn case(extra: &[&str]) -> Case {
     ];
     sets.extend(extra);
     common::small_case(&sets)
+}
+
+/// The results of [`case`] with `extra`, run without plots, fields and
+/// ParaView files.
+fn run_quiet(extra: &[&str]) -> Vec<HeightResult> {
+    let mut sets = vec![
+        "output.plots=false",
+        "output.fields=false",
+        "output.vtk=false",
+    ];
+    sets.extend(extra);
+    let tmp = tempfile::tempdir().unwrap();
+    Runner::new(case(&sets), tmp.path(), None)
+        .unwrap()
+        .run()
+        .unwrap()
+}
+
+/// One tension cycle at h = 10 mm over a rough bar (μ = 0.2), the pulls
+/// at 100 mm/s, with `extra`.
+fn one_cycle(extra: &[&str]) -> Vec<HeightResult> {
+    let mut sets = vec![
+        "setup.heights_mm=[10]",
+        "model.bar_friction=0.2",
+        "protocol.slide_speed_mm_per_s=100",
+        "protocol.cycles=1",
+        "chains.spacing=300",
+    ];
+    sets.extend(extra);
+    run_quiet(&sets)
 }
 
 fn rows(path: &std::path::Path) -> Vec<Vec<f64>> {
@@ -205,20 +236,7 @@ fn a_tension_cycle_slides_the_tow_both_ways_and_the_release_keeps_the_last_pull(
     // the release stops the bar and static friction holds what the pull
     // left (measured: 1.04280 against 1.04244; the release took no
     // iteration).
-    let tmp = tempfile::tempdir().unwrap();
-    let c = case(&[
-        "setup.heights_mm=[10]",
-        "model.bar_friction=0.2",
-        "protocol.slide_speed_mm_per_s=100",
-        "protocol.cycles=1",
-        "protocol.first=right",
-        "chains.spacing=300",
-        "solver.max_steps=200000",
-        "output.plots=false",
-        "output.fields=false",
-        "output.vtk=false",
-    ]);
-    let results = Runner::new(c, tmp.path(), None).unwrap().run().unwrap();
+    let results = one_cycle(&["protocol.first=right", "solver.max_steps=200000"]);
     let r = &results[0];
     let labels: Vec<&str> = r.stages.iter().map(|s| s.label.as_str()).collect();
     assert_eq!(
@@ -271,16 +289,8 @@ fn a_sized_tow_of_chains_spreads_less_and_finds_its_cohesion_force() {
     // force per unit length of the order of the bar's push per chain,
     // T/(N R) (2.29 against 13.1 N/m).
     let run = |s: &str| {
-        let tmp = tempfile::tempdir().unwrap();
-        let c = case(&[
-            "model.particles=50",
-            "setup.heights_mm=[10]",
-            &format!("model.cohesion={s}"),
-            "output.plots=false",
-            "output.fields=false",
-            "output.vtk=false",
-        ]);
-        let r = Runner::new(c, tmp.path(), None).unwrap().run().unwrap();
+        let cohesion = format!("model.cohesion={s}");
+        let r = run_quiet(&["model.particles=50", "setup.heights_mm=[10]", &cohesion]);
         r.into_iter().next().unwrap()
     };
     let (plain, sized) = (run("0"), run("4"));
@@ -310,19 +320,7 @@ fn a_sized_tow_of_chains_spreads_less_and_finds_its_cohesion_force() {
 fn a_tension_cycle_whose_pull_stops_short_is_not_converged() {
     // The pulls need ~30 000 iterations here: cut at 3 000, the height is
     // not converged even where its release is.
-    let tmp = tempfile::tempdir().unwrap();
-    let c = case(&[
-        "setup.heights_mm=[10]",
-        "model.bar_friction=0.2",
-        "protocol.slide_speed_mm_per_s=100",
-        "protocol.cycles=1",
-        "chains.spacing=300",
-        "solver.max_steps=3000",
-        "output.plots=false",
-        "output.fields=false",
-        "output.vtk=false",
-    ]);
-    let r = Runner::new(c, tmp.path(), None).unwrap().run().unwrap();
+    let r = one_cycle(&["solver.max_steps=3000"]);
     let stages = &r[0].stages;
     assert_eq!(stages.len(), 4);
     assert!(!stages[1].converged, "{stages:?}");

@@ -96,6 +96,20 @@ impl Cohesion {
     pub fn attraction(&self) -> Real {
         self.factor * self.reference_force
     }
+
+    /// Refresh F_a self-consistently from the mean elastic push ⟨k δ⟩ of
+    /// the contacts at the core (None: no contact there, F_a = 0):
+    /// F_a = ⟨k δ⟩ − s F_a, so F_a = ⟨k δ⟩ / (1 + s) (docs/model.md §4.9).
+    /// Returns F_a's relative change (0 when it did not move).
+    pub fn refresh(&mut self, mean_push: Option<Real>) -> Real {
+        let new = mean_push.map_or(0.0, |push| (push / (1.0 + self.factor)).max(0.0));
+        let old = std::mem::replace(&mut self.reference_force, new);
+        if new == old {
+            0.0
+        } else {
+            (new - old).abs() / new.abs().max(old.abs())
+        }
+    }
 }
 
 /// Coulomb friction of the bar on touching particles: opposes the lateral

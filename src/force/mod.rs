@@ -580,18 +580,7 @@ impl ForceField {
                 count += 1;
             }
         });
-        let old = cohesion.reference_force;
-        let new = if count > 0 {
-            (sum / count as Real / (1.0 + cohesion.factor)).max(0.0)
-        } else {
-            0.0
-        };
-        cohesion.reference_force = new;
-        if new == old {
-            0.0
-        } else {
-            (new - old).abs() / new.abs().max(old.abs())
-        }
+        cohesion.refresh((count > 0).then(|| sum / count as Real))
     }
 
     /// Every particle–particle and particle–bar contact with its force

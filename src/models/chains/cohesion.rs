@@ -10,20 +10,21 @@ use super::capsule::{add_scaled, dot, sub};
 use crate::math::Real;
 
 impl ChainTow {
-    /// F_a per unit length, N/m: ⟨k δ⟩ / (1 + s) over the touching
+    /// The mean elastic push per unit length ⟨k δ⟩ (N/m) of the touching
     /// points whose contact point lies within 6 ā of the tow's bottom
     /// centre at the top of the bar, (x_c, 0, 0), x_c the median of the
     /// chains' crossings of z = 0; each point weighted by its share of
-    /// its segment. So the net force per unit length there, k δ − s F_a,
-    /// is F_a on average (docs/model.md §4.9). None without cohesion; 0
-    /// where no point touches there.
-    pub fn cohesion_reference(&self) -> Option<Real> {
-        let cohesion = self.law.cohesion?;
+    /// its segment. F_a = ⟨k δ⟩ / (1 + s) from it ([`Cohesion::refresh`])
+    /// makes the net force per unit length there, k δ − s F_a, F_a on
+    /// average (docs/model.md §4.9). None where no point touches there.
+    ///
+    /// [`Cohesion::refresh`]: crate::force::law::Cohesion::refresh
+    pub fn core_push(&self) -> Option<Real> {
         let mut xs: Vec<Real> = (0..self.chains)
             .filter_map(|c| self.crossing(c, 0.0).map(|p| p.0))
             .collect();
         if xs.is_empty() {
-            return Some(0.0);
+            return None;
         }
         xs.sort_by(Real::total_cmp);
         let centre = [xs[xs.len() / 2], 0.0, 0.0];
@@ -47,10 +48,6 @@ impl ChainTow {
                 weight += t.weight;
             }
         });
-        Some(if weight > 0.0 {
-            (sum / weight / (1.0 + cohesion.factor)).max(0.0)
-        } else {
-            0.0
-        })
+        (weight > 0.0).then(|| sum / weight)
     }
 }

@@ -1109,16 +1109,11 @@ impl Model<3> for ChainTow {
     }
 
     fn refresh(&mut self) -> Real {
-        let Some(reference) = self.cohesion_reference() else {
+        if self.law.cohesion.is_none() {
             return 0.0;
-        };
-        let cohesion = self.law.cohesion.as_mut().expect("a cohesion to refresh");
-        let old = std::mem::replace(&mut cohesion.reference_force, reference);
-        if reference == old {
-            0.0
-        } else {
-            (reference - old).abs() / reference.abs().max(old.abs())
         }
+        let push = self.core_push();
+        self.law.cohesion.as_mut().map_or(0.0, |c| c.refresh(push))
     }
 
     fn set_time_step(&mut self, dt: Real) {
