@@ -178,23 +178,37 @@ impl ChainSegment {
     }
 }
 
-/// The point at `s` along p0–p1 against a neighbour chain's `segment`:
-/// `Some` where that segment is the point's nearest segment of the chain
-/// (ties to the lower one) and the distance is below `reach`.
+/// Where a point meets a neighbour chain, seen from one of its segments
+/// ([`meet`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Meet {
+    /// The segment is the point's nearest of the chain, closer than the
+    /// contact distance.
+    Touch(LinePoint),
+    /// The segment before it is at least as near: it takes the point.
+    Previous,
+    /// The segment after it is nearer: it takes the point.
+    Next,
+    /// The segment is the point's nearest of the chain and no closer than
+    /// the contact distance: the point touches nothing of that chain.
+    Apart,
+}
+
+/// The point `p` (at `s` along its own segment) against a neighbour
+/// chain's `segment`, with contact distance `reach` (the sum of the
+/// radii): whether the segment is the point's nearest segment of the chain
+/// (ties to the lower one) and touches it, or which neighbour of it is
+/// nearer.
 ///
 /// The point thus meets the chain's centre line, a polyline, once: the
 /// overlap is a continuous function of the point's position, also where
 /// the chain bends (on the wrap) and the point passes the outside of a
 /// node, where a segment-by-segment rule (0 ≤ t < 1) would leave a gap,
 /// or the inside, where it would count two segments (docs/chains.md §3).
+/// Only the two neighbouring segments compete: on a chain whose segments
+/// turn by less than 90° no other is nearer.
 #[inline(always)]
-pub fn chain_point(
-    p0: V3,
-    p1: V3,
-    s: Real,
-    segment: &ChainSegment,
-    reach: Real,
-) -> Option<LinePoint> {
+pub fn meet(p: V3, s: Real, segment: &ChainSegment, reach: Real) -> Meet {
     let ChainSegment {
         q0,
         q1,
@@ -205,14 +219,13 @@ pub fn chain_point(
         ..
     } = *segment;
     if inv_len2 == 0.0 {
-        return None;
+        return Meet::Apart;
     }
-    let p = add_scaled(p0, s, sub(p1, p0));
     let u = dot(sub(p, q0), dq) * inv_len2;
     // Beyond q0 the previous segment is at least as near (q0 is its end):
     // it takes the point.
     if u < 0.0 && prev.is_some() {
-        return None;
+        return Meet::Previous;
     }
     // Beyond q1 the next segment is as near (a tie: this one's) where the
     // point lies behind the next segment's start, else nearer.
@@ -220,13 +233,13 @@ pub fn chain_point(
         && let Some(q) = next
         && dot(sub(p, q1), sub(q, q1)) > 0.0
     {
-        return None;
+        return Meet::Next;
     }
     let t = u.clamp(0.0, 1.0);
     let r = sub(p, add_scaled(q0, t, dq));
     let d2 = dot(r, r);
-    if d2 >= reach * reach || d2 == 0.0 {
-        return None;
+    if d2 == 0.0 {
+        return Meet::Apart;
     }
     // The squared distance from p to the segment a–b.
     let to_segment = |a: V3, b: V3| {
@@ -247,16 +260,36 @@ pub fn chain_point(
         && segment.may_be_nearer(sub(q0, q), u, d2)
         && to_segment(q, q0) <= d2
     {
-        return None;
+        return Meet::Previous;
     }
     if let Some(q) = next
         && u < 1.0
         && segment.may_be_nearer(sub(q, q1), 1.0 - u, d2)
         && to_segment(q1, q) < d2
     {
-        return None;
+        return Meet::Next;
     }
-    Some(LinePoint::at(s, t, r, d2, reach))
+    if d2 >= reach * reach {
+        return Meet::Apart;
+    }
+    Meet::Touch(LinePoint::at(s, t, r, d2, reach))
+}
+
+/// The point at `s` along p0–p1 against a neighbour chain's `segment`:
+/// `Some` where that segment is the point's nearest segment of the chain
+/// (ties to the lower one) and the distance is below `reach` ([`meet`]).
+#[inline(always)]
+pub fn chain_point(
+    p0: V3,
+    p1: V3,
+    s: Real,
+    segment: &ChainSegment,
+    reach: Real,
+) -> Option<LinePoint> {
+    match meet(add_scaled(p0, s, sub(p1, p0)), s, segment, reach) {
+        Meet::Touch(point) => Some(point),
+        _ => None,
+    }
 }
 
 /// The point at `s` along p0–p1 against the spreader bar, a cylinder of

@@ -32,7 +32,7 @@ impl ChainTow {
         let core2 = (6.0 * mean_radius).powi(2);
         let k = self.law.contact_stiffness;
         let (mut sum, mut weight) = (0.0, 0.0);
-        self.for_each_touching(0..self.list.pairs.len(), |t| {
+        self.for_each_touching(0..self.list.faces.len(), |t| {
             let lp = &t.point;
             let on_axis = add_scaled(
                 self.position(t.first),

@@ -8,32 +8,26 @@
 //! A point's stretch belongs to the chain it touches, not to the segment
 //! of that chain: a point that slides from one segment of the neighbour
 //! to the next keeps its stretch. So the stretches are kept by key
-//! (point segment, other chain), one per listed pair direction, and are
-//! carried over by key when the neighbour list is rebuilt.
+//! (point segment, other chain): one per face of the neighbour list
+//! ([`Face`]), carried over by key when the list is rebuilt.
 //!
-//! Each key belongs to the lower of its two chains (the first chain of
-//! every pair that produces it), so the chunk of the parallel force pass
-//! that owns that chain is the only one to write it.
+//! Each key belongs to the lower of its two chains (its face's owner), so
+//! the chunk of the parallel force pass that owns that chain is the only
+//! one to write it.
 
 use std::ops::Range;
 
 use super::capsule::{V3, dot, sub};
+use super::search::Face;
 use crate::force::tangential::CundallStrack;
 use crate::math::Real;
-
-/// One point's stretch against one chain: (owner chain, the point's
-/// segment, the other chain), sorted in that order.
-type Key = (u32, u32, u32);
 
 /// The stretches of every capsule contact the neighbour list may hold.
 #[derive(Clone, Debug, Default)]
 pub struct ContactHistory {
-    /// The keys, sorted (by owner chain first).
-    keys: Vec<Key>,
-    /// For every listed pair (sa, sb), its two keys: sa's points against
-    /// sb's chain, and sb's points against sa's chain.
-    pub pair_keys: Vec<[u32; 2]>,
-    /// ξ of every key's quadrature points (key · quadrature + j), m.
+    /// The keys: the list's faces (sorted, by owner chain first).
+    keys: Vec<Face>,
+    /// ξ of every face's quadrature points (face · quadrature + j), m.
     pub stretch: Vec<V3>,
     /// The first key of each chain as owner (chains + 1 entries).
     owner_start: Vec<u32>,
@@ -44,34 +38,17 @@ pub struct ContactHistory {
 }
 
 impl ContactHistory {
-    /// The keys of `pairs` (of `chains` chains of `segments` segments, with
+    /// The keys of the list's `faces` (of `chains` chains, with
     /// `quadrature` points per segment), their stretches carried over from
     /// `old` where it has the same key, zero where it has not.
     pub fn build(
-        pairs: &[(u32, u32)],
+        faces: &[Face],
         chains: usize,
-        segments: usize,
         quadrature: usize,
         old: &ContactHistory,
         built_for: u64,
     ) -> Self {
-        let chain = |s: u32| s / segments as u32;
-        let mut keys: Vec<Key> = pairs
-            .iter()
-            .flat_map(|&(sa, sb)| [(chain(sa), sa, chain(sb)), (chain(sa), sb, chain(sa))])
-            .collect();
-        keys.sort_unstable();
-        keys.dedup();
-        let index = |key: &Key| keys.binary_search(key).expect("a pair's key") as u32;
-        let pair_keys = pairs
-            .iter()
-            .map(|&(sa, sb)| {
-                [
-                    index(&(chain(sa), sa, chain(sb))),
-                    index(&(chain(sa), sb, chain(sa))),
-                ]
-            })
-            .collect();
+        let keys = faces.to_vec();
         let m = quadrature;
         let mut stretch = vec![[0.0; 3]; keys.len() * m];
         if old.quadrature == m {
@@ -82,11 +59,10 @@ impl ContactHistory {
             }
         }
         let owner_start = (0..=chains as u32)
-            .map(|c| keys.partition_point(|k| k.0 < c) as u32)
+            .map(|c| keys.partition_point(|k| k.owner < c) as u32)
             .collect();
         Self {
             keys,
-            pair_keys,
             stretch,
             owner_start,
             quadrature,
@@ -94,7 +70,7 @@ impl ContactHistory {
         }
     }
 
-    /// The stretch slots (key · quadrature + j) of the keys owned by
+    /// The stretch slots (face · quadrature + j) of the keys owned by
     /// `chains`.
     pub fn slots(&self, chains: Range<usize>) -> Range<usize> {
         if self.owner_start.is_empty() {
@@ -180,24 +156,27 @@ mod tests {
 
     #[test]
     fn stretches_follow_their_keys_through_a_rebuild() {
-        // Two chains of 4 segments; pairs (1, 5), (1, 6) then (2, 6).
-        let pairs = [(1, 5), (1, 6)];
-        let mut h = ContactHistory::build(&pairs, 2, 4, 2, &ContactHistory::default(), 1);
-        // (0, 1, 1): segment 1's points against chain 1, shared by both pairs.
-        assert_eq!(h.pair_keys[0][0], h.pair_keys[1][0]);
-        let k = h.pair_keys[0][0] as usize;
-        h.stretch[2 * k + 1] = [1.0, 2.0, 3.0];
-        let k6 = h.pair_keys[1][1] as usize;
-        h.stretch[2 * k6] = [4.0, 5.0, 6.0];
-        let next = ContactHistory::build(&[(1, 6), (2, 6)], 2, 4, 2, &h, 2);
-        let k = next.pair_keys[0][0] as usize;
-        assert_eq!(next.stretch[2 * k + 1], [1.0, 2.0, 3.0]);
+        use super::super::search::faces_of;
+        // Two chains of 4 segments; pairs (1, 5), (1, 6) then (1, 6), (2, 6).
+        let faces = faces_of(&[(1, 5), (1, 6)], 4);
+        // Segment 1's points against chain 1 (shared by both pairs), and
+        // segments 5 and 6 against chain 0.
+        let key = |segment, chain| Face {
+            owner: 0,
+            segment,
+            chain,
+        };
+        assert_eq!(faces, [key(1, 1), key(5, 0), key(6, 0)]);
+        let mut h = ContactHistory::build(&faces, 2, 2, &ContactHistory::default(), 1);
+        h.stretch[1] = [1.0, 2.0, 3.0];
+        h.stretch[2 * 2] = [4.0, 5.0, 6.0];
+        let faces = faces_of(&[(1, 6), (2, 6)], 4);
+        assert_eq!(faces, [key(1, 1), key(2, 1), key(6, 0)]);
+        let next = ContactHistory::build(&faces, 2, 2, &h, 2);
+        assert_eq!(next.stretch[1], [1.0, 2.0, 3.0]);
         // Segment 6's points against chain 0 are kept too; segment 2's new.
-        assert_eq!(
-            next.stretch[2 * next.pair_keys[1][1] as usize],
-            [4.0, 5.0, 6.0]
-        );
-        assert_eq!(next.stretch[2 * next.pair_keys[1][0] as usize], [0.0; 3]);
+        assert_eq!(next.stretch[2 * 2], [4.0, 5.0, 6.0]);
+        assert_eq!(next.stretch[2], [0.0; 3]);
         // Every key is owned by chain 0 here.
         assert_eq!(next.slots(0..1), 0..next.stretch.len());
         assert_eq!(next.slots(1..2), next.stretch.len()..next.stretch.len());

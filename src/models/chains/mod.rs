@@ -21,7 +21,7 @@ pub mod friction;
 pub mod observe;
 pub mod search;
 
-use capsule::{ChainSegment, V3, bar_point, chain_point, dot, line_point, sub};
+use capsule::{ChainSegment, Meet, V3, add_scaled, bar_point, dot, line_point, meet, sub};
 use friction::ContactHistory;
 use search::SegmentList;
 
@@ -129,22 +129,20 @@ pub struct ChainLaw {
     pub contact_zone: Option<Real>,
 }
 
-/// A touching quadrature point of a listed pair of segments
+/// A touching quadrature point of a face of the neighbour list
 /// ([`ChainTow::for_each_touching`]).
 #[derive(Clone, Copy, Debug)]
 struct Touching {
-    /// The pair's index in the list.
-    pair: usize,
-    /// 0: a point of the pair's first segment against the second; 1: the
-    /// other way.
-    side: usize,
+    /// The face's index in the list.
+    face: usize,
     /// The point's index along its segment.
     station: usize,
-    /// The first node of the point's segment and of the other one.
+    /// The first node of the point's segment and of the segment of the
+    /// other chain it meets.
     first: usize,
     second: usize,
-    /// The point's share of its segment's length, halved (each pair
-    /// counts both ways), m.
+    /// The point's share of its segment's length, halved (each pair of
+    /// chains counts both ways), m.
     weight: Real,
     /// The radius of the point's chain, m.
     radius: Real,
@@ -424,9 +422,8 @@ impl ChainTow {
             }
         } else if self.contact_history.built_for != self.list.rebuilds {
             self.contact_history = ContactHistory::build(
-                &self.list.pairs,
+                &self.list.faces,
                 self.chains,
-                self.segments(),
                 self.law.quadrature,
                 &self.contact_history,
                 self.list.rebuilds,
@@ -493,26 +490,25 @@ impl ChainTow {
         let mut parts = std::mem::take(&mut *lock(&self.scratch));
         parts.resize_with(self.chain_chunks.len(), Default::default);
         // Each chunk of chains: its chains' tension, bending and bar, and
-        // the contacts of the pairs whose first segment is one of its
-        // chains, into a buffer of its own; the buffers are then added up
-        // in chunk order (the same bits on any number of threads).
+        // the contacts of the faces it owns (the faces whose lower chain
+        // is one of its chains), into a buffer of its own; the buffers are
+        // then added up in chunk order (the same bits on any number of
+        // threads).
+        let faces = &self.list.faces;
         let starts: Vec<usize> = self
             .chain_chunks
             .iter()
-            .map(|r| {
-                let first = (r.start * segments) as u32;
-                self.list.pairs.partition_point(|&(a, _)| a < first)
-            })
-            .chain(std::iter::once(self.list.pairs.len()))
+            .map(|r| faces.partition_point(|f| (f.owner as usize) < r.start))
+            .chain(std::iter::once(faces.len()))
             .collect();
-        // A chunk's buffer covers its chains and the higher ones its pairs
-        // reach (the lower chain of a pair comes first).
+        // A chunk's buffer covers its chains and the higher ones its faces
+        // reach (a face's owner is its lower chain).
         let spans: Vec<Range<usize>> = (0..self.chain_chunks.len())
             .map(|k| {
                 let chains = &self.chain_chunks[k];
-                let reach = self.list.pairs[starts[k]..starts[k + 1]]
+                let reach = faces[starts[k]..starts[k + 1]]
                     .iter()
-                    .map(|&(_, b)| b as usize / segments + 1)
+                    .map(|f| (f.segment as usize / segments).max(f.chain as usize) + 1)
                     .max()
                     .unwrap_or(chains.end)
                     .max(chains.end);
@@ -703,84 +699,91 @@ impl ChainTow {
         std::array::from_fn(|c| (1.0 - s) * self.v[c][i] + s * self.v[c][i + 1])
     }
 
-    /// Every touching quadrature point of the listed pairs `pairs`
-    /// (indices into the list): each segment's points against the other's
-    /// axis, half the weight each way (docs/chains.md §3), in list order.
+    /// Every touching quadrature point of the list's faces `faces`
+    /// (indices into the list), in list order: each point of a face's
+    /// segment against its nearest segment of the face's chain, which it
+    /// finds from the segment of its own station, walking to the
+    /// neighbouring station where that is nearer ([`meet`]); half the
+    /// weight, as the other chain's points count against this one too
+    /// (docs/chains.md §3).
     #[inline(always)]
-    fn for_each_touching(&self, pairs: Range<usize>, mut each: impl FnMut(&Touching)) {
+    fn for_each_touching(&self, faces: Range<usize>, mut each: impl FnMut(&Touching)) {
         let segments = self.segments();
         let m = self.law.quadrature;
         // The stations whose segments take contacts: a segment's neighbour
-        // outside them is no competitor for a point (`chain_point`).
+        // outside them is no competitor for a point (`meet`).
         let window = self.list.window.clone().unwrap_or(0..segments);
         let window = window.start..window.end.min(segments);
-        let prev = |i: usize, kq: usize| (kq > window.start).then(|| self.position(i - 1));
-        let next = |i: usize, kq: usize| (kq + 1 < window.end).then(|| self.position(i + 2));
-        // The quadrature points' places along a segment.
-        let stations: Vec<Real> = (0..m).map(|j| (j as Real + 0.5) / m as Real).collect();
-        for pair in pairs {
-            let (sa, sb) = self.list.pairs[pair];
-            let (sa, sb) = (sa as usize, sb as usize);
-            let (ca, ka, cb, kb) = (sa / segments, sa % segments, sb / segments, sb % segments);
-            let (ia, ib) = (self.node(ca, ka), self.node(cb, kb));
-            let reach = self.radius[ca] + self.radius[cb];
+        let segment_of = |cb: usize, kb: usize| {
+            let i = self.node(cb, kb);
+            ChainSegment::new(
+                (kb > window.start).then(|| self.position(i - 1)),
+                self.position(i),
+                self.position(i + 1),
+                (kb + 1 < window.end).then(|| self.position(i + 2)),
+            )
+        };
+        // The points' places along a segment, and their share of it.
+        let share = 0.5 / m as Real;
+        let places: Vec<Real> = (0..m).map(|j| (j as Real + 0.5) / m as Real).collect();
+        for face in faces {
+            let f = self.list.faces[face];
+            let (sa, cb) = (f.segment as usize, f.chain as usize);
+            let (ca, ka) = (sa / segments, sa % segments);
+            let ia = self.node(ca, ka);
             let (a0, a1) = (self.position(ia), self.position(ia + 1));
-            let (b0, b1) = (self.position(ib), self.position(ib + 1));
-            for (side, (first, second, p, q, rest, kq, radius)) in [
-                (
-                    ia,
-                    ib,
-                    (a0, a1),
-                    [b0, b1],
-                    self.rest_length[ka],
-                    kb,
-                    self.radius[ca],
-                ),
-                (
-                    ib,
-                    ia,
-                    (b0, b1),
-                    [a0, a1],
-                    self.rest_length[kb],
-                    ka,
-                    self.radius[cb],
-                ),
-            ]
-            .into_iter()
-            .enumerate()
-            {
-                let weight = 0.5 * rest / m as Real;
-                let segment = ChainSegment::new(prev(second, kq), q[0], q[1], next(second, kq));
-                for (j, &s) in stations.iter().enumerate() {
-                    let Some(point) = chain_point(p.0, p.1, s, &segment, reach) else {
-                        continue;
-                    };
-                    each(&Touching {
-                        pair,
-                        side,
-                        station: j,
-                        first,
-                        second,
-                        weight,
-                        radius,
-                        point,
-                    });
+            let axis = sub(a1, a0);
+            let reach = self.radius[ca] + self.radius[cb];
+            let weight = share * self.rest_length[ka];
+            // The other chain's segments at stations ka − 1, ka, ka + 1
+            // (those in the window), made when a point first needs them.
+            let (lo, hi) = (ka.saturating_sub(1).max(window.start), ka + 1 < window.end);
+            let mut near: [Option<ChainSegment>; 3] = [None; 3];
+            for (j, &s) in places.iter().enumerate() {
+                let p = add_scaled(a0, s, axis);
+                let mut kb = ka;
+                let mut found = None;
+                // Each step moves one station; the rule never sends a point
+                // back, so two steps reach either end.
+                for _ in 0..3 {
+                    let segment = near[kb + 1 - ka].get_or_insert_with(|| segment_of(cb, kb));
+                    match meet(p, s, segment, reach) {
+                        Meet::Touch(point) => {
+                            found = Some(point);
+                            break;
+                        }
+                        Meet::Previous if kb == ka && ka > lo => kb -= 1,
+                        Meet::Next if kb == ka && hi => kb += 1,
+                        _ => break,
+                    }
                 }
+                let Some(point) = found else {
+                    continue;
+                };
+                each(&Touching {
+                    face,
+                    station: j,
+                    first: ia,
+                    second: self.node(cb, kb),
+                    weight,
+                    radius: self.radius[ca],
+                    point,
+                });
             }
         }
     }
 
-    /// The line contacts of the listed pairs `pairs` (indices into the
+    /// The line contacts of the list's faces `faces` (indices into the
     /// list) at their touching points ([`Self::for_each_touching`]), with
     /// their friction (docs/friction.md, "Friction in the chain model")
     /// and cohesion (docs/chains.md §3.2).
-    fn contacts(&self, out: &mut Evaluation, energy: bool, e: &mut Energy, pairs: Range<usize>) {
+    fn contacts(&self, out: &mut Evaluation, energy: bool, e: &mut Energy, faces: Range<usize>) {
         let m = self.law.quadrature;
         let (k, gamma) = (self.law.contact_stiffness, self.law.contact_damping);
         let pull = self.law.cohesion.map_or(0.0, |c| c.attraction());
         let friction = self.law.contact_friction;
         let history = &self.contact_history;
-        self.for_each_touching(pairs, |t| {
+        self.for_each_touching(faces, |t| {
             let (first, second, w, lp) = (t.first, t.second, t.weight, &t.point);
             let s = lp.s;
             let dv = (gamma != 0.0 || friction.is_some())
@@ -808,7 +811,7 @@ impl ChainTow {
                 out.add(second + 1, -lp.t * f, lp.n);
                 return;
             };
-            let slot = history.pair_keys[t.pair][t.side] as usize * m + t.station;
+            let slot = t.face * m + t.station;
             let point = law.weighted(w);
             let (xi, ft) = friction::slide(
                 &point,
@@ -1299,6 +1302,97 @@ impl Clone for ChainTow {
             mass_metric_mixing: self.mass_metric_mixing,
             saved_dissipation: self.saved_dissipation.clone(),
             saved_stiffness: self.saved_stiffness,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::capsule::chain_point;
+    use super::*;
+    use crate::solver::DampedDynamics;
+
+    /// A T300 tow of `chains` chains over R = 3 mm from its bundle, after
+    /// `steps` damped steps (the chains pressed into each other as they
+    /// spread).
+    fn spreading(chains: usize, steps: usize, window: Option<Real>) -> ChainTow {
+        let geometry = crate::geometry::BarGeometry::new(96.2e-3, 3e-3, 10e-3).expect("geometry");
+        let mut spec = build::TowSpec::t300(geometry, chains);
+        spec.contact_zone = window;
+        let mut tow = spec.build();
+        let tau = 1e-6;
+        tow.scale_masses(tau);
+        let stepper = DampedDynamics {
+            time_step: 0.5 * tau,
+            energy_tolerance: 0.0,
+            window: 1,
+            max_steps: u64::MAX,
+        };
+        for _ in 0..steps {
+            stepper.step::<_, 3>(&mut tow);
+        }
+        tow
+    }
+
+    /// Every touching point, as (point segment, point, other chain's
+    /// node, overlap), sorted.
+    type Points = Vec<(usize, usize, usize, Real)>;
+
+    /// The touching points of every listed pair, both ways, each point
+    /// tried against the pair's other segment alone (the rule of
+    /// `chain_point`, segment by segment).
+    fn pair_by_pair(tow: &ChainTow) -> Points {
+        let segments = tow.segments();
+        let m = tow.law.quadrature;
+        let window = tow.list.window.clone().unwrap_or(0..segments);
+        let mut found = Vec::new();
+        for &(sa, sb) in &tow.list.pairs {
+            for (s1, s2) in [(sa as usize, sb as usize), (sb as usize, sa as usize)] {
+                let (c1, k1, c2, k2) = (s1 / segments, s1 % segments, s2 / segments, s2 % segments);
+                let (i1, i2) = (tow.node(c1, k1), tow.node(c2, k2));
+                let segment = ChainSegment::new(
+                    (k2 > window.start).then(|| tow.position(i2 - 1)),
+                    tow.position(i2),
+                    tow.position(i2 + 1),
+                    (k2 + 1 < window.end).then(|| tow.position(i2 + 2)),
+                );
+                let reach = tow.radius[c1] + tow.radius[c2];
+                for j in 0..m {
+                    let s = (j as Real + 0.5) / m as Real;
+                    let (p0, p1) = (tow.position(i1), tow.position(i1 + 1));
+                    if let Some(lp) = chain_point(p0, p1, s, &segment, reach) {
+                        found.push((s1, j, i2, lp.overlap));
+                    }
+                }
+            }
+        }
+        found.sort_by(|a, b| a.partial_cmp(b).expect("finite"));
+        found
+    }
+
+    fn by_faces(tow: &ChainTow) -> Points {
+        let segments = tow.segments();
+        let mut found = Vec::new();
+        tow.for_each_touching(0..tow.list.faces.len(), |t| {
+            let sa = tow.list.faces[t.face].segment as usize;
+            assert_eq!(t.first, tow.node(sa / segments, sa % segments));
+            found.push((sa, t.station, t.second, t.point.overlap));
+        });
+        found.sort_by(|a, b| a.partial_cmp(b).expect("finite"));
+        found
+    }
+
+    #[test]
+    fn the_faces_find_the_touching_points_of_every_listed_pair_once() {
+        for window in [None, Some(2e-3)] {
+            let tow = spreading(30, 400, window);
+            let expected = pair_by_pair(&tow);
+            assert!(expected.len() > 1000, "{} points", expected.len());
+            assert_eq!(by_faces(&tow), expected, "window {window:?}");
+            // Both ways of every pair, and nothing else.
+            let faces = &tow.list.faces;
+            assert_eq!(*faces, search::faces_of(&tow.list.pairs, tow.segments()));
+            assert!(faces.windows(2).all(|w| w[0] < w[1]));
         }
     }
 }

@@ -6,17 +6,38 @@
 //! segment can only touch the segments of the same or the next station of
 //! the other chains (the chains stretch by ~10⁻⁴, far less than a
 //! segment). Each station pair is a 2D cell search over the segments'
-//! lateral (x, y) midpoints, with cells as wide as the largest contact
-//! reach plus the skin and the segments' lateral extents: linear in the
-//! number of segments however long the coarse segments of the free spans
-//! are. The pairs kept are those whose segments come closer than the
+//! midpoints seen along the station's mean direction, with cells as wide
+//! as the largest contact reach plus the skin and the segments' extents
+//! across that direction: the segments of a station run nearly parallel,
+//! so these are small and the search linear in the number of segments,
+//! however long and steep the coarse segments of the free spans are. A
+//! candidate is tested exactly only where the midpoints' distance across
+//! the direction, less both extents, leaves it within reach. The pairs kept are those whose segments come closer than the
 //! contact reach plus the skin; the list is rebuilt when a node has moved
 //! half the skin.
+//!
+//! The contacts work from the pairs' faces: a segment's quadrature points
+//! against one neighbour chain, each point then finding its own nearest
+//! segment of that chain (docs/chains.md §3, §4).
 
 use std::collections::HashMap;
 
-use super::capsule::{V3, segment_distance};
+use super::capsule::{V3, dot, segment_distance, sub};
 use crate::math::Real;
+
+/// A segment's quadrature points against one neighbour chain that one of
+/// its listed pairs reaches: the contacts' unit of work. Faces sort by
+/// owner, then segment, then chain.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub struct Face {
+    /// The lower of the two chains: the chunk of the parallel force pass
+    /// that owns this chain evaluates the face.
+    pub owner: u32,
+    /// The segment whose points these are (chain · segments + station).
+    pub segment: u32,
+    /// The chain they are taken against.
+    pub chain: u32,
+}
 
 /// The segment pairs that may touch, and what decides a rebuild.
 #[derive(Clone, Debug, Default)]
@@ -24,6 +45,8 @@ pub struct SegmentList {
     /// Pairs of segment indices (chain · segments + station), the first
     /// of the lower chain, sorted.
     pub pairs: Vec<(u32, u32)>,
+    /// The pairs' faces, both ways, each once, sorted.
+    pub faces: Vec<Face>,
     /// Node positions at the last build.
     reference: [Vec<Real>; 3],
     /// The skin: extra distance a pair is kept within, m.
@@ -77,31 +100,57 @@ impl SegmentList {
             [x[0][i], x[1][i], x[2][i]]
         };
         let a_max = radius.iter().cloned().fold(0.0, Real::max);
-        // Lateral midpoint and half extent of every segment, by station.
-        let mid = |c: usize, k: usize| -> ([Real; 2], Real) {
-            let (p, q) = (node(c, k), node(c, k + 1));
-            let m = [(p[0] + q[0]) / 2.0, (p[1] + q[1]) / 2.0];
-            let e = 0.5 * ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2)).sqrt();
-            (m, e)
+        // Every station's segments run nearly parallel: seen along their
+        // mean direction they are short, whether on the wrap or on the
+        // coarse free spans, however steep.
+        let frame = |k: usize| -> [V3; 2] {
+            let mut u = [0.0; 3];
+            for c in 0..chains {
+                let (p, q) = (node(c, k), node(c, k + 1));
+                for a in 0..3 {
+                    u[a] += q[a] - p[a];
+                }
+            }
+            across(u)
         };
-        let extent: Vec<Real> = (0..segments)
-            .map(|k| (0..chains).map(|c| mid(c, k).1).fold(0.0, Real::max))
-            .collect();
+        // A segment seen along the frame's direction: its midpoint and
+        // half extent in the plane across it.
+        let seen = |c: usize, k: usize, [e1, e2]: &[V3; 2]| -> ([Real; 2], Real) {
+            let (p, q) = (node(c, k), node(c, k + 1));
+            let m = [
+                (p[0] + q[0]) / 2.0,
+                (p[1] + q[1]) / 2.0,
+                (p[2] + q[2]) / 2.0,
+            ];
+            let d = sub(q, p);
+            let (d1, d2) = (dot(d, *e1), dot(d, *e2));
+            ([dot(m, *e1), dot(m, *e2)], 0.5 * (d1 * d1 + d2 * d2).sqrt())
+        };
         let window = self.window.clone().unwrap_or(0..segments);
         let window = window.start..window.end.min(segments);
         let skin = self.skin;
         // The pairs of station k with stations k and k + 1.
         let station = |k: usize| -> Vec<(u32, u32)> {
             let mut found = Vec::new();
+            let frame = frame(k);
+            let here: Vec<([Real; 2], Real)> = (0..chains).map(|c| seen(c, k, &frame)).collect();
+            let widest = |s: &[([Real; 2], Real)]| s.iter().map(|x| x.1).fold(0.0, Real::max);
             for k2 in k..(k + 2).min(window.end) {
-                let h = 2.0 * a_max + skin + extent[k] + extent[k2];
+                let there: Vec<([Real; 2], Real)> = if k2 == k {
+                    here.clone()
+                } else {
+                    (0..chains).map(|c| seen(c, k2, &frame)).collect()
+                };
+                // No pair within reach is more than a cell apart.
+                let h = 2.0 * a_max + skin + widest(&here) + widest(&there);
                 let cell = |m: [Real; 2]| ((m[0] / h).floor() as i64, (m[1] / h).floor() as i64);
                 let mut grid: HashMap<(i64, i64), Vec<u32>> = HashMap::new();
-                for c in 0..chains {
-                    grid.entry(cell(mid(c, k2).0)).or_default().push(c as u32);
+                for (c, (m, _)) in there.iter().enumerate() {
+                    grid.entry(cell(*m)).or_default().push(c as u32);
                 }
                 for a in 0..chains {
-                    let (ia, ja) = cell(mid(a, k).0);
+                    let (ma, ea) = here[a];
+                    let (ia, ja) = cell(ma);
                     let (p0, p1) = (node(a, k), node(a, k + 1));
                     for di in -1..=1 {
                         for dj in -1..=1 {
@@ -114,6 +163,15 @@ impl SegmentList {
                                     continue;
                                 }
                                 let reach = radius[a] + radius[b] + skin;
+                                // No two points of the segments are nearer
+                                // than their midpoints' distance across the
+                                // frame less both half extents.
+                                let (mb, eb) = there[b];
+                                let lateral = reach + ea + eb;
+                                let (dx, dy) = (ma[0] - mb[0], ma[1] - mb[1]);
+                                if dx * dx + dy * dy >= lateral * lateral {
+                                    continue;
+                                }
                                 let d = segment_distance(p0, p1, node(b, k2), node(b, k2 + 1));
                                 if d < reach {
                                     // The lower chain first: a chunk of
@@ -149,10 +207,64 @@ impl SegmentList {
         {
             use rayon::slice::ParallelSliceMut;
             self.pairs.par_sort_unstable();
+            self.faces = faces_of(&self.pairs, segments);
         }
         self.reference = x.clone();
         self.rebuilds += 1;
     }
+}
+
+/// Two unit vectors across `u` (≠ 0), at right angles to it and each other.
+fn across(u: V3) -> [V3; 2] {
+    let n = dot(u, u).sqrt();
+    if n == 0.0 {
+        return [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]];
+    }
+    let u = u.map(|c| c / n);
+    // Start from the axis least along u.
+    let a = (0..3)
+        .min_by(|&i, &j| u[i].abs().total_cmp(&u[j].abs()))
+        .unwrap_or(0);
+    let mut e = [0.0; 3];
+    e[a] = 1.0;
+    let e1 = sub(e, u.map(|c| c * u[a]));
+    let l = dot(e1, e1).sqrt();
+    let e1 = e1.map(|c| c / l);
+    let e2 = [
+        u[1] * e1[2] - u[2] * e1[1],
+        u[2] * e1[0] - u[0] * e1[2],
+        u[0] * e1[1] - u[1] * e1[0],
+    ];
+    [e1, e2]
+}
+
+/// The faces of `pairs` (of chains of `segments` segments): each pair's
+/// first segment against the second's chain and the other way, each face
+/// once, sorted.
+pub fn faces_of(pairs: &[(u32, u32)], segments: usize) -> Vec<Face> {
+    use rayon::slice::ParallelSliceMut;
+    let chain = |s: u32| s / segments as u32;
+    let mut faces: Vec<Face> = pairs
+        .iter()
+        .flat_map(|&(sa, sb)| {
+            let owner = chain(sa);
+            [
+                Face {
+                    owner,
+                    segment: sa,
+                    chain: chain(sb),
+                },
+                Face {
+                    owner,
+                    segment: sb,
+                    chain: owner,
+                },
+            ]
+        })
+        .collect();
+    faces.par_sort_unstable();
+    faces.dedup();
+    faces
 }
 
 #[cfg(test)]
