@@ -213,28 +213,50 @@ pub fn meet(p: V3, s: Real, segment: &ChainSegment, reach: Real) -> Meet {
         q0,
         q1,
         dq,
+        len2,
         inv_len2,
         prev,
         next,
-        ..
     } = *segment;
     if inv_len2 == 0.0 {
         return Meet::Apart;
     }
-    let u = dot(sub(p, q0), dq) * inv_len2;
+    let w = sub(p, q0);
+    // u |q0q1|², u the point's place along the segment's axis.
+    let along = dot(w, dq);
     // Beyond q0 the previous segment is at least as near (q0 is its end):
     // it takes the point.
-    if u < 0.0 && prev.is_some() {
+    if along < 0.0 && prev.is_some() {
         return Meet::Previous;
     }
     // Beyond q1 the next segment is as near (a tie: this one's) where the
     // point lies behind the next segment's start, else nearer.
-    if u >= 1.0
-        && let Some(q) = next
-        && dot(sub(p, q1), sub(q, q1)) > 0.0
-    {
+    let behind_next = next.is_some_and(|q| dot(sub(p, q1), sub(q, q1)) > 0.0);
+    if along >= len2 && behind_next {
         return Meet::Next;
     }
+    // A neighbour can be nearer only where the point also projects onto
+    // it (elsewhere its nearest point is the node it shares with this
+    // segment): in the wedge inside a bend.
+    let in_bend = behind_next || prev.is_some_and(|q| dot(w, sub(q0, q)) < 0.0);
+    if !in_bend {
+        // Then this segment is the nearest, and most points are clearly
+        // apart: d² |q0q1|² against reach² |q0q1|², without a division
+        // (and with a margin, so that the exact test below decides every
+        // close call).
+        let ww = dot(w, w);
+        let d2_len2 = if along < 0.0 {
+            ww * len2
+        } else if along >= len2 {
+            (ww - 2.0 * along + len2) * len2
+        } else {
+            ww * len2 - along * along
+        };
+        if d2_len2 > (1.0 + 1e-9) * reach * reach * len2 {
+            return Meet::Apart;
+        }
+    }
+    let u = along * inv_len2;
     let t = u.clamp(0.0, 1.0);
     let r = sub(p, add_scaled(q0, t, dq));
     let d2 = dot(r, r);
@@ -255,8 +277,11 @@ pub fn meet(p: V3, s: Real, segment: &ChainSegment, reach: Real) -> Meet {
     };
     // Inside a bend a neighbour nearer than this segment takes the point
     // (the lower one on a tie: the previous segment wins ties, the next
-    // one does not).
+    // one does not). A neighbour can be nearer only where the point also
+    // projects onto it (elsewhere its nearest point is the node it shares
+    // with this segment): in the wedge inside the bend.
     if let Some(q) = prev
+        && dot(w, sub(q0, q)) < 0.0
         && segment.may_be_nearer(sub(q0, q), u, d2)
         && to_segment(q, q0) <= d2
     {
@@ -264,6 +289,7 @@ pub fn meet(p: V3, s: Real, segment: &ChainSegment, reach: Real) -> Meet {
     }
     if let Some(q) = next
         && u < 1.0
+        && behind_next
         && segment.may_be_nearer(sub(q, q1), 1.0 - u, d2)
         && to_segment(q1, q) < d2
     {

@@ -32,7 +32,8 @@ impl ChainTow {
         let core2 = (6.0 * mean_radius).powi(2);
         let k = self.law.contact_stiffness;
         let (mut sum, mut weight) = (0.0, 0.0);
-        self.for_each_touching(0..self.list.faces.len(), |t| {
+        let drift = super::search::drift(&self.x, self.list.reference());
+        self.for_each_touching(0..self.list.faces.len(), drift, |t| {
             let lp = &t.point;
             let on_axis = add_scaled(
                 self.position(t.first),

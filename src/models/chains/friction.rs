@@ -158,19 +158,20 @@ mod tests {
     fn stretches_follow_their_keys_through_a_rebuild() {
         use super::super::search::faces_of;
         // Two chains of 4 segments; pairs (1, 5), (1, 6) then (1, 6), (2, 6).
-        let faces = faces_of(&[(1, 5), (1, 6)], 4);
+        let faces = faces_of(&[(1, 5), (1, 6)], &[0.0; 2], 2, 4).0;
         // Segment 1's points against chain 1 (shared by both pairs), and
         // segments 5 and 6 against chain 0.
-        let key = |segment, chain| Face {
+        let key = |segment: u32, other| Face {
             owner: 0,
-            segment,
-            chain,
+            chain: segment / 4,
+            station: segment % 4,
+            other,
         };
         assert_eq!(faces, [key(1, 1), key(5, 0), key(6, 0)]);
         let mut h = ContactHistory::build(&faces, 2, 2, &ContactHistory::default(), 1);
         h.stretch[1] = [1.0, 2.0, 3.0];
         h.stretch[2 * 2] = [4.0, 5.0, 6.0];
-        let faces = faces_of(&[(1, 6), (2, 6)], 4);
+        let faces = faces_of(&[(1, 6), (2, 6)], &[0.0; 2], 2, 4).0;
         assert_eq!(faces, [key(1, 1), key(2, 1), key(6, 0)]);
         let next = ContactHistory::build(&faces, 2, 2, &h, 2);
         assert_eq!(next.stretch[1], [1.0, 2.0, 3.0]);

@@ -508,7 +508,7 @@ impl ChainTow {
                 let chains = &self.chain_chunks[k];
                 let reach = faces[starts[k]..starts[k + 1]]
                     .iter()
-                    .map(|f| (f.segment as usize / segments).max(f.chain as usize) + 1)
+                    .map(|f| f.chain.max(f.other) as usize + 1)
                     .max()
                     .unwrap_or(chains.end)
                     .max(chains.end);
@@ -516,6 +516,7 @@ impl ChainTow {
             })
             .collect();
         let points = self.law.quadrature;
+        let drift = search::drift(&self.x, self.list.reference());
         // A chunk's own segments and bar-friction points.
         let owned = |k: usize| {
             let chains = &self.chain_chunks[k];
@@ -536,7 +537,7 @@ impl ChainTow {
             self.axial(part, energy, &mut e, chains.clone());
             self.bending(part, energy, &mut e, chains.clone());
             self.bar(part, energy, &mut e, chains);
-            self.contacts(part, energy, &mut e, starts[k]..starts[k + 1]);
+            self.contacts(part, energy, &mut e, starts[k]..starts[k + 1], drift);
             e
         });
         // Every segment and point is some chunk's own: the output's are
@@ -706,8 +707,12 @@ impl ChainTow {
     /// neighbouring station where that is nearer ([`meet`]); half the
     /// weight, as the other chain's points count against this one too
     /// (docs/chains.md §3).
+    ///
+    /// A face whose segments' centre lines were farther apart at the
+    /// list's build than the contact distance plus twice the `drift` (the
+    /// farthest any node has moved since) cannot touch, and is skipped.
     #[inline(always)]
-    fn for_each_touching(&self, faces: Range<usize>, mut each: impl FnMut(&Touching)) {
+    fn for_each_touching(&self, faces: Range<usize>, drift: Real, mut each: impl FnMut(&Touching)) {
         let segments = self.segments();
         let m = self.law.quadrature;
         // The stations whose segments take contacts: a segment's neighbour
@@ -728,12 +733,14 @@ impl ChainTow {
         let places: Vec<Real> = (0..m).map(|j| (j as Real + 0.5) / m as Real).collect();
         for face in faces {
             let f = self.list.faces[face];
-            let (sa, cb) = (f.segment as usize, f.chain as usize);
-            let (ca, ka) = (sa / segments, sa % segments);
+            let (ca, ka, cb) = (f.chain as usize, f.station as usize, f.other as usize);
+            let reach = self.radius[ca] + self.radius[cb];
+            if self.list.gaps[face] - 2.0 * drift >= reach {
+                continue;
+            }
             let ia = self.node(ca, ka);
             let (a0, a1) = (self.position(ia), self.position(ia + 1));
             let axis = sub(a1, a0);
-            let reach = self.radius[ca] + self.radius[cb];
             let weight = share * self.rest_length[ka];
             // The other chain's segments at stations ka − 1, ka, ka + 1
             // (those in the window), made when a point first needs them.
@@ -777,13 +784,20 @@ impl ChainTow {
     /// list) at their touching points ([`Self::for_each_touching`]), with
     /// their friction (docs/friction.md, "Friction in the chain model")
     /// and cohesion (docs/chains.md §3.2).
-    fn contacts(&self, out: &mut Evaluation, energy: bool, e: &mut Energy, faces: Range<usize>) {
+    fn contacts(
+        &self,
+        out: &mut Evaluation,
+        energy: bool,
+        e: &mut Energy,
+        faces: Range<usize>,
+        drift: Real,
+    ) {
         let m = self.law.quadrature;
         let (k, gamma) = (self.law.contact_stiffness, self.law.contact_damping);
         let pull = self.law.cohesion.map_or(0.0, |c| c.attraction());
         let friction = self.law.contact_friction;
         let history = &self.contact_history;
-        self.for_each_touching(faces, |t| {
+        self.for_each_touching(faces, drift, |t| {
             let (first, second, w, lp) = (t.first, t.second, t.weight, &t.point);
             let s = lp.s;
             let dv = (gamma != 0.0 || friction.is_some())
@@ -1373,9 +1387,11 @@ mod tests {
     fn by_faces(tow: &ChainTow) -> Points {
         let segments = tow.segments();
         let mut found = Vec::new();
-        tow.for_each_touching(0..tow.list.faces.len(), |t| {
-            let sa = tow.list.faces[t.face].segment as usize;
-            assert_eq!(t.first, tow.node(sa / segments, sa % segments));
+        let drift = search::drift(&tow.x, tow.list.reference());
+        tow.for_each_touching(0..tow.list.faces.len(), drift, |t| {
+            let f = tow.list.faces[t.face];
+            let sa = f.chain as usize * segments + f.station as usize;
+            assert_eq!(t.first, tow.node(f.chain as usize, f.station as usize));
             found.push((sa, t.station, t.second, t.point.overlap));
         });
         found.sort_by(|a, b| a.partial_cmp(b).expect("finite"));
@@ -1385,14 +1401,26 @@ mod tests {
     #[test]
     fn the_faces_find_the_touching_points_of_every_listed_pair_once() {
         for window in [None, Some(2e-3)] {
-            let tow = spreading(30, 400, window);
-            let expected = pair_by_pair(&tow);
-            assert!(expected.len() > 1000, "{} points", expected.len());
-            assert_eq!(by_faces(&tow), expected, "window {window:?}");
-            // Both ways of every pair, and nothing else.
-            let faces = &tow.list.faces;
-            assert_eq!(*faces, search::faces_of(&tow.list.pairs, tow.segments()));
+            let mut tow = spreading(30, 400, window);
+            // Moved since the list's build, and just rebuilt (where the
+            // most faces are skipped).
+            for rebuilt in [false, true] {
+                if rebuilt {
+                    tow.rebuild();
+                }
+                let drift = search::drift(&tow.x, tow.list.reference());
+                assert_eq!(drift == 0.0, rebuilt);
+                let expected = pair_by_pair(&tow);
+                assert!(expected.len() > 1000, "{} points", expected.len());
+                assert_eq!(by_faces(&tow), expected, "window {window:?}");
+            }
+            // Sorted, each once, with their nearest pair's distance, within
+            // the list's reach.
+            let (faces, gaps) = (&tow.list.faces, &tow.list.gaps);
             assert!(faces.windows(2).all(|w| w[0] < w[1]));
+            let a = tow.radius[0];
+            assert!(gaps.iter().all(|&g| g > 0.0 && g < 3.0 * a + tow.list.skin));
+            assert!(gaps.iter().filter(|&&g| g >= 2.0 * a).count() > faces.len() / 4);
         }
     }
 }

@@ -27,26 +27,31 @@ use crate::math::Real;
 
 /// A segment's quadrature points against one neighbour chain that one of
 /// its listed pairs reaches: the contacts' unit of work. Faces sort by
-/// owner, then segment, then chain.
+/// owner, then segment, then the other chain.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
 pub struct Face {
     /// The lower of the two chains: the chunk of the parallel force pass
     /// that owns this chain evaluates the face.
     pub owner: u32,
-    /// The segment whose points these are (chain · segments + station).
-    pub segment: u32,
-    /// The chain they are taken against.
+    /// The chain of the segment whose points these are.
     pub chain: u32,
+    /// That segment's station.
+    pub station: u32,
+    /// The chain they are taken against.
+    pub other: u32,
 }
 
 /// The segment pairs that may touch, and what decides a rebuild.
 #[derive(Clone, Debug, Default)]
 pub struct SegmentList {
     /// Pairs of segment indices (chain · segments + station), the first
-    /// of the lower chain, sorted.
+    /// of the lower chain, by station.
     pub pairs: Vec<(u32, u32)>,
     /// The pairs' faces, both ways, each once, sorted.
     pub faces: Vec<Face>,
+    /// The smallest distance between the centre lines of each face's
+    /// pairs of segments at the build, m.
+    pub gaps: Vec<Real>,
     /// Node positions at the last build.
     reference: [Vec<Real>; 3],
     /// The skin: extra distance a pair is kept within, m.
@@ -130,7 +135,7 @@ impl SegmentList {
         let window = window.start..window.end.min(segments);
         let skin = self.skin;
         // The pairs of station k with stations k and k + 1.
-        let station = |k: usize| -> Vec<(u32, u32)> {
+        let station = |k: usize| -> Vec<((u32, u32), Real)> {
             let mut found = Vec::new();
             let frame = frame(k);
             let here: Vec<([Real; 2], Real)> = (0..chains).map(|c| seen(c, k, &frame)).collect();
@@ -177,11 +182,12 @@ impl SegmentList {
                                     // The lower chain first: a chunk of
                                     // chains then only reaches higher ones.
                                     let (sa, sb) = (a * segments + k, b * segments + k2);
-                                    found.push(if a < b {
+                                    let pair = if a < b {
                                         (sa as u32, sb as u32)
                                     } else {
                                         (sb as u32, sa as u32)
-                                    });
+                                    };
+                                    found.push((pair, d));
                                 }
                             }
                         }
@@ -199,16 +205,12 @@ impl SegmentList {
             })
             .collect();
         let parts = crate::parallel::map_items(bounds, |r| r.flat_map(station).collect::<Vec<_>>());
-        self.pairs.clear();
-        for p in parts {
-            self.pairs.extend(p);
-        }
-        // A fixed order whatever the hash map's: by first, then second segment.
-        {
-            use rayon::slice::ParallelSliceMut;
-            self.pairs.par_sort_unstable();
-            self.faces = faces_of(&self.pairs, segments);
-        }
+        // In station order, and within a station by chain and cell: the
+        // same order on any number of threads (the hash map is only looked
+        // into, never walked).
+        let distances: Vec<Real>;
+        (self.pairs, distances) = parts.into_iter().flatten().unzip();
+        (self.faces, self.gaps) = faces_of(&self.pairs, &distances, chains, segments);
         self.reference = x.clone();
         self.rebuilds += 1;
     }
@@ -238,33 +240,79 @@ fn across(u: V3) -> [V3; 2] {
     [e1, e2]
 }
 
-/// The faces of `pairs` (of chains of `segments` segments): each pair's
-/// first segment against the second's chain and the other way, each face
-/// once, sorted.
-pub fn faces_of(pairs: &[(u32, u32)], segments: usize) -> Vec<Face> {
-    use rayon::slice::ParallelSliceMut;
-    let chain = |s: u32| s / segments as u32;
-    let mut faces: Vec<Face> = pairs
-        .iter()
-        .flat_map(|&(sa, sb)| {
-            let owner = chain(sa);
-            [
-                Face {
-                    owner,
-                    segment: sa,
-                    chain: chain(sb),
-                },
-                Face {
-                    owner,
-                    segment: sb,
-                    chain: owner,
-                },
-            ]
-        })
-        .collect();
-    faces.par_sort_unstable();
-    faces.dedup();
-    faces
+/// The faces of `pairs` (of `chains` chains of `segments` segments), whose
+/// segments lie `distances` apart: each pair's first segment against the
+/// second's chain and the other way, each face once, sorted; and each
+/// face's smallest distance.
+pub fn faces_of(
+    pairs: &[(u32, u32)],
+    distances: &[Real],
+    chains: usize,
+    segments: usize,
+) -> (Vec<Face>, Vec<Real>) {
+    use rayon::prelude::*;
+    let n = segments as u32;
+    // Bucketed by owner (the pair's first chain), then each owner's sorted.
+    let mut start = vec![0usize; chains + 1];
+    for &(sa, _) in pairs {
+        start[(sa / n) as usize + 1] += 2;
+    }
+    for c in 0..chains {
+        start[c + 1] += start[c];
+    }
+    let unset = Face {
+        owner: u32::MAX,
+        chain: 0,
+        station: 0,
+        other: 0,
+    };
+    let mut faces = vec![(unset, 0.0); 2 * pairs.len()];
+    let mut next = start.clone();
+    for (&(sa, sb), &d) in pairs.iter().zip(distances) {
+        let (ca, cb) = (sa / n, sb / n);
+        let at = &mut next[ca as usize];
+        faces[*at] = (
+            Face {
+                owner: ca,
+                chain: ca,
+                station: sa % n,
+                other: cb,
+            },
+            d,
+        );
+        faces[*at + 1] = (
+            Face {
+                owner: ca,
+                chain: cb,
+                station: sb % n,
+                other: ca,
+            },
+            d,
+        );
+        *at += 2;
+    }
+    let mut runs = Vec::with_capacity(chains);
+    let mut rest = faces.as_mut_slice();
+    for c in 0..chains {
+        let (run, tail) = rest.split_at_mut(start[c + 1] - start[c]);
+        runs.push(run);
+        rest = tail;
+    }
+    // The nearest pair of each face first, then only that one kept.
+    runs.into_par_iter()
+        .for_each(|run| run.sort_unstable_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1))));
+    faces.dedup_by_key(|f| f.0);
+    faces.into_iter().unzip()
+}
+
+/// The largest distance a node has moved from `reference` to `x`.
+pub fn drift(x: &[Vec<Real>; 3], reference: [&[Real]; 3]) -> Real {
+    let mut most: Real = 0.0;
+    for i in 0..x[0].len() {
+        let d: Real = (0..3).map(|c| (x[c][i] - reference[c][i]).powi(2)).sum();
+        most = most.max(d);
+    }
+    most.sqrt()
 }
 
 #[cfg(test)]
@@ -328,7 +376,9 @@ mod tests {
         }
         brute.sort_unstable();
         assert!(!brute.is_empty());
-        assert_eq!(list.pairs, brute);
+        let mut pairs = list.pairs.clone();
+        pairs.sort_unstable();
+        assert_eq!(pairs, brute);
     }
 
     #[test]
