@@ -20,8 +20,6 @@
 //! against one neighbour chain, each point then finding its own nearest
 //! segment of that chain (docs/chains.md §3, §4).
 
-use std::collections::HashMap;
-
 use super::capsule::{V3, dot, segment_distance, sub};
 use crate::math::Real;
 
@@ -148,21 +146,14 @@ impl SegmentList {
                 };
                 // No pair within reach is more than a cell apart.
                 let h = 2.0 * a_max + skin + widest(&here) + widest(&there);
-                let cell = |m: [Real; 2]| ((m[0] / h).floor() as i64, (m[1] / h).floor() as i64);
-                let mut grid: HashMap<(i64, i64), Vec<u32>> = HashMap::new();
-                for (c, (m, _)) in there.iter().enumerate() {
-                    grid.entry(cell(*m)).or_default().push(c as u32);
-                }
+                let grid = Grid::new(&there, h);
                 for a in 0..chains {
                     let (ma, ea) = here[a];
-                    let (ia, ja) = cell(ma);
+                    let (ia, ja) = grid.cell(ma);
                     let (p0, p1) = (node(a, k), node(a, k + 1));
                     for di in -1..=1 {
                         for dj in -1..=1 {
-                            let Some(list) = grid.get(&(ia + di, ja + dj)) else {
-                                continue;
-                            };
-                            for &b in list {
+                            for &b in grid.get(ia + di, ja + dj) {
                                 let b = b as usize;
                                 if b == a || (k2 == k && b < a) {
                                     continue;
@@ -213,6 +204,84 @@ impl SegmentList {
         (self.faces, self.gaps) = faces_of(&self.pairs, &distances, chains, segments);
         self.reference = x.clone();
         self.rebuilds += 1;
+    }
+}
+
+/// Points of a plane binned into square cells at least `h` wide, in
+/// compressed rows: every point within h of a point lies in its cell or
+/// one of the eight around it. Each cell lists its points in index order.
+struct Grid {
+    origin: [Real; 2],
+    h: Real,
+    size: [i64; 2],
+    start: Vec<u32>,
+    items: Vec<u32>,
+}
+
+impl Grid {
+    /// The grid of the points `points` (the first of each entry), cells at
+    /// least `h` wide: wider where the points are sparse, so that there
+    /// are about four cells a point at most.
+    fn new(points: &[([Real; 2], Real)], h: Real) -> Self {
+        let (mut lo, mut hi) = ([Real::INFINITY; 2], [Real::NEG_INFINITY; 2]);
+        for (m, _) in points {
+            for a in 0..2 {
+                lo[a] = lo[a].min(m[a]);
+                hi[a] = hi[a].max(m[a]);
+            }
+        }
+        if points.is_empty() {
+            (lo, hi) = ([0.0; 2], [0.0; 2]);
+        }
+        let n = points.len().max(1) as Real;
+        let area = (hi[0] - lo[0]) * (hi[1] - lo[1]);
+        // (And at most 4 n + 16 cells along either side.)
+        let h = h
+            .max((area / (4.0 * n)).sqrt())
+            .max((hi[0] - lo[0]) / (4.0 * n + 16.0))
+            .max((hi[1] - lo[1]) / (4.0 * n + 16.0));
+        let size = [0, 1].map(|a| ((hi[a] - lo[a]) / h).floor() as i64 + 1);
+        let mut grid = Self {
+            origin: lo,
+            h,
+            size,
+            start: vec![0; (size[0] * size[1]) as usize + 1],
+            items: vec![0; points.len()],
+        };
+        let index: Vec<usize> = points
+            .iter()
+            .map(|(m, _)| {
+                let (i, j) = grid.cell(*m);
+                (i * size[1] + j) as usize
+            })
+            .collect();
+        for &c in &index {
+            grid.start[c + 1] += 1;
+        }
+        for c in 0..grid.start.len() - 1 {
+            grid.start[c + 1] += grid.start[c];
+        }
+        let mut next = grid.start.clone();
+        for (p, &c) in index.iter().enumerate() {
+            grid.items[next[c] as usize] = p as u32;
+            next[c] += 1;
+        }
+        grid
+    }
+
+    /// The cell of `m` (outside the grid for points beyond the binned ones).
+    fn cell(&self, m: [Real; 2]) -> (i64, i64) {
+        let at = |a: usize| ((m[a] - self.origin[a]) / self.h).floor() as i64;
+        (at(0), at(1))
+    }
+
+    /// The points of cell (i, j), none outside the grid.
+    fn get(&self, i: i64, j: i64) -> &[u32] {
+        if !(0..self.size[0]).contains(&i) || !(0..self.size[1]).contains(&j) {
+            return &[];
+        }
+        let c = (i * self.size[1] + j) as usize;
+        &self.items[self.start[c] as usize..self.start[c + 1] as usize]
     }
 }
 
@@ -298,10 +367,18 @@ pub fn faces_of(
         runs.push(run);
         rest = tail;
     }
-    // The nearest pair of each face first, then only that one kept.
+    // (The owner is the run's: a face sorts by the rest of it.)
+    let key = |f: &Face| (f.chain as u128) << 64 | (f.station as u128) << 32 | f.other as u128;
     runs.into_par_iter()
-        .for_each(|run| run.sort_unstable_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1))));
-    faces.dedup_by_key(|f| f.0);
+        .for_each(|run| run.sort_unstable_by_key(|f| key(&f.0)));
+    // Each face once, with its nearest pair's distance.
+    faces.dedup_by(|later, kept| {
+        let same = later.0 == kept.0;
+        if same {
+            kept.1 = kept.1.min(later.1);
+        }
+        same
+    });
     faces.into_iter().unzip()
 }
 
