@@ -471,6 +471,30 @@ pub fn run_chains(report: &mut BenchReport, segments: &[usize], steps: u64, prin
     }
 }
 
+/// The bench's chain tow: `chains` chains of T300 in their bundle over
+/// R = 3 mm at h = 10 mm (z_c = 96.2 mm), contacts in `window` of the
+/// bar's top (None: everywhere), masses scaled for τ = 1 µs; and the
+/// damped dynamics that spreads it, at Δt = τ/2.
+pub fn bundle_over_bar(
+    chains: usize,
+    window: Option<crate::math::Real>,
+) -> (crate::models::chains::ChainTow, DampedDynamics) {
+    use crate::models::chains::build::TowSpec;
+    let geometry = crate::geometry::BarGeometry::new(96.2e-3, 3e-3, 10e-3).expect("bench geometry");
+    let mut spec = TowSpec::t300(geometry, chains);
+    spec.contact_zone = window;
+    let mut tow = spec.build();
+    let tau = 1e-6;
+    tow.scale_masses(tau);
+    let stepper = DampedDynamics {
+        time_step: 0.5 * tau,
+        energy_tolerance: 0.0,
+        window: 1,
+        max_steps: u64::MAX,
+    };
+    (tow, stepper)
+}
+
 /// Time `steps` damped-dynamics steps (after steps/10 of warm-up) of a
 /// chain tow of about `segments` segments.
 pub fn chain_throughput(segments: usize, steps: u64) -> ChainThroughput {
@@ -481,16 +505,7 @@ pub fn chain_throughput(segments: usize, steps: u64) -> ChainThroughput {
             .len()
             - 1;
     let chains = (segments / per_chain).max(2);
-    let spec = TowSpec::t300(geometry, chains);
-    let mut tow = spec.build();
-    let tau = 1e-6;
-    tow.scale_masses(tau);
-    let stepper = DampedDynamics {
-        time_step: 0.5 * tau,
-        energy_tolerance: 0.0,
-        window: 1,
-        max_steps: u64::MAX,
-    };
+    let (mut tow, stepper) = bundle_over_bar(chains, None);
     // (Each step rebuilds the list when a node has moved half the skin.)
     for _ in 0..(steps / 10).max(1) {
         stepper.step::<_, 3>(&mut tow);

@@ -1324,24 +1324,12 @@ impl Clone for ChainTow {
 mod tests {
     use super::capsule::chain_point;
     use super::*;
-    use crate::solver::DampedDynamics;
 
     /// A T300 tow of `chains` chains over R = 3 mm from its bundle, after
     /// `steps` damped steps (the chains pressed into each other as they
     /// spread).
     fn spreading(chains: usize, steps: usize, window: Option<Real>) -> ChainTow {
-        let geometry = crate::geometry::BarGeometry::new(96.2e-3, 3e-3, 10e-3).expect("geometry");
-        let mut spec = build::TowSpec::t300(geometry, chains);
-        spec.contact_zone = window;
-        let mut tow = spec.build();
-        let tau = 1e-6;
-        tow.scale_masses(tau);
-        let stepper = DampedDynamics {
-            time_step: 0.5 * tau,
-            energy_tolerance: 0.0,
-            window: 1,
-            max_steps: u64::MAX,
-        };
+        let (mut tow, stepper) = crate::bench::bundle_over_bar(chains, window);
         for _ in 0..steps {
             stepper.step::<_, 3>(&mut tow);
         }
