@@ -1430,6 +1430,22 @@ impl Case {
                 "\"fire\" or \"auto\" with model.kind = \"chains\" (the chains relax by FIRE)",
             ));
         }
+        if m.clamp == ClampKind::Twisted {
+            if c.start != ChainStart::Bundle {
+                return Err(invalid(
+                    "chains.start",
+                    "\"tow2d\"",
+                    "\"bundle\" with model.kind = \"chains\" and model.clamp = \"twisted\" (the chains lay the twist into the round bundle as helices; the 2D start's twist is a clamp rotation, not a helix)",
+                ));
+            }
+            if c.contacts != ChainContacts::Everywhere {
+                return Err(invalid(
+                    "chains.contacts",
+                    "\"wrap\"",
+                    "\"everywhere\" with model.kind = \"chains\" and model.clamp = \"twisted\" (only contacts along the whole free length keep the helices from passing through each other)",
+                ));
+            }
+        }
         let zc = self.setup.clamp_distance_mm;
         closed(
             "chains.fine_segment_mm",
@@ -1816,6 +1832,22 @@ impl Case {
             (Some(phi), _) => phi,
             (None, Some(t)) => 360.0 * t * self.setup.clamp_distance_mm * MM,
             (None, None) => 0.0,
+        }
+    }
+
+    /// The twist rate t of a twisted clamp, turns per metre: `twist_per_m`,
+    /// or φ / (360° z_c) from `twist_deg`; 0 for the other clamps.
+    pub fn twist_rate_per_m(&self) -> Real {
+        match (
+            self.model.clamp,
+            self.model.twist_per_m,
+            self.model.twist_deg,
+        ) {
+            (ClampKind::Twisted, Some(t), _) => t,
+            (ClampKind::Twisted, None, Some(phi)) => {
+                phi / (360.0 * self.setup.clamp_distance_mm * MM)
+            }
+            _ => 0.0,
         }
     }
 
@@ -2342,6 +2374,48 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("model.kind") && e.contains("[chains]"), "{e}");
+        // A twisted tow of chains: helices laid into the bundle, kept by
+        // contacts everywhere; its rate from either key.
+        let twisted = |extra: &[&str]| {
+            let sets: Vec<String> = [
+                "model.kind=chains",
+                "model.clamp=twisted",
+                "chains.start=bundle",
+                "chains.contacts=everywhere",
+            ]
+            .iter()
+            .chain(extra)
+            .map(|s| s.to_string())
+            .collect();
+            Case::default_case(&sets)
+        };
+        let c = twisted(&["model.twist_per_m=30.4"]).unwrap();
+        assert_eq!(c.twist_rate_per_m(), 30.4);
+        let c = twisted(&["model.twist_deg=360"]).unwrap();
+        assert!((c.twist_rate_per_m() * c.setup.clamp_distance_mm * MM - 1.0).abs() < 1e-12);
+        assert_eq!(Case::default_case(&[]).unwrap().twist_rate_per_m(), 0.0);
+        for (bad, key, allowed) in [
+            ("chains.start=tow2d", "chains.start", "not a helix"),
+            (
+                "chains.contacts=wrap",
+                "chains.contacts",
+                "whole free length",
+            ),
+        ] {
+            let mut sets: Vec<String> = [
+                "model.kind=chains",
+                "model.clamp=twisted",
+                "model.twist_per_m=10.1",
+                "chains.start=bundle",
+                "chains.contacts=everywhere",
+            ]
+            .iter()
+            .map(|s| s.to_string())
+            .collect();
+            sets.push(bad.to_string());
+            let e = Case::default_case(&sets).unwrap_err().to_string();
+            assert!(e.contains(key) && e.contains(allowed), "{bad}: {e}");
+        }
     }
 
     #[test]

@@ -932,3 +932,85 @@ fn capsule_friction_keeps_newtons_third_law_and_its_stretch_through_a_rebuild() 
         }
     }
 }
+
+/// The winding of every pair of chains: how far the offset of chain j
+/// from chain i turns, in the cross-section normal to the tow's centre
+/// line (the chains' centroid), from one notch to the other, rad. The
+/// notches are held, so it changes only by whole turns, and only where
+/// two chains pass through each other.
+fn pair_windings(tow: &ChainTow) -> Vec<Real> {
+    let (n, stations) = (tow.chains, tow.stations);
+    let centre: Vec<[Real; 3]> = (0..stations)
+        .map(|k| {
+            std::array::from_fn(|a| {
+                (0..n).map(|c| tow.x[a][tow.node(c, k)]).sum::<Real>() / n as Real
+            })
+        })
+        .collect();
+    let mut out = Vec::new();
+    for i in 0..n {
+        for j in i + 1..n {
+            let mut total = 0.0;
+            let mut last: Option<Real> = None;
+            for k in 0..stations {
+                let (before, after) = (
+                    centre[k.saturating_sub(1)],
+                    centre[(k + 1).min(stations - 1)],
+                );
+                let (dy, dz) = (after[1] - before[1], after[2] - before[2]);
+                let len = dy.hypot(dz);
+                let (pi, pj) = (tow.position(tow.node(i, k)), tow.position(tow.node(j, k)));
+                let r: [Real; 3] = std::array::from_fn(|a| pj[a] - pi[a]);
+                let angle = (r[1] * dz / len - r[2] * dy / len).atan2(r[0]);
+                if let Some(l) = last {
+                    let step = angle - l;
+                    total += step - std::f64::consts::TAU * (step / std::f64::consts::TAU).round();
+                }
+                last = Some(angle);
+            }
+            out.push(total);
+        }
+    }
+    out
+}
+
+#[test]
+fn a_twisted_tow_keeps_its_helices_through_its_relaxation() {
+    // 20 chains twisted 30.4 turns/m (±2.9 turns from the top to each
+    // notch) over R = 3 mm at h = 10 mm, contacts everywhere, relaxed by
+    // FIRE as the runner does: no pair of chains passes through another,
+    // so every pair's winding is the one laid in. Without contacts on
+    // the free spans the helices pull straight through one another.
+    let g = BarGeometry::new(96.2 * MM, 3.0 * MM, 10.0 * MM).expect("geometry");
+    let relaxed = |zone: Option<Real>| {
+        let mut spec = TowSpec::t300(g, 20);
+        spec.twist = 30.4;
+        spec.contact_zone = zone;
+        let mut tow = spec.build();
+        let laid = pair_windings(&tow);
+        tow.scale_masses(1e-6);
+        let fire = Fire::with_defaults(0.5e-6, 1.0, 1e-3, 20_000, 1.0);
+        towspread::solver::Relaxer::Fire(fire)
+            .relax::<_, 3>(&mut tow, &context(spec.reference_load()))
+            .expect("relaxes");
+        let passes: Vec<Real> = pair_windings(&tow)
+            .iter()
+            .zip(&laid)
+            .map(|(now, then)| ((now - then) / std::f64::consts::TAU).round())
+            .collect();
+        (laid, passes.iter().filter(|&&p| p != 0.0).count())
+    };
+    let (laid, passed) = relaxed(None);
+    // A rigid twist turns every pair by 2π t L₀ = 36.9 rad.
+    let full = std::f64::consts::TAU * 30.4 * 0.1934;
+    assert!(
+        laid.iter().all(|w| (w - full).abs() < 0.05 * full),
+        "laid windings {laid:?}"
+    );
+    assert_eq!(passed, 0, "{passed} pairs passed through each other");
+    let (_, passed) = relaxed(Some(1.0 * MM));
+    assert!(
+        passed > 100,
+        "{passed} of 190 pairs passed without span contacts"
+    );
+}

@@ -63,6 +63,7 @@ pub fn tow_spec(case: &Case, sim: &Simulation, geometry: BarGeometry) -> TowSpec
             ChainContacts::Wrap => Some(r_sin_beta + keys.contact_margin_mm * MM),
             ChainContacts::Everywhere => None,
         },
+        twist: case.twist_rate_per_m(),
     };
     if keys.bending == ChainBending::Filaments {
         tow.bending = tow.filament_bending();
@@ -136,17 +137,36 @@ pub fn run_height(
         radii[p.id[i] as usize] = p.radius[i];
     }
     let bundle = (case.chains.start == ChainStart::Bundle).then(|| crate::tow::hex_bundle(&radii));
+    // A twisted tow's notches hold the bundle as it is; the helices turn
+    // it (`TowSpec::twist`) instead of the 2D clamp rotation.
+    let twisted = case.twist_rate_per_m() != 0.0;
+    let centroid = bundle.as_ref().map_or([0.0; 2], |b| {
+        let count = b.len() as Real;
+        [
+            b.iter().map(|s| s.x).sum::<Real>() / count,
+            b.iter().map(|s| s.y).sum::<Real>() / count,
+        ]
+    });
     for i in 0..n {
         let id = p.id[i] as usize;
         let top = match &bundle {
             None => [p.x[i], p.y[i]],
             Some(b) => [b[id].x, b[id].y],
         };
+        let (left, right) = if twisted {
+            let site = [top[0] - centroid[0], top[1] - centroid[1]];
+            (site, site)
+        } else {
+            (
+                [p.clamp_left_x[i], p.clamp_left_y[i]],
+                [p.clamp_right_x[i], p.clamp_right_y[i]],
+            )
+        };
         paths[id] = ChainPath {
             x: top[0],
             height: top[1].max(p.radius[i]),
-            left: [p.clamp_left_x[i], p.clamp_left_y[i]],
-            right: [p.clamp_right_x[i], p.clamp_right_y[i]],
+            left,
+            right,
         };
     }
     let spec = tow_spec(case, sim, geometry);

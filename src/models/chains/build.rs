@@ -7,6 +7,8 @@
 //! spans. Every chain has the same stations, so the k-th segments of all
 //! chains lie side by side (what the neighbour search relies on).
 
+use std::f64::consts::PI;
+
 use crate::geometry::BarGeometry;
 use crate::math::Real;
 
@@ -88,6 +90,24 @@ pub struct ChainPath {
     pub left: [Real; 2],
     /// (x, y) offset of the right notch, m.
     pub right: [Real; 2],
+}
+
+impl ChainPath {
+    /// This path with its offsets from the tow's centre line turned by
+    /// `angle` counter-clockwise in the (x, y) cross-section: over the bar
+    /// about `centre` (x, height) — a chain of radius `radius` staying on
+    /// or above the bar — and at the notches about the clamp's centroid.
+    pub fn turned(&self, centre: [Real; 2], angle: Real, radius: Real) -> Self {
+        let (sin, cos) = angle.sin_cos();
+        let turn = |o: [Real; 2]| [cos * o[0] - sin * o[1], sin * o[0] + cos * o[1]];
+        let top = turn([self.x - centre[0], self.height - centre[1]]);
+        Self {
+            x: centre[0] + top[0],
+            height: (centre[1] + top[1]).max(radius),
+            left: turn(self.left),
+            right: turn(self.right),
+        }
+    }
 }
 
 /// The angle θ from the top of a circle of radius `r` about the bar's
@@ -189,6 +209,70 @@ mod tests {
         }
     }
 
+    /// A twisted tow before any relaxation: every chain's offset from
+    /// the tow's centre line (the chains' centroid at each station), seen
+    /// in the cross-section normal to the centre line, turns at the set
+    /// rate 2π t along it, through the free spans and over the wrap, and
+    /// the top cross-section is the untwisted one.
+    #[test]
+    fn a_twisted_chain_winds_round_the_centre_line_at_the_set_rate() {
+        let twist = 30.4;
+        let mut spec = TowSpec::t300(geometry(), 60);
+        let plain = spec.build();
+        spec.twist = twist;
+        let tow = spec.build();
+        let n = tow.chains;
+        let s = stations(&spec.geometry, &spec.grading);
+        let count = s.len();
+        let l0: Real = s[count - 1];
+        let top = count / 2;
+        for c in 0..n {
+            let i = tow.node(c, top);
+            assert_eq!(tow.position(i), plain.position(i), "chain {c} at the top");
+        }
+        let centre = |k: usize| -> [Real; 3] {
+            std::array::from_fn(|a| {
+                (0..n).map(|c| tow.x[a][tow.node(c, k)]).sum::<Real>() / n as Real
+            })
+        };
+        let a = spec.radius();
+        let cy = (0..n).map(|c| plain.x[1][plain.node(c, top)]).sum::<Real>() / n as Real;
+        let mut checked = 0;
+        let mut worst: Real = 0.0;
+        for c in 0..n {
+            let i = plain.node(c, top);
+            let offset = (plain.x[0][i] - centre(top)[0]).hypot(plain.x[1][i] - cy);
+            // Chains that never dip to the bar when turned, well off the axis.
+            if offset < 3.0 * a || cy - offset < 1.05 * a {
+                continue;
+            }
+            checked += 1;
+            let mut last: Option<Real> = None;
+            let mut turn0 = 0.0;
+            for k in 1..count - 1 {
+                let (before, here, after) = (centre(k - 1), centre(k), centre(k + 1));
+                let d: [Real; 3] = std::array::from_fn(|a| after[a] - before[a]);
+                let len = (d[1] * d[1] + d[2] * d[2]).sqrt();
+                // The normal of the centre line in the y–z plane, away from the bar.
+                let up = [0.0, d[2] / len, -d[1] / len];
+                let j = tow.node(c, k);
+                let o: [Real; 3] = std::array::from_fn(|a| tow.x[a][j] - here[a]);
+                let mut angle = (o[1] * up[1] + o[2] * up[2]).atan2(o[0]);
+                if let Some(l) = last {
+                    angle += (2.0 * PI) * ((l - angle) / (2.0 * PI)).round();
+                }
+                last = Some(angle);
+                let expected = 2.0 * PI * twist * (s[k] - 0.5 * l0);
+                if k == 1 {
+                    turn0 = angle - expected;
+                }
+                worst = worst.max((angle - expected - turn0).abs());
+            }
+        }
+        assert!(checked >= 5, "{checked} chains checked");
+        assert!(worst < 0.01, "the turn is off by {worst} rad");
+    }
+
     #[test]
     fn a_centre_chain_follows_the_bar_and_ends_at_the_clamps() {
         let g = geometry();
@@ -266,6 +350,9 @@ pub struct TowSpec {
     pub quadrature: usize,
     /// Contacts only within this distance of the bar's top along z, m.
     pub contact_zone: Option<Real>,
+    /// The twist t laid into the chains as helices about the tow's centre
+    /// line ([`TowSpec::build_paths`]), turns per metre of tow; 0: none.
+    pub twist: Real,
 }
 
 impl TowSpec {
@@ -296,6 +383,7 @@ impl TowSpec {
             },
             quadrature: 2,
             contact_zone: None,
+            twist: 0.0,
         }
     }
 
@@ -368,6 +456,14 @@ impl TowSpec {
     /// per chain, in the same order: e.g. a 2D tow's particles by id, with
     /// their own clamp offsets). The chains are numbered in lateral order;
     /// [`super::ChainTow::filament`] keeps each one's index in `paths`.
+    ///
+    /// With a [`TowSpec::twist`] t every chain is a helix (docs/chains.md
+    /// §1.1): at the station σ along the centre line its offsets from the
+    /// tow's centre line — over the bar from the paths' centroid, at the
+    /// notches from the clamp's — are turned by φ(σ) = 2π t (σ − L₀/2)
+    /// (counter-clockwise in the (x, y) cross-section seen from +z), so
+    /// the cross-section over the top of the bar is the one given and the
+    /// notches hold it turned by ∓π t L₀.
     pub fn build_paths(&self, paths: &[ChainPath], radii: &[Real]) -> super::ChainTow {
         assert_eq!(paths.len(), self.chains);
         assert_eq!(radii.len(), self.chains);
@@ -382,16 +478,31 @@ impl TowSpec {
         let paths: Vec<ChainPath> = order.iter().map(|&k| paths[k]).collect();
         let n = self.chains as Real;
         let s = stations(&self.geometry, &self.grading);
+        let rest: Vec<Real> = s.windows(2).map(|w| w[1] - w[0]).collect();
+        let reference_length: Real = rest.iter().sum();
+        let centre = [
+            paths.iter().map(|p| p.x).sum::<Real>() / n,
+            paths.iter().map(|p| p.height).sum::<Real>() / n,
+        ];
         let mut x: [Vec<Real>; 3] = Default::default();
-        for path in &paths {
-            for node in chain_nodes(&self.geometry, path, &s) {
+        for (path, &radius) in paths.iter().zip(&radii) {
+            let nodes = if self.twist == 0.0 {
+                chain_nodes(&self.geometry, path, &s)
+            } else {
+                s.iter()
+                    .map(|&sigma| {
+                        let angle = 2.0 * PI * self.twist * (sigma - 0.5 * reference_length);
+                        let turned = path.turned(centre, angle, radius);
+                        chain_nodes(&self.geometry, &turned, &[sigma])[0]
+                    })
+                    .collect()
+            };
+            for node in nodes {
                 for c in 0..3 {
                     x[c].push(node[c]);
                 }
             }
         }
-        let rest: Vec<Real> = s.windows(2).map(|w| w[1] - w[0]).collect();
-        let reference_length: Real = rest.iter().sum();
         let axial = match self.hanging_length {
             Some(le) => {
                 let stiffness = radii
