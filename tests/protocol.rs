@@ -290,3 +290,19 @@ fn auto_spreads_a_cohesive_final_model_like_the_sized_tow() {
     let (glued, _) = spread(&["model.cohesion=4", "solver.method=fire"]);
     assert!(glued / desized < 0.7, "FIRE: {glued} / {desized}");
 }
+
+/// Every case shipped in `cases/` reads and passes the case checks as it is.
+#[test]
+fn every_shipped_case_is_valid() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("cases");
+    let mut count = 0;
+    for entry in std::fs::read_dir(&root).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_some_and(|e| e == "toml") {
+            towspread::case::Case::from_file(&path, &[])
+                .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+            count += 1;
+        }
+    }
+    assert!(count >= 15, "{count} cases");
+}
