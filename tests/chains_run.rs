@@ -326,3 +326,69 @@ fn a_tension_cycle_whose_pull_stops_short_is_not_converged() {
     assert!(!stages[1].converged, "{stages:?}");
     assert!(!r[0].converged, "{:?}", r[0]);
 }
+
+/// A twisted clamp through the runner lays helices into the round
+/// bundle: the cross-section at z = −80 mm, as laid (one FIRE iteration),
+/// is the top one turned by 2π t (σ − L₀/2), σ its station along the
+/// centre line, not the 2D clamp rotation.
+#[test]
+fn a_twisted_case_lays_helices_from_the_bundle() {
+    let tmp = tempfile::tempdir().unwrap();
+    let twist = 30.4;
+    let rate = format!("model.twist_per_m={twist}");
+    let case = case(&[
+        "model.clamp=twisted",
+        &rate,
+        "chains.start=bundle",
+        "chains.contacts=everywhere",
+        "setup.heights_mm=[10]",
+        "chains.sections_mm=[0, -80]",
+        "solver.max_steps=1",
+        "output.plots=false",
+        "output.fields=false",
+        "output.vtk=false",
+    ]);
+    let g = towspread::geometry::BarGeometry::new(
+        case.setup.clamp_distance_mm * 1e-3,
+        case.setup.bar_radius_mm * 1e-3,
+        10e-3,
+    )
+    .unwrap();
+    Runner::new(case, tmp.path(), None).unwrap().run().unwrap();
+    let section = |name: &str| rows(&tmp.path().join("h_10mm").join(name));
+    let (top, low) = (section("section_z0mm.csv"), section("section_z-80mm.csv"));
+    assert_eq!((top.len(), low.len()), (20, 20));
+    // The station of z = −80 mm on the left span (from the notch at −z_c
+    // to the tangent point at −R sin β), and the half length L₀/2.
+    let (zc, r_sin_beta) = (g.clamp_distance, g.bar_radius * g.beta.sin());
+    let sigma = (-80e-3 + zc) / (zc - r_sin_beta) * g.free_length;
+    let half = g.free_length + g.beta * g.bar_radius;
+    let expected = std::f64::consts::TAU * twist * (sigma - half);
+    let wrap = |a: f64| a - std::f64::consts::TAU * (a / std::f64::consts::TAU).round();
+    let angles = |rows: &[Vec<f64>]| -> Vec<(f64, f64)> {
+        let n = rows.len() as f64;
+        let (cx, cy) = (
+            rows.iter().map(|r| r[0]).sum::<f64>() / n,
+            rows.iter().map(|r| r[1]).sum::<f64>() / n,
+        );
+        rows.iter()
+            .map(|r| ((r[1] - cy).atan2(r[0] - cx), (r[0] - cx).hypot(r[1] - cy)))
+            .collect()
+    };
+    let (at_top, at_low) = (angles(&top), angles(&low));
+    // The radius, mm.
+    let a = top[0][2] * 1e-3;
+    let mut checked = 0;
+    for ((t, off), (l, _)) in at_top.iter().zip(&at_low) {
+        // Chains well off the axis (whose angle is well defined).
+        if *off < 3.0 * a {
+            continue;
+        }
+        checked += 1;
+        let turn = wrap(l - t - expected);
+        assert!(turn.abs() < 0.05, "turned {turn} rad from the helix");
+    }
+    assert!(checked >= 10, "{checked} chains off the axis");
+    // Far from the untwisted tow's turn (none).
+    assert!(wrap(expected).abs() > 0.5, "{expected}");
+}

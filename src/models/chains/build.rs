@@ -95,15 +95,15 @@ pub struct ChainPath {
 impl ChainPath {
     /// This path with its offsets from the tow's centre line turned by
     /// `angle` counter-clockwise in the (x, y) cross-section: over the bar
-    /// about `centre` (x, height) — a chain of radius `radius` staying on
-    /// or above the bar — and at the notches about the clamp's centroid.
-    pub fn turned(&self, centre: [Real; 2], angle: Real, radius: Real) -> Self {
+    /// about `centre` (x, height), raised by `lift`, and at the notches
+    /// about the clamp's centroid.
+    pub fn turned(&self, centre: [Real; 2], lift: Real, angle: Real) -> Self {
         let (sin, cos) = angle.sin_cos();
         let turn = |o: [Real; 2]| [cos * o[0] - sin * o[1], sin * o[0] + cos * o[1]];
         let top = turn([self.x - centre[0], self.height - centre[1]]);
         Self {
             x: centre[0] + top[0],
-            height: (centre[1] + top[1]).max(radius),
+            height: centre[1] + lift + top[1],
             left: turn(self.left),
             right: turn(self.right),
         }
@@ -226,9 +226,17 @@ mod tests {
         let count = s.len();
         let l0: Real = s[count - 1];
         let top = count / 2;
+        // Over the top the untwisted cross-section, raised so that every
+        // chain clears the bar when turned.
+        let lift = tow.x[1][tow.node(0, top)] - plain.x[1][plain.node(0, top)];
+        assert!(lift > 0.0 && lift < 2.0 * spec.radius(), "raised {lift}");
         for c in 0..n {
             let i = tow.node(c, top);
-            assert_eq!(tow.position(i), plain.position(i), "chain {c} at the top");
+            let (p, q) = (tow.position(i), plain.position(i));
+            assert!(
+                p[0] == q[0] && (p[1] - q[1] - lift).abs() < 1e-15,
+                "chain {c} at the top"
+            );
         }
         let centre = |k: usize| -> [Real; 3] {
             std::array::from_fn(|a| {
@@ -462,8 +470,9 @@ impl TowSpec {
     /// tow's centre line — over the bar from the paths' centroid, at the
     /// notches from the clamp's — are turned by φ(σ) = 2π t (σ − L₀/2)
     /// (counter-clockwise in the (x, y) cross-section seen from +z), so
-    /// the cross-section over the top of the bar is the one given and the
-    /// notches hold it turned by ∓π t L₀.
+    /// the cross-section over the top of the bar is the one given, raised
+    /// until no chain turned about its centroid would dip into the bar,
+    /// and the notches hold it turned by ∓π t L₀.
     pub fn build_paths(&self, paths: &[ChainPath], radii: &[Real]) -> super::ChainTow {
         assert_eq!(paths.len(), self.chains);
         assert_eq!(radii.len(), self.chains);
@@ -484,15 +493,22 @@ impl TowSpec {
             paths.iter().map(|p| p.x).sum::<Real>() / n,
             paths.iter().map(|p| p.height).sum::<Real>() / n,
         ];
+        // A twisted tow's cross-section over the bar is raised until every
+        // chain, turned any way about the centre, clears the bar.
+        let lift = paths
+            .iter()
+            .zip(&radii)
+            .map(|(p, a)| (p.x - centre[0]).hypot(p.height - centre[1]) + a - centre[1])
+            .fold(0.0, Real::max);
         let mut x: [Vec<Real>; 3] = Default::default();
-        for (path, &radius) in paths.iter().zip(&radii) {
+        for path in &paths {
             let nodes = if self.twist == 0.0 {
                 chain_nodes(&self.geometry, path, &s)
             } else {
                 s.iter()
                     .map(|&sigma| {
                         let angle = 2.0 * PI * self.twist * (sigma - 0.5 * reference_length);
-                        let turned = path.turned(centre, angle, radius);
+                        let turned = path.turned(centre, lift, angle);
                         chain_nodes(&self.geometry, &turned, &[sigma])[0]
                     })
                     .collect()
