@@ -213,7 +213,7 @@ mod tests {
     /// the tow's centre line (the chains' centroid at each station), seen
     /// in the cross-section normal to the centre line, turns at the set
     /// rate 2π t along it, through the free spans and over the wrap, and
-    /// the top cross-section is the untwisted one.
+    /// the top cross-section is the untwisted one, raised.
     #[test]
     fn a_twisted_chain_winds_round_the_centre_line_at_the_set_rate() {
         let twist = 30.4;
@@ -250,8 +250,8 @@ mod tests {
         for c in 0..n {
             let i = plain.node(c, top);
             let offset = (plain.x[0][i] - centre(top)[0]).hypot(plain.x[1][i] - cy);
-            // Chains that never dip to the bar when turned, well off the axis.
-            if offset < 3.0 * a || cy - offset < 1.05 * a {
+            // Chains well off the axis.
+            if offset < 3.0 * a {
                 continue;
             }
             checked += 1;
@@ -277,7 +277,7 @@ mod tests {
                 worst = worst.max((angle - expected - turn0).abs());
             }
         }
-        assert!(checked >= 5, "{checked} chains checked");
+        assert!(checked >= 30, "{checked} chains checked");
         assert!(worst < 0.01, "the turn is off by {worst} rad");
     }
 
