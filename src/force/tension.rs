@@ -493,12 +493,7 @@ impl ClampModel {
     /// to the bundle's centroid. `rng` shuffles the randomized clamp.
     pub fn assign(&self, p: &mut Particles, bundle: &[Vec2], rng: &mut impl rand::Rng) {
         let n = bundle.len();
-        let cx = bundle.iter().map(|b| b.x).sum::<Real>() / n as Real;
-        let cy = bundle.iter().map(|b| b.y).sum::<Real>() / n as Real;
-        let offsets: Vec<Vec2> = bundle
-            .iter()
-            .map(|b| Vec2::new(b.x - cx, b.y - cy))
-            .collect();
+        let offsets = bundle_offsets(bundle);
         let (left, right): (Vec<Vec2>, Vec<Vec2>) = match *self {
             ClampModel::Point => (vec![Vec2::default(); n], vec![Vec2::default(); n]),
             ClampModel::Bundle => (offsets.clone(), offsets),
@@ -522,6 +517,17 @@ impl ClampModel {
             p.clamp_right_y[i] = right[k].y;
         }
     }
+}
+
+/// Every site of `bundle` as an offset from the bundle's centroid.
+pub fn bundle_offsets(bundle: &[Vec2]) -> Vec<Vec2> {
+    let n = bundle.len() as Real;
+    let cx = bundle.iter().map(|b| b.x).sum::<Real>() / n;
+    let cy = bundle.iter().map(|b| b.y).sum::<Real>() / n;
+    bundle
+        .iter()
+        .map(|b| Vec2::new(b.x - cx, b.y - cy))
+        .collect()
 }
 
 /// Where the clamps are for the current height, and how hard each side

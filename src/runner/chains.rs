@@ -139,22 +139,18 @@ pub fn run_height(
     let bundle = (case.chains.start == ChainStart::Bundle).then(|| crate::tow::hex_bundle(&radii));
     // A twisted tow's notches hold the bundle as it is; the helices turn
     // it (`TowSpec::twist`) instead of the 2D clamp rotation.
-    let twisted = case.twist_rate_per_m() != 0.0;
-    let centroid = bundle.as_ref().map_or([0.0; 2], |b| {
-        let count = b.len() as Real;
-        [
-            b.iter().map(|s| s.x).sum::<Real>() / count,
-            b.iter().map(|s| s.y).sum::<Real>() / count,
-        ]
-    });
+    let sites = bundle
+        .as_deref()
+        .filter(|_| case.twist_rate_per_m() != 0.0)
+        .map(crate::force::tension::bundle_offsets);
     for i in 0..n {
         let id = p.id[i] as usize;
         let top = match &bundle {
             None => [p.x[i], p.y[i]],
             Some(b) => [b[id].x, b[id].y],
         };
-        let (left, right) = if twisted {
-            let site = [top[0] - centroid[0], top[1] - centroid[1]];
+        let (left, right) = if let Some(sites) = &sites {
+            let site = [sites[id].x, sites[id].y];
             (site, site)
         } else {
             (
