@@ -47,7 +47,7 @@ fn main() {
     let mut tow = spec.build_over(start.as_deref());
     // BAR_MU=μ: Cundall–Strack friction on the bar (k_t = 2/7 k).
     if let Ok(mu) = std::env::var("BAR_MU") {
-        let bar = tow.law.bar.as_mut().expect("a bar");
+        let bar = &mut tow.law.bars[0];
         bar.friction = Some(towspread::force::tangential::CundallStrack {
             stiffness: 2.0 / 7.0 * bar.stiffness,
             damping: 0.0,

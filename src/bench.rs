@@ -500,10 +500,10 @@ pub fn bundle_over_bar(
 pub fn chain_throughput(segments: usize, steps: u64) -> ChainThroughput {
     use crate::models::chains::build::TowSpec;
     let geometry = crate::geometry::BarGeometry::new(96.2e-3, 3e-3, 10e-3).expect("bench geometry");
-    let per_chain =
-        crate::models::chains::build::stations(&geometry, &TowSpec::t300(geometry, 1).grading)
-            .len()
-            - 1;
+    let per_chain = crate::models::chains::build::Layout::rig(&geometry)
+        .stations(&TowSpec::t300(geometry, 1).grading)
+        .len()
+        - 1;
     let chains = (segments / per_chain).max(2);
     let (mut tow, stepper) = bundle_over_bar(chains, None);
     // (Each step rebuilds the list when a node has moved half the skin.)

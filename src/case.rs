@@ -46,10 +46,58 @@ pub struct Case {
     /// `[chains]`: the 3D chain model's own keys (with `model.kind = "chains"`).
     #[serde(default, skip_serializing_if = "ChainKeys::is_default")]
     pub chains: ChainKeys,
+    /// `[[bars]]`: a line of bars between the notches in place of the
+    /// one spreader bar (docs/case-file.md, "A line of bars"; the chain
+    /// model only).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub bars: Vec<BarKeys>,
     /// `[sweep]`: one key (dotted path) with a list of values; each value
     /// runs the whole case (settling and every height) on its own.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub sweep: Option<toml::Table>,
+}
+
+/// One `[[bars]]` entry: a bar of the line, placed in the (z, y) plane.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BarKeys {
+    /// Its axis along the tow from the middle between the notches, mm.
+    pub z_mm: Real,
+    /// The height of its side facing the tow (its top for a bar below the
+    /// tow, its bottom above) over the notches, mm; unset: the run's
+    /// height h (each of `setup.heights_mm` in turn).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub height_mm: Option<Real>,
+    /// R, mm; unset: `setup.bar_radius_mm`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub radius_mm: Option<Real>,
+    /// Which side of the tow it touches.
+    #[serde(default)]
+    pub side: BarSideKey,
+    /// Its Cundall–Strack friction coefficient μ; unset: `model.bar_friction`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub friction: Option<Real>,
+}
+
+/// `bars.side`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum BarSideKey {
+    /// Under the tow, which wraps over its top.
+    #[default]
+    Below,
+    /// Over the tow, which wraps under its bottom.
+    Above,
+}
+
+impl BarSideKey {
+    /// The geometry's side.
+    pub fn side(self) -> crate::geometry::line::BarSide {
+        match self {
+            BarSideKey::Below => crate::geometry::line::BarSide::Below,
+            BarSideKey::Above => crate::geometry::line::BarSide::Above,
+        }
+    }
 }
 
 fn default_name() -> String {
@@ -697,16 +745,39 @@ pub fn apply_set(table: &mut toml::Table, arg: &str) -> Result<(), CaseError> {
 }
 
 /// Set the value at a dotted path, creating tables on the way.
+/// A part that is a number indexes a list of tables (`bars.1.radius_mm`).
 fn set_path(table: &mut toml::Table, key: &str, value: toml::Value) -> Result<(), String> {
     let parts: Vec<&str> = key.split('.').collect();
     let mut here = table;
-    for part in &parts[..parts.len() - 1] {
+    let mut k = 0;
+    while k + 1 < parts.len() {
+        let part = parts[k];
         let entry = here
             .entry(part.to_string())
             .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+        let entry = match entry {
+            toml::Value::Array(list) => {
+                k += 1;
+                let index = parts[k];
+                let n = list.len();
+                let i: usize = index.parse().ok().filter(|&i| i < n).ok_or_else(|| {
+                    format!(
+                        "`{part}.{index}`: `{part}` has {n} entries (0 … {})",
+                        n.saturating_sub(1)
+                    )
+                })?;
+                if k + 1 == parts.len() {
+                    list[i] = value;
+                    return Ok(());
+                }
+                &mut list[i]
+            }
+            other => other,
+        };
         here = entry
             .as_table_mut()
             .ok_or_else(|| format!("`{part}` is not a table"))?;
+        k += 1;
     }
     here.insert(parts[parts.len() - 1].to_string(), value);
     Ok(())
@@ -1365,11 +1436,145 @@ impl Case {
             }
         }
         self.validate_chains()?;
+        self.validate_bars()?;
         self.validate_derived()
     }
 
     /// The chain model's keys, and the keys of other models it cannot
     /// take (docs/chains.md §8).
+    /// The line of bars at height `h_mm` in the chain model's frame
+    /// (docs/lines.md: the notches at (∓z_c, 0), every bar's apex
+    /// at its height), or None for the thesis's one spreader bar.
+    pub fn line(&self, h_mm: Real) -> Option<crate::geometry::line::Line> {
+        use crate::geometry::line::{Line, LineBar};
+        if self.bars.is_empty() {
+            return None;
+        }
+        let zc = self.setup.clamp_distance_mm * MM;
+        Some(Line {
+            notches: [[-zc, 0.0], [zc, 0.0]],
+            bars: self
+                .bars
+                .iter()
+                .map(|b| {
+                    let side = b.side.side();
+                    let radius = b.radius_mm.unwrap_or(self.setup.bar_radius_mm) * MM;
+                    let apex = b.height_mm.unwrap_or(h_mm) * MM;
+                    LineBar {
+                        axis: [b.z_mm * MM, apex - side.sign() * radius],
+                        radius,
+                        side,
+                    }
+                })
+                .collect(),
+        })
+    }
+
+    /// The friction coefficient μ of every bar of the line (the one
+    /// spreader bar's: `model.bar_friction`).
+    pub fn bar_frictions(&self) -> Vec<Real> {
+        if self.bars.is_empty() {
+            return vec![self.model.bar_friction];
+        }
+        self.bars
+            .iter()
+            .map(|b| b.friction.unwrap_or(self.model.bar_friction))
+            .collect()
+    }
+
+    /// `[[bars]]`: the chain model from the bundle with contacts along the
+    /// whole tow, every bar's keys in range, and a line that carries the
+    /// tow at every height.
+    fn validate_bars(&self) -> Result<(), CaseError> {
+        if self.bars.is_empty() {
+            return Ok(());
+        }
+        let n = self.bars.len();
+        let value = format!("{n} bar{}", if n == 1 { "" } else { "s" });
+        let rule = |key: &str, v: &str, allowed: &str| {
+            Err(invalid(
+                key,
+                v,
+                &format!("{allowed} with [[bars]] ({value})"),
+            ))
+        };
+        if self.model.kind != ModelKind::Chains {
+            return rule(
+                "model.kind",
+                "\"tow2d\"",
+                "\"chains\" (the 2D model is the cross-section over one bar)",
+            );
+        }
+        if self.chains.start != ChainStart::Bundle {
+            return rule(
+                "chains.start",
+                "\"tow2d\"",
+                "\"bundle\" (the 2D start is an equilibrium over one bar)",
+            );
+        }
+        if self.chains.contacts != ChainContacts::Everywhere {
+            return rule(
+                "chains.contacts",
+                "\"wrap\"",
+                "\"everywhere\" (the contact window is the one bar's wrap)",
+            );
+        }
+        for (k, b) in self.bars.iter().enumerate() {
+            let key = |name: &str| format!("bars[{k}].{name}");
+            if !b.z_mm.is_finite() {
+                return Err(invalid(&key("z_mm"), b.z_mm, "a finite position, mm"));
+            }
+            if let Some(h) = b.height_mm
+                && !h.is_finite()
+            {
+                return Err(invalid(&key("height_mm"), h, "a finite height, mm"));
+            }
+            if let Some(r) = b.radius_mm {
+                positive(&key("radius_mm"), r)?;
+            }
+            if let Some(mu) = b.friction {
+                closed(&key("friction"), mu, 0.0, 2.0, "a friction coefficient")?;
+            }
+        }
+        for &h in &self.setup.heights_mm {
+            let line = self.line(h).expect("bars");
+            line.check().map_err(|e| {
+                let bar = match &e {
+                    crate::geometry::line::LineError::Overlap { b, .. } => Some(*b),
+                    crate::geometry::line::LineError::Radius { bar, .. }
+                    | crate::geometry::line::LineError::Outside { bar, .. }
+                    | crate::geometry::line::LineError::Order { bar, .. }
+                    | crate::geometry::line::LineError::Misses { bar, .. } => Some(*bar),
+                    crate::geometry::line::LineError::Empty => None,
+                };
+                let key = bar.map_or("bars".to_string(), |k| format!("bars[{k}]"));
+                let keys = bar.map_or(String::new(), |k| {
+                    let b = &self.bars[k];
+                    format!(
+                        "z_mm = {}, height_mm = {}, radius_mm = {}, side = \"{}\"",
+                        b.z_mm,
+                        b.height_mm.unwrap_or(h),
+                        b.radius_mm.unwrap_or(self.setup.bar_radius_mm),
+                        b.side.side().name()
+                    )
+                });
+                invalid(&key, format!("{{{keys}}}"), &format!("at h = {h} mm: {e}"))
+            })?;
+            let wraps = line.bare().wraps();
+            if wraps.iter().all(|&w| w < 1e-6) {
+                return Err(invalid(
+                    "bars",
+                    &value,
+                    &format!(
+                        "at h = {h} mm the taut tow runs straight past every bar (wraps {:?}°): a line must wrap the tow round at least one bar",
+                        wraps.iter().map(|w| w.to_degrees()).collect::<Vec<_>>()
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    }
+
     fn validate_chains(&self) -> Result<(), CaseError> {
         let (m, c) = (&self.model, &self.chains);
         if m.kind != ModelKind::Chains {
@@ -1409,7 +1614,7 @@ impl Case {
                 "unset with model.kind = \"chains\" (a pull slides the tow at protocol.slide_speed_mm_per_s; the pulled side carries the bar friction's capstan tension, not a set weight)",
             ));
         }
-        if p.slide_speed_mm_per_s > 0.0 && m.bar_friction == 0.0 {
+        if p.slide_speed_mm_per_s > 0.0 && self.bar_frictions().iter().all(|&mu| mu == 0.0) {
             return Err(invalid(
                 "protocol.slide_speed_mm_per_s",
                 p.slide_speed_mm_per_s,
@@ -2415,6 +2620,111 @@ mod tests {
             sets.push(bad.to_string());
             let e = Case::default_case(&sets).unwrap_err().to_string();
             assert!(e.contains(key) && e.contains(allowed), "{bad}: {e}");
+        }
+    }
+
+    /// A line of bars: its bars from the keys (radius and height from the
+    /// setup where unset), and every bad line refused naming the bar.
+    #[test]
+    fn a_line_of_bars_is_read_and_every_bad_one_is_refused_naming_its_bar() {
+        let line_case = |bars: &str, extra: &[&str]| {
+            let mut sets: Vec<String> = [
+                "model.kind=chains",
+                "chains.start=bundle",
+                "chains.contacts=everywhere",
+                "setup.heights_mm=[5, 10]",
+            ]
+            .iter()
+            .chain(extra)
+            .map(|s| s.to_string())
+            .collect();
+            sets.push(format!("bars={bars}"));
+            Case::default_case(&sets)
+        };
+        let c = line_case(
+            "[{z_mm=-30}, {z_mm=0, side=\"above\", height_mm=2, radius_mm=1.5, friction=0.3}, {z_mm=30}]",
+            &["model.bar_friction=0.1"],
+        )
+        .unwrap();
+        let line = c.line(10.0).unwrap();
+        assert_eq!(line.notches, [[-96.2 * MM, 0.0], [96.2 * MM, 0.0]]);
+        let b = &line.bars;
+        assert!((b[0].apex() - 10.0 * MM).abs() < 1e-15 && b[0].radius == 3.0 * MM);
+        assert!((b[1].apex() - 2.0 * MM).abs() < 1e-15 && (b[1].axis[1] - 3.5 * MM).abs() < 1e-15);
+        assert_eq!(c.bar_frictions(), [0.1, 0.3, 0.1]);
+        // One bar's key by its index, as --set and a sweep give it.
+        let moved = c.with_value("bars.2.z_mm", 40.into(), "test").unwrap();
+        assert_eq!((moved.bars[2].z_mm, moved.bars[0].z_mm), (40.0, -30.0));
+        let e = c.with_value("bars.3.z_mm", 40.into(), "test").unwrap_err();
+        assert!(e.to_string().contains("`bars` has 3 entries"), "{e}");
+        assert!(Case::default_case(&[]).unwrap().line(10.0).is_none());
+        for (bars, extra, key, allowed) in [
+            (
+                "[{z_mm=0}]",
+                &["model.kind=tow2d", "chains.start=tow2d"][..],
+                "model.kind",
+                "\"chains\"",
+            ),
+            (
+                "[{z_mm=0}]",
+                &["chains.start=tow2d"][..],
+                "chains.start",
+                "\"bundle\"",
+            ),
+            (
+                "[{z_mm=0}]",
+                &["chains.contacts=wrap"][..],
+                "chains.contacts",
+                "\"everywhere\"",
+            ),
+            (
+                "[{z_mm=0, radius_mm=-1}]",
+                &[][..],
+                "bars[0].radius_mm",
+                "positive",
+            ),
+            (
+                "[{z_mm=0, friction=3}]",
+                &[][..],
+                "bars[0].friction",
+                "friction",
+            ),
+            (
+                "[{z_mm=95}]",
+                &[][..],
+                "bars[0]",
+                "wholly between the notches",
+            ),
+            ("[{z_mm=10}, {z_mm=-10}]", &[][..], "bars[1]", "order"),
+            ("[{z_mm=0}, {z_mm=4}]", &[][..], "bars[1]", "overlap"),
+            (
+                "[{z_mm=0, side=\"above\"}]",
+                &[][..],
+                "bars[0]",
+                "misses the tow",
+            ),
+            (
+                "[{z_mm=-30}, {z_mm=0, height_mm=1}, {z_mm=30}]",
+                &[][..],
+                "bars[1]",
+                "at h = 5 mm",
+            ),
+            (
+                "[{z_mm=0, height_mm=0}]",
+                &[][..],
+                "bars",
+                "straight past every bar",
+            ),
+            (
+                "[{z_mm=0, hieght_mm=4}]",
+                &[][..],
+                "hieght_mm",
+                "unknown field",
+            ),
+            ("[{z_mm=0, side=\"left\"}]", &[][..], "side", "below"),
+        ] {
+            let e = line_case(bars, extra).unwrap_err().to_string();
+            assert!(e.contains(key) && e.contains(allowed), "{bars}: {e}");
         }
     }
 

@@ -736,6 +736,13 @@ impl Simulation {
     pub fn field(&self, h: Real, damping: Real) -> Result<ForceField, SimulationError> {
         let spec = &self.spec;
         let g = BarGeometry::new(spec.clamp_distance, spec.bar_radius, h)?;
+        Ok(self.field_over(&g, damping))
+    }
+
+    /// The force field over the bar of geometry `g` (a line of bars'
+    /// main bar as the thesis's rig) with virtual damping ratio `damping`.
+    pub fn field_over(&self, g: &BarGeometry, damping: Real) -> ForceField {
+        let (spec, h) = (&self.spec, g.height);
         let total = self.total_tension();
         let tension = match spec.tension {
             TensionKind::Constant => TensionModel::Constant { total },
@@ -744,8 +751,8 @@ impl Simulation {
                 modulus: spec.material.modulus,
                 extra_length: spec.extra_length,
                 beta: g.beta,
-                bar_radius: spec.bar_radius,
-                reference_length: 2.0 * (g.free_length + g.beta * spec.bar_radius),
+                bar_radius: g.bar_radius,
+                reference_length: 2.0 * (g.free_length + g.beta * g.bar_radius),
             }),
         };
         let mean_tension = total / self.particles.len() as Real;
@@ -784,7 +791,7 @@ impl Simulation {
         // What the contacts remember now (the frictional stretches), for
         // the forces the outputs show.
         field.history = self.history.clone();
-        Ok(field)
+        field
     }
 
     /// What a relaxation of this run sees: the residual's reference load

@@ -9,7 +9,7 @@
 
 use towspread::geometry::BarGeometry;
 use towspread::math::{MM, Real};
-use towspread::models::chains::build::{ChainPath, Grading, TowSpec, chain_nodes, stations};
+use towspread::models::chains::build::{ChainPath, Grading, Layout, TowSpec};
 use towspread::models::chains::{Axial, Bar, ChainLaw, ChainTow};
 use towspread::solver::{Fire, Model, RelaxContext};
 
@@ -57,7 +57,7 @@ fn law(axial: Axial, bending: Real, chains: usize, nodes: usize) -> ChainLaw {
         bending: vec![bending; chains],
         contact_stiffness: 0.0,
         contact_damping: 0.0,
-        bar: None,
+        bars: Vec::new(),
         virtual_damping: vec![0.0; chains * nodes],
         quadrature: 2,
         contact_zone: None,
@@ -178,7 +178,7 @@ fn over_bar(axial: Axial, bending: Real) -> (ChainTow, BarGeometry) {
         margin: 0.5 * MM,
         ..TowSpec::t300(g, 1).grading
     };
-    let s = stations(&g, &grading);
+    let s = Layout::rig(&g).stations(&grading);
     let a = 8.56e-6;
     let path = ChainPath {
         x: 0.0,
@@ -186,18 +186,12 @@ fn over_bar(axial: Axial, bending: Real) -> (ChainTow, BarGeometry) {
         left: [0.0, 0.0],
         right: [0.0, 0.0],
     };
-    let nodes = chain_nodes(&g, &path, &s);
+    let nodes = Layout::rig(&g).nodes(&path, &s);
     let n = nodes.len();
     let x = [0, 1, 2].map(|c| nodes.iter().map(|p| p[c]).collect::<Vec<_>>());
     let rest: Vec<Real> = s.windows(2).map(|w| w[1] - w[0]).collect();
     let mut law = law(axial, bending, 1, n);
-    law.bar = Some(Bar {
-        radius: g.bar_radius,
-        stiffness: 5e8,
-        damping: 0.0,
-        friction: None,
-        slide_speed: 0.0,
-    });
+    law.bars = vec![Bar::spreader(g.bar_radius, 5e8)];
     (
         ChainTow::new(1, n, x, vec![1.0; n], vec![a], rest, law, 2e-6),
         g,
@@ -550,17 +544,15 @@ fn wrapped(mu: Real, theta: Real, ratio: Real, slide_speed: Real) -> (ChainTow, 
         load: None,
     };
     let mut law = law(axial, 0.0, 1, n);
-    law.bar = Some(Bar {
-        radius: r,
-        stiffness: k_bar,
-        damping: 0.0,
+    law.bars = vec![Bar {
         friction: Some(CundallStrack {
             stiffness: 2.0 / 7.0 * k_bar,
             damping: 0.0,
             coefficient: mu,
         }),
         slide_speed,
-    });
+        ..Bar::spreader(r, k_bar)
+    }];
     law.quadrature = 2;
     let tow = ChainTow::new(1, n, x, vec![1.0; n], vec![a], rest, law, 1e-6);
     (tow, [tangent(pa).map(|t| -t), tangent(pb)])
@@ -686,7 +678,7 @@ fn a_strain_chain_over_a_sliding_bar_takes_the_capstan_gradient_through_its_spac
         );
         let l0: Real = tow.rest_length.iter().sum();
         tow.law.spacing = spacing * t / l0;
-        let bar = tow.law.bar.as_mut().unwrap();
+        let bar = &mut tow.law.bars[0];
         bar.friction = Some(CundallStrack {
             stiffness: 2.0 / 7.0 * bar.stiffness,
             damping: 0.0,
@@ -1013,4 +1005,71 @@ fn a_twisted_tow_keeps_its_helices_through_its_relaxation() {
         passed > 100,
         "{passed} of 190 pairs passed without span contacts"
     );
+}
+
+/// A line of bars whose apexes lie on the bundle's straight path from
+/// notch to notch wraps no chain: the tow as laid is in equilibrium (FIRE
+/// stops at once) and keeps its round bundle's width on every bar. The
+/// same line with its middle bar raised 3 mm bends the tow round it and
+/// is far from equilibrium as laid.
+#[test]
+fn a_straight_line_of_bars_wraps_nothing_and_spreads_nothing() {
+    use towspread::geometry::line::{BarSide, Line, LineBar};
+    let g = BarGeometry::new(96.2 * MM, 3.0 * MM, 10.0 * MM).expect("geometry");
+    let chains = 20;
+    let spec = TowSpec::t300(g, chains);
+    let a = spec.radius();
+    let bundle = towspread::tow::hex_bundle(&vec![a; chains]);
+    let cy = bundle.iter().map(|b| b.y).sum::<Real>() / chains as Real;
+    let width = |xs: &mut dyn Iterator<Item = Real>| {
+        let v: Vec<Real> = xs.collect();
+        let (lo, hi) = v
+            .iter()
+            .fold((Real::INFINITY, Real::NEG_INFINITY), |(l, h), &x| {
+                (l.min(x), h.max(x))
+            });
+        hi - lo + 2.0 * a
+    };
+    let bundle_width = width(&mut bundle.iter().map(|b| b.x));
+    let line = |raise: Real| Line {
+        notches: [[-96.2 * MM, 0.0], [96.2 * MM, 0.0]],
+        bars: [(-40.0, 3.0, 0.0), (0.0, 5.0, raise), (40.0, 2.0, 0.0)]
+            .iter()
+            .map(|&(z, r, up)| LineBar {
+                axis: [z * MM, -cy + up - r * MM],
+                radius: r * MM,
+                side: BarSide::Below,
+            })
+            .collect(),
+    };
+    let run = |raise: Real| {
+        let mut spec = spec.clone();
+        spec.line = line(raise);
+        let mut tow = spec.build();
+        tow.scale_masses(1e-6);
+        let fire = Fire::with_defaults(0.5e-6, 1.0, 1e-3, 2_000, 1.0);
+        let out = towspread::solver::Relaxer::Fire(fire)
+            .relax::<_, 3>(&mut tow, &context(spec.reference_load()))
+            .expect("relaxes");
+        (tow, out)
+    };
+    let (tow, out) = run(0.0);
+    assert!(out.converged && out.iterations <= 5, "{out:?}");
+    for b in &tow.law.bars {
+        let spread = tow.spread_at(b.axis[1]);
+        assert!(
+            (spread / bundle_width - 1.0).abs() < 1e-6,
+            "{spread} vs the bundle's {bundle_width} at z = {}",
+            b.axis[1]
+        );
+        // Every chain runs level over the bar.
+        for c in 0..chains {
+            let (_, y) = tow.crossing(c, b.axis[1]).unwrap();
+            let site = bundle[tow.filament[c]].y - cy;
+            assert!((y - site).abs() < 1e-9, "chain {c}: {y} vs {site}");
+        }
+    }
+    let (tow, out) = run(3.0 * MM);
+    assert!(!out.converged && out.iterations == 2_000, "{out:?}");
+    assert!(tow.spread_at(0.0) > 1.05 * bundle_width);
 }

@@ -392,3 +392,70 @@ fn a_twisted_case_lays_helices_from_the_bundle() {
     // Far from the untwisted tow's turn (none).
     assert!(wrap(expected).abs() > 0.5, "{expected}");
 }
+
+/// A tow of 20 chains over two identical bars in mirror positions
+/// (z = ∓30 mm, both under the tow, their tops 10 mm over the notches):
+/// it spreads alike on both (to a chain's diameter), each bar pushes with the capstan's
+/// 2 T sin(θ/2) of its wrap θ (no friction: one tension T), and the
+/// summary and `bars.csv` list both.
+#[test]
+fn a_tow_over_two_mirror_bars_spreads_alike_on_both_and_pushes_by_its_wrap() {
+    let tmp = tempfile::tempdir().unwrap();
+    let case = case(&[
+        "bars=[{z_mm=-30}, {z_mm=30}]",
+        "chains.start=bundle",
+        "chains.contacts=everywhere",
+        "setup.heights_mm=[10]",
+        "output.plots=false",
+        "output.fields=false",
+        "output.vtk=false",
+    ]);
+    let tension = case.setup.weight_g * 1e-3 * towspread::math::G;
+    let results = Runner::new(case, tmp.path(), None).unwrap().run().unwrap();
+    let r = &results[0];
+    assert!(r.converged, "{r:?}");
+    assert_eq!(r.h_mm, 10.0);
+    let bars = &r.chains.as_ref().unwrap().bars;
+    assert_eq!(bars.len(), 2);
+    let (a, b) = (&bars[0], &bars[1]);
+    assert!((a.z_mm + b.z_mm).abs() < 1e-12 && (a.wrap_deg - b.wrap_deg).abs() < 1e-9);
+    // A pile of chains has many equilibria: the mirror image of the
+    // relaxation's path is one, but rounding lets a chain at one bar roll
+    // where its image did not, so the two spreads agree to a chain's
+    // diameter, not to the bit (the pushes, set by the wraps, to 10⁻⁴).
+    let diameter = 2.0 * 3.495e-3 * (3000.0f64 / 20.0).sqrt();
+    assert!(
+        (a.spread_mm - b.spread_mm).abs() < diameter,
+        "{} vs {} mm",
+        a.spread_mm,
+        b.spread_mm
+    );
+    assert!((a.force_n / b.force_n - 1.0).abs() < 1e-4, "{a:?} {b:?}");
+    // Wider than the round bundle (0.50 mm for 20 chains) on both.
+    assert!(a.spread_mm > 0.8, "{a:?}");
+    for bar in bars {
+        let capstan = 2.0 * tension * (0.5 * bar.wrap_deg.to_radians()).sin();
+        assert!(
+            (bar.force_n / capstan - 1.0).abs() < 0.03,
+            "{} N vs 2 T sin(θ/2) = {capstan} N",
+            bar.force_n
+        );
+    }
+    // The height's result is the first (main) bar's.
+    assert!((r.spread_mm - a.spread_mm).abs() < 1e-9);
+    let dir = tmp.path().join("h_10mm");
+    let csv = std::fs::read_to_string(dir.join("bars.csv")).unwrap();
+    let second: Vec<&str> = csv.lines().nth(2).unwrap().split(',').collect();
+    assert_eq!(&second[..3], ["1", "30.000000", "below"]);
+    assert!((second[6].parse::<f64>().unwrap() - b.spread_mm).abs() < 1e-6);
+    // Each bar's cross-section in its own frame: on its surface (y ≥ a).
+    for k in 0..2 {
+        let section = rows(&dir.join(format!("section_bar{k}.csv")));
+        assert_eq!(section.len(), 20);
+        let lowest = section
+            .iter()
+            .map(|r| r[1] - r[2] * 1e-3)
+            .fold(f64::INFINITY, f64::min);
+        assert!(lowest.abs() < 2e-3, "lowest chain {lowest} mm off bar {k}");
+    }
+}

@@ -33,6 +33,31 @@ pub fn table_row(r: &HeightResult) -> String {
     )
 }
 
+/// A line per bar of a line of bars under the height's row (none for
+/// the thesis's one bar).
+pub fn bar_lines(r: &HeightResult) -> Vec<String> {
+    let bars = r.chains.as_ref().map_or(&[][..], |c| &c.bars[..]);
+    if bars.len() < 2 {
+        return Vec::new();
+    }
+    bars.iter()
+        .enumerate()
+        .map(|(k, b)| {
+            format!(
+                "{:>12} {k} ({}, z = {} mm, R = {} mm, wrap {:.3}°): spread {:.4} mm, depth {:.4} mm, push {:.4} N",
+                "bar",
+                b.side,
+                b.z_mm,
+                b.radius_mm,
+                b.wrap_deg,
+                b.spread_mm,
+                b.depth_mm,
+                b.force_n
+            )
+        })
+        .collect()
+}
+
 /// How much of a run the terminal shows.
 #[derive(Clone, Copy)]
 pub struct Show {
@@ -326,6 +351,9 @@ impl Observer for Terminal {
         }
         if !self.show.quiet {
             println!("{}", table_row(r));
+            for line in bar_lines(r) {
+                println!("{line}");
+            }
         } else if !self.label.is_empty() {
             println!("{:>24} {}", self.label, table_row(r));
         }

@@ -22,8 +22,9 @@ pub struct SpreadAlongZ {
     pub points: Vec<(f64, f64, f64)>,
     /// Height h, mm.
     pub h_mm: f64,
-    /// Where the tow leaves the bar, ± R sin β, mm.
-    pub tangent_mm: f64,
+    /// Every bar's contact along z, mm: from where the tow meets it to
+    /// where it leaves (the thesis's bar: ± R sin β).
+    pub bars_mm: Vec<(f64, f64)>,
     /// The 2D model's spread at this height, when it ran, mm.
     pub tow2d_mm: Option<f64>,
 }
@@ -35,8 +36,8 @@ pub struct TopView {
     pub chains: Vec<Vec<(f64, f64)>>,
     /// Height h, mm.
     pub h_mm: f64,
-    /// Where the tow leaves the bar, ± R sin β, mm.
-    pub tangent_mm: f64,
+    /// Every bar's contact along z, mm ([`SpreadAlongZ::bars_mm`]).
+    pub bars_mm: Vec<(f64, f64)>,
     /// The z range shown, ± this, mm.
     pub half_length_mm: f64,
 }
@@ -67,14 +68,14 @@ fn titled<DB: DrawingBackend>(
     Ok(body)
 }
 
-/// A chart against z over `body`, its axes drawn and the bar's extent
-/// (± `tangent`) shaded.
+/// A chart against z over `body`, its axes drawn and the bars' contacts
+/// shaded.
 fn z_chart<'a, DB: DrawingBackend>(
     body: &'a DrawingArea<DB, Shift>,
     (z_lo, z_hi): (f64, f64),
     (y_lo, y_hi): (f64, f64),
     y_desc: &str,
-    tangent: f64,
+    bars: &[(f64, f64)],
 ) -> Result<ZChart<'a, DB>, DrawingAreaErrorKind<DB::ErrorType>> {
     let mut chart = ChartBuilder::on(body)
         .margin(14)
@@ -85,25 +86,27 @@ fn z_chart<'a, DB: DrawingBackend>(
     house_mesh(
         chart
             .configure_mesh()
-            .x_desc("z along the tow (mm), 0 at the top of the bar")
+            .x_desc("z along the tow (mm), 0 midway between the notches")
             .y_desc(y_desc)
             .x_label_formatter(&|v| tick(*v))
             .y_label_formatter(&|v| tick(*v)),
         13.0,
     )
     .draw()?;
-    draw_bar(&mut chart, tangent, (y_lo, y_hi))?;
+    for &bar in bars {
+        draw_bar(&mut chart, bar, (y_lo, y_hi))?;
+    }
     Ok(chart)
 }
 
-/// The bar's extent: a grey band between the tangent points.
+/// A bar's contact: a grey band between its tangent points.
 fn draw_bar<DB: DrawingBackend>(
     chart: &mut ZChart<DB>,
-    tangent: f64,
+    (from, to): (f64, f64),
     (lo, hi): (f64, f64),
 ) -> DrawResult<DB> {
     chart.draw_series(std::iter::once(Rectangle::new(
-        [(-tangent, lo), (tangent, hi)],
+        [(from, lo), (to, hi)],
         BAR_COLOUR.mix(0.15).filled(),
     )))?;
     Ok(())
@@ -122,7 +125,7 @@ impl Picture for SpreadAlongZ {
         let body = titled(
             root,
             format!(
-                "Chains at h = {} mm: spread and depth along the tow (bar in grey)",
+                "Chains at h = {} mm: spread and depth along the tow (bars in grey)",
                 tick(self.h_mm)
             ),
         )?;
@@ -133,13 +136,7 @@ impl Picture for SpreadAlongZ {
                 .flat_map(|p| [p.1, p.2])
                 .chain(self.tow2d_mm),
         );
-        let mut chart = z_chart(
-            &body,
-            z,
-            (y_lo.min(0.0), y_hi),
-            "width (mm)",
-            self.tangent_mm,
-        )?;
+        let mut chart = z_chart(&body, z, (y_lo.min(0.0), y_hi), "width (mm)", &self.bars_mm)?;
         chart
             .draw_series(LineSeries::new(
                 self.points.iter().map(|p| (p.0, p.1)),
@@ -182,7 +179,7 @@ impl Picture for TopView {
         let body = titled(
             root,
             format!(
-                "Chains at h = {} mm seen from above ({} chains, bar in grey)",
+                "Chains at h = {} mm seen from above ({} chains, bars in grey)",
                 tick(self.h_mm),
                 self.chains.len()
             ),
@@ -195,7 +192,7 @@ impl Picture for TopView {
             (-half, half),
             x,
             "lateral position x (mm)",
-            self.tangent_mm,
+            &self.bars_mm,
         )?;
         for line in &self.chains {
             // The chain clipped to the window (with its first point outside).
@@ -227,7 +224,7 @@ mod tests {
         let spread = SpreadAlongZ {
             points: vec![(-90.0, 0.5, 0.4), (0.0, 1.7, 0.1), (90.0, 0.5, 0.4)],
             h_mm: 10.0,
-            tangent_mm: 0.6,
+            bars_mm: vec![(-0.6, 0.6)],
             tow2d_mm: Some(1.76),
         };
         let r = render(&spread, formats).unwrap();
@@ -236,7 +233,7 @@ mod tests {
         let top = TopView {
             chains: vec![vec![(-90.0, 0.0), (0.0, -0.8), (90.0, 0.0)]; 3],
             h_mm: 10.0,
-            tangent_mm: 0.6,
+            bars_mm: vec![(-0.6, 0.6)],
             half_length_mm: 10.0,
         };
         let r = render(&top, formats).unwrap();

@@ -11,6 +11,7 @@ use crate::case::{Case, ChainBending, ChainContacts, ChainMixing, ChainStart, Ch
 use crate::force::law::Cohesion;
 use crate::force::tangential::CundallStrack;
 use crate::geometry::BarGeometry;
+use crate::geometry::line::Line;
 use crate::math::{MM, Real};
 use crate::models::chains::ChainTow;
 use crate::models::chains::build::{ChainPath, Grading, TowSpec};
@@ -41,6 +42,7 @@ pub fn tow_spec(case: &Case, sim: &Simulation, geometry: BarGeometry) -> TowSpec
     let r_sin_beta = geometry.bar_radius * geometry.beta.sin();
     let mut tow = TowSpec {
         geometry,
+        line: Line::from_bar(&geometry),
         chains: sim.particles.len(),
         filaments: spec.material.filaments,
         filament_radius: spec.material.filament_radius,
@@ -69,6 +71,24 @@ pub fn tow_spec(case: &Case, sim: &Simulation, geometry: BarGeometry) -> TowSpec
         tow.bending = tow.filament_bending();
     }
     tow
+}
+
+/// The bar of `line` that the tow wraps most (the first of equals),
+/// with the thin tow's wraps round every bar, and that bar as the
+/// thesis's rig of its radius and wrap 2β with the notches `clamp_distance`
+/// off (h = (z_c − R sin β) tan β): the geometry of the 2D measures.
+pub fn main_bar(
+    line: &Line,
+    clamp_distance: Real,
+) -> Result<(usize, Vec<Real>, BarGeometry), SimulationError> {
+    let wraps = line.bare().wraps();
+    let main = (0..wraps.len())
+        .rev()
+        .max_by(|&a, &b| wraps[a].total_cmp(&wraps[b]))
+        .expect("a line has a bar");
+    let (r, beta) = (line.bars[main].radius, 0.5 * wraps[main]);
+    let h = (clamp_distance - r * beta.sin()) * beta.tan();
+    Ok((main, wraps, BarGeometry::new(clamp_distance, r, h)?))
 }
 
 /// The chains' stages of a height whose protocol stages are `stages`
@@ -118,7 +138,15 @@ pub fn run_height(
         ChainStart::Bundle => None,
     };
     let started = Instant::now();
-    let geometry = BarGeometry::new(sim.spec.clamp_distance, sim.spec.bar_radius, h)?;
+    // The thesis's one bar, or a line of them measured at its main bar.
+    let line = case.line(h / MM);
+    let (main, wraps, geometry) = match &line {
+        None => {
+            let g = BarGeometry::new(sim.spec.clamp_distance, sim.spec.bar_radius, h)?;
+            (0, vec![2.0 * g.beta], g)
+        }
+        Some(l) => main_bar(l, sim.spec.clamp_distance)?,
+    };
     // The paths by particle id: over the bar where the 2D state (or the
     // bundle) has it, held in the notches at its clamp offsets.
     let p = &sim.particles;
@@ -165,18 +193,22 @@ pub fn run_height(
             right,
         };
     }
-    let spec = tow_spec(case, sim, geometry);
+    let mut spec = tow_spec(case, sim, geometry);
+    if let Some(l) = line {
+        spec.line = l;
+    }
     let mut tow = spec.build_paths(&paths, &radii);
+    tow.watch_z = tow.law.bars[main].axis[1];
     // Cundall–Strack on the bar and between capsules: the tangential
     // spring and dashpot from each contact's normal ones.
     let fr = &sim.spec.friction;
     let tangential = |stiffness: Real, damping: Real, mu: Real| {
         CundallStrack::from_normal(stiffness, damping, fr.stiffness_ratio, fr.damping_ratio, mu)
     };
-    if fr.bar > 0.0
-        && let Some(bar) = tow.law.bar.as_mut()
-    {
-        bar.friction = Some(tangential(bar.stiffness, bar.damping, fr.bar));
+    for (bar, mu) in tow.law.bars.iter_mut().zip(case.bar_frictions()) {
+        if mu > 0.0 {
+            bar.friction = Some(tangential(bar.stiffness, bar.damping, mu));
+        }
     }
     if fr.filaments > 0.0 {
         let law = &mut tow.law;
@@ -205,7 +237,7 @@ pub fn run_height(
     let mut done: Option<RelaxOutcome> = None;
     let mut record = Vec::new();
     for (label, slide_speed) in chain_stages(&stage, sim.protocol.height_stages(k)) {
-        if let Some(bar) = tow.law.bar.as_mut() {
+        for bar in &mut tow.law.bars {
             bar.slide_speed = slide_speed;
         }
         let mut outcome = Relaxer::Fire(fire.clone())
@@ -223,7 +255,7 @@ pub fn run_height(
         }
         record.push(StageSpread {
             label,
-            spread_mm: tow.spread_at(0.0) / MM,
+            spread_mm: tow.spread_at(tow.watch_z) / MM,
             iterations: outcome.iterations,
             converged: outcome.converged,
         });
@@ -239,16 +271,17 @@ pub fn run_height(
     // A release converges at once where a pull stopped short: the height
     // converged only if every stage did.
     outcome.converged = record.iter().all(|s| s.converged);
-    // The cross-section at the top of the bar into the 2D simulation.
+    // The cross-section at the top of the (main) bar into the 2D
+    // simulation, in the bar's frame.
     let saved = sim.state();
-    let section = tow.section(0.0);
+    let section = tow.bar_section(main);
     if section.len() != n {
         return Err(SimulationError::Protocol(format!(
-            "{stage}: {} of {n} chains cross the top of the bar",
+            "{stage}: {} of {n} chains cross the apex of bar {main}",
             section.len()
         )));
     }
-    let field = sim.field(h, 0.0)?;
+    let field = sim.field_over(&geometry, 0.0);
     {
         let p = &mut sim.particles;
         for i in 0..n {
@@ -258,6 +291,7 @@ pub fn run_height(
         }
     }
     let mut result = sim.measure(&field, &geometry, outcome, started);
+    result.h_mm = h / MM;
     if record.len() > 1 {
         result.stages = record;
     }
@@ -267,6 +301,7 @@ pub fn run_height(
     let mut summary = tow.summary(
         case.chains.start.name(),
         geometry.bar_radius * geometry.beta.sin(),
+        &wraps,
     );
     if let Some(r) = &tow2d {
         summary.tow2d_spread_mm = Some(r.spread_mm);

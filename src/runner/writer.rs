@@ -190,6 +190,7 @@ impl Observer for OutputWriter {
                 &dir,
                 tow,
                 &case.chains.sections_mm,
+                r.chains.as_ref().map_or(&[][..], |c| &c.bars),
                 r.chains.as_ref().and_then(|c| c.tow2d_spread_mm),
                 run_info,
                 &HeightInfo::of(r),

@@ -1,15 +1,18 @@
 //! Where the chains start (docs/chains.md §1): each chain runs from its
-//! notch in the left side bar, straight to where it meets the spreader bar
-//! tangentially, round the bar at its own height, and straight on to its
-//! notch in the right side bar. Its nodes sit at the stations of a graded
-//! division of the bar's centre line: fine over the wrap and a margin on
-//! both sides, growing geometrically to the coarse length on the free
-//! spans. Every chain has the same stations, so the k-th segments of all
-//! chains lie side by side (what the neighbour search relies on).
+//! notch in the left side bar, straight to where it meets the first bar
+//! tangentially, round every bar of the line at its own offset from the
+//! tow's centre line and straight between them ([`crate::geometry::line`]),
+//! and on to its notch in the right side bar. Its nodes sit at the
+//! stations of a graded division of the tow's centre line: fine over every
+//! wrap and a margin on both sides, growing geometrically to the coarse
+//! length on the free spans. Every chain has the same stations, so the
+//! k-th segments of all chains lie side by side (what the neighbour
+//! search relies on).
 
 use std::f64::consts::PI;
 
 use crate::geometry::BarGeometry;
+use crate::geometry::line::{Line, Taut, locate};
 use crate::math::Real;
 
 /// How the chains are cut into segments along the bar's centre line.
@@ -25,66 +28,38 @@ pub struct Grading {
     pub margin: Real,
 }
 
-/// The piece of the path a station lies on, and where along it (0…1).
-#[derive(Clone, Copy, Debug, PartialEq)]
-enum Piece {
-    /// The left free span, from the notch (0) to the tangent point (1).
-    Left(Real),
-    /// The wrap, from the left tangent point (0) to the right one (1).
-    Wrap(Real),
-    /// The right free span, from the tangent point (0) to the notch (1).
-    Right(Real),
-}
-
-/// The graded division of the bar's centre line (radius R, free length d
-/// on both sides, wrap 2βR): the arc length of every station from the
-/// left notch, symmetric about the top of the bar, which is a station.
-pub fn stations(geometry: &BarGeometry, grading: &Grading) -> Vec<Real> {
-    let d = geometry.free_length;
-    let half_wrap = geometry.beta * geometry.bar_radius;
-    let half = d + half_wrap;
-    // From the top outwards.
-    let fine_end = (half_wrap + grading.margin).min(half);
+/// Arc lengths from a wrap's middle out to `length`: fine up to
+/// `fine_end`, then growing by the grading's ratio to its coarse length;
+/// the last one is `length` (no sliver before it).
+fn march(length: Real, fine_end: Real, grading: &Grading) -> Vec<Real> {
+    let fine_end = fine_end.min(length);
     let mut out = vec![0.0];
     let mut at = 0.0;
     let mut step = grading.fine;
-    while at < half - 1e-12 * half {
+    while at < length - 1e-12 * length {
         if at + 0.5 * step >= fine_end {
             step = (step * grading.growth).min(grading.coarse);
         }
         let mut next = at + step;
-        // Do not leave a sliver at the notch.
-        if half - next < 0.5 * step {
-            next = half;
+        if length - next < 0.5 * step {
+            next = length;
         }
-        out.push(next.min(half));
+        out.push(next.min(length));
         at = next;
     }
-    let mut all: Vec<Real> = out.iter().rev().map(|s| half - s).collect();
-    all.extend(out.iter().skip(1).map(|s| half + s));
-    all
+    out
 }
 
-impl Piece {
-    fn of(sigma: Real, d: Real, wrap: Real) -> Self {
-        if sigma <= d {
-            Piece::Left(sigma / d)
-        } else if sigma <= d + wrap {
-            Piece::Wrap((sigma - d) / wrap)
-        } else {
-            Piece::Right(((sigma - d - wrap) / d).min(1.0))
-        }
-    }
-}
-
-/// One chain's path: its height above the bar's top where it crosses it,
-/// and its notches' offsets (x, y) from the clamp bundle's centroid.
+/// One chain's path: its place over the bars (lateral, and its offset
+/// from the tow's reference line along the line's up normal) and its
+/// notches' offsets (x, y) from the clamp bundle's centroid.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ChainPath {
-    /// Lateral position over the bar, m.
+    /// Lateral position over the bars, m.
     pub x: Real,
-    /// Height of the chain's axis above the bar's top over the bar, m
-    /// (at least its radius).
+    /// Offset of the chain's axis from the reference line over the bars,
+    /// m: over the thesis's one bar its height above the bar's top (at
+    /// least its radius).
     pub height: Real,
     /// (x, y) offset of the left notch from the clamp centroid, m.
     pub left: [Real; 2],
@@ -110,59 +85,144 @@ impl ChainPath {
     }
 }
 
-/// The angle θ from the top of a circle of radius `r` about the bar's
-/// axis at which the tangent from the point (z, y) (relative to the axis,
-/// y up) touches it, going over the top: z sin θ + y cos θ = r.
-fn tangent_angle(z: Real, y: Real, r: Real) -> Real {
-    let rho = z.hypot(y);
-    (r / rho).asin() - y.atan2(z)
+/// The chains' layout along a line of bars: the line and the tow's
+/// reference line along it, the path of a chain whose offset is the
+/// `datum`: it clears every bar by its `clearance` and runs into the
+/// notches' centroids (the bundle's centre line where the datum is the
+/// chains' mean offset; over the thesis's bar a chain's offset is its
+/// height above it).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Layout {
+    /// The bars and the notches.
+    pub line: Line,
+    /// g_k: how far the reference line runs off bar k's surface, m.
+    pub clearance: Vec<Real>,
+    /// The offset of the reference line, m.
+    pub datum: Real,
+    /// The reference line.
+    reference: Taut,
+    /// Its pieces' lengths, m.
+    lengths: Vec<Real>,
 }
 
-/// The nodes of one chain at the `stations` (arc lengths on the centre
-/// line, [`stations`]): (x, y, z) each.
-pub fn chain_nodes(geometry: &BarGeometry, path: &ChainPath, stations: &[Real]) -> Vec<[Real; 3]> {
-    let r_bar = geometry.bar_radius;
-    let d = geometry.free_length;
-    let wrap = 2.0 * geometry.beta * r_bar;
-    // The clamp centroid relative to the bar's axis (y up, z along the tow).
-    let clamp_y = r_bar * geometry.beta.cos() - geometry.height;
-    let zc = geometry.clamp_distance;
-    let r = r_bar + path.height;
-    let notch_l = [-zc, clamp_y + path.left[1]];
-    let notch_r = [zc, clamp_y + path.right[1]];
-    let theta_l = tangent_angle(zc, notch_l[1], r);
-    let theta_r = tangent_angle(zc, notch_r[1], r);
-    let tangent_l = [-r * theta_l.sin(), r * theta_l.cos()];
-    let tangent_r = [r * theta_r.sin(), r * theta_r.cos()];
-    stations
-        .iter()
-        .map(|&sigma| {
-            let (x, zy) = match Piece::of(sigma, d, wrap) {
-                Piece::Left(u) => (
-                    path.left[0] + u * (path.x - path.left[0]),
-                    [
-                        notch_l[0] + u * (tangent_l[0] - notch_l[0]),
-                        notch_l[1] + u * (tangent_l[1] - notch_l[1]),
-                    ],
-                ),
-                Piece::Wrap(u) => {
-                    let theta = -theta_l + u * (theta_l + theta_r);
-                    (path.x, [r * theta.sin(), r * theta.cos()])
-                }
-                Piece::Right(u) => (
-                    path.x + u * (path.right[0] - path.x),
-                    [
-                        tangent_r[0] + u * (notch_r[0] - tangent_r[0]),
-                        tangent_r[1] + u * (notch_r[1] - tangent_r[1]),
-                    ],
-                ),
-            };
-            // Back to the model's frame: the bar's axis at y = −R.
-            [x, zy[1] - r_bar, zy[0]]
-        })
-        .collect()
-}
+impl Layout {
+    /// The layout with the reference line of offset `datum` `clearance`
+    /// off every bar.
+    pub fn new(line: &Line, clearance: Vec<Real>, datum: Real) -> Self {
+        let reference = line.taut(line.notches, &Self::radii(line, &clearance, 0.0));
+        Self {
+            line: line.clone(),
+            lengths: reference.lengths(),
+            reference,
+            clearance,
+            datum,
+        }
+    }
 
+    /// The thesis's rig at `g`: its one bar, the chains' offsets their
+    /// heights over it, the reference line on the bar.
+    pub fn rig(g: &BarGeometry) -> Self {
+        Self::new(&Line::from_bar(g), vec![0.0], 0.0)
+    }
+
+    /// The signed radius round every bar of a path `offset` off the
+    /// reference line.
+    fn radii(line: &Line, clearance: &[Real], offset: Real) -> Vec<Real> {
+        line.bars
+            .iter()
+            .zip(clearance)
+            .map(|(b, g)| b.side.sign() * (b.radius + g) + offset)
+            .collect()
+    }
+
+    /// The reference line's length from notch to notch, m.
+    pub fn length(&self) -> Real {
+        self.lengths.iter().sum()
+    }
+
+    /// The reference line's wraps round the bars, rad.
+    pub fn wraps(&self) -> Vec<Real> {
+        self.reference.wraps()
+    }
+
+    /// The arc length of every wrap's middle along the reference line, m.
+    pub fn wrap_middles(&self) -> Vec<Real> {
+        let mut at = 0.0;
+        let mut out = Vec::new();
+        for (p, l) in self.lengths.iter().enumerate() {
+            if p % 2 == 1 {
+                out.push(at + 0.5 * l);
+            }
+            at += l;
+        }
+        out
+    }
+
+    /// The graded division of the reference line: the arc length of every
+    /// station from the left notch. Each wrap's middle is a station, the
+    /// division symmetric about it up to half way to the next wrap (or to
+    /// the notch).
+    pub fn stations(&self, grading: &Grading) -> Vec<Real> {
+        let middles = self.wrap_middles();
+        let half: Vec<Real> = (0..middles.len())
+            .map(|k| 0.5 * self.lengths[2 * k + 1] + grading.margin)
+            .collect();
+        let last = middles.len() - 1;
+        let mut out: Vec<Real> = march(middles[0], half[0], grading)
+            .iter()
+            .rev()
+            .map(|s| middles[0] - s)
+            .collect();
+        out[0] = 0.0;
+        for k in 0..last {
+            let gap = 0.5 * (middles[k + 1] - middles[k]);
+            let from = march(gap, half[k], grading);
+            let to = march(gap, half[k + 1], grading);
+            out.extend(from.iter().skip(1).map(|s| middles[k] + s));
+            out.extend(to.iter().rev().skip(1).map(|s| middles[k + 1] - s));
+        }
+        let tail = self.length() - middles[last];
+        out.extend(
+            march(tail, half[last], grading)
+                .iter()
+                .skip(1)
+                .map(|s| middles[last] + s),
+        );
+        out
+    }
+
+    /// The node of a chain on `path` at arc length `sigma` of the
+    /// reference line: (x, y, z). Its piece of the line is the reference
+    /// line's piece there, at the same fraction; its lateral place goes
+    /// straight from each notch to its place over the bars.
+    pub fn node(&self, path: &ChainPath, sigma: Real) -> [Real; 3] {
+        self.nodes(path, &[sigma])[0]
+    }
+
+    /// The nodes of a chain on `path` at the `stations`.
+    pub fn nodes(&self, path: &ChainPath, stations: &[Real]) -> Vec<[Real; 3]> {
+        let [l, r] = self.line.notches;
+        let ends = [[l[0], l[1] + path.left[1]], [r[0], r[1] + path.right[1]]];
+        let radii = Self::radii(&self.line, &self.clearance, path.height - self.datum);
+        let taut = self.line.taut(ends, &radii);
+        let pieces = self.lengths.len();
+        stations
+            .iter()
+            .map(|&sigma| {
+                let (piece, u) = locate(&self.lengths, sigma);
+                let x = if piece == 0 {
+                    path.left[0] + u * (path.x - path.left[0])
+                } else if piece == pieces - 1 {
+                    path.x + u * (path.right[0] - path.x)
+                } else {
+                    path.x
+                };
+                let [z, y] = taut.point(piece, u);
+                [x, y, z]
+            })
+            .collect()
+    }
+}
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -184,7 +244,7 @@ mod tests {
     fn the_stations_are_fine_over_the_wrap_and_graded_to_coarse() {
         let g = geometry();
         let grading = grading(1.0 * MM);
-        let s = stations(&g, &grading);
+        let s = Layout::rig(&g).stations(&grading);
         let l0 = 2.0 * (g.free_length + g.beta * g.bar_radius);
         assert!(s[0] == 0.0 && (s[s.len() - 1] - l0).abs() < 1e-12);
         let lengths: Vec<Real> = s.windows(2).map(|w| w[1] - w[0]).collect();
@@ -222,7 +282,13 @@ mod tests {
         spec.twist = twist;
         let tow = spec.build();
         let n = tow.chains;
-        let s = stations(&spec.geometry, &spec.grading);
+        // The tow's stations along its centre line.
+        let s: Vec<Real> = std::iter::once(0.0)
+            .chain(tow.rest_length.iter().scan(0.0, |at, l| {
+                *at += l;
+                Some(*at)
+            }))
+            .collect();
         let count = s.len();
         let l0: Real = s[count - 1];
         let top = count / 2;
@@ -281,18 +347,89 @@ mod tests {
         assert!(worst < 0.01, "the turn is off by {worst} rad");
     }
 
+    /// A five-pin line, pins below and above the tow in turn.
+    fn five_pins() -> Line {
+        use crate::geometry::line::{BarSide, LineBar};
+        let pin = |z: Real, apex: Real, side: BarSide| LineBar {
+            axis: [z * MM, (apex - side.sign() * 2.0) * MM],
+            radius: 2.0 * MM,
+            side,
+        };
+        Line {
+            notches: [[-96.2 * MM, 0.0], [96.2 * MM, 0.0]],
+            bars: vec![
+                pin(-40.0, 6.0, BarSide::Below),
+                pin(-20.0, 0.0, BarSide::Above),
+                pin(0.0, 6.0, BarSide::Below),
+                pin(20.0, 0.0, BarSide::Above),
+                pin(40.0, 6.0, BarSide::Below),
+            ],
+        }
+    }
+
+    /// Along a line of pins on both sides of the tow every chain of the
+    /// bundle starts clear of every pin, the chains nearest a pin touch it,
+    /// each ends in its notch, and the stations are fine over every wrap.
+    #[test]
+    fn chains_laid_along_a_line_clear_every_bar_and_end_in_their_notches() {
+        let line = five_pins();
+        line.check().unwrap();
+        let g = geometry();
+        let mut spec = TowSpec::t300(g, 40);
+        spec.line = line.clone();
+        let tow = spec.build();
+        let a = spec.radius();
+        for b in &line.bars {
+            let mut nearest = Real::INFINITY;
+            for c in 0..tow.chains {
+                for k in 0..tow.stations {
+                    let p = tow.position(tow.node(c, k));
+                    let gap = (p[2] - b.axis[0]).hypot(p[1] - b.axis[1]) - b.radius - a;
+                    assert!(gap > -1e-12, "chain {c} node {k} in a pin by {gap}");
+                    nearest = nearest.min(gap);
+                }
+            }
+            assert!(nearest < 1e-9, "no chain touches the pin at {:?}", b.axis);
+        }
+        // The bundle's sites at the notches (the notches at y = 0).
+        let bundle = crate::tow::hex_bundle(&vec![a; tow.chains]);
+        let n = tow.chains as Real;
+        let cy = bundle.iter().map(|b| b.y).sum::<Real>() / n;
+        for c in 0..tow.chains {
+            let site = bundle[tow.filament[c]];
+            for (k, z) in [(0, -96.2 * MM), (tow.stations - 1, 96.2 * MM)] {
+                let p = tow.position(tow.node(c, k));
+                assert!((p[2] - z).abs() < 1e-12 && (p[1] - (site.y - cy)).abs() < 1e-12);
+            }
+        }
+        // Fine over each pin's wrap: the segments crossing every apex are
+        // the fine length.
+        for b in &line.bars {
+            let k = (0..tow.stations - 1)
+                .find(|&k| tow.x[2][tow.node(0, k + 1)] >= b.axis[0])
+                .unwrap();
+            assert!((tow.rest_length[k] - spec.grading.fine).abs() < 1e-12);
+        }
+        let lengths: Vec<Real> = tow.rest_length.clone();
+        assert!(
+            lengths
+                .iter()
+                .all(|&l| l <= 1.5 * spec.grading.coarse + 1e-12)
+        );
+    }
+
     #[test]
     fn a_centre_chain_follows_the_bar_and_ends_at_the_clamps() {
         let g = geometry();
         let grading = grading(0.5 * MM);
-        let s = stations(&g, &grading);
+        let s = Layout::rig(&g).stations(&grading);
         let path = ChainPath {
             x: 0.0,
             height: 0.0,
             left: [0.0, 0.0],
             right: [0.0, 0.0],
         };
-        let nodes = chain_nodes(&g, &path, &s);
+        let nodes = Layout::rig(&g).nodes(&path, &s);
         let first = nodes[0];
         let last = nodes[nodes.len() - 1];
         let clamp_y = -g.bar_radius * (1.0 - g.beta.cos()) - g.height;
@@ -324,8 +461,12 @@ mod tests {
 /// bundle (docs/chains.md §1–§5).
 #[derive(Clone, Debug, PartialEq)]
 pub struct TowSpec {
-    /// The setup at this height.
+    /// The setup at this height; along a line of bars, the thesis's rig
+    /// with the main bar's radius and wrap (the contact stiffness's scale).
     pub geometry: BarGeometry,
+    /// The bars between the notches (the thesis's rig:
+    /// `Line::from_bar(&geometry)`).
+    pub line: Line,
     /// N, chains.
     pub chains: usize,
     /// n, filaments of the real tow.
@@ -372,6 +513,7 @@ impl TowSpec {
     pub fn t300(geometry: BarGeometry, chains: usize) -> Self {
         Self {
             geometry,
+            line: Line::from_bar(&geometry),
             chains,
             filaments: 3000,
             filament_radius: 3.495e-6,
@@ -486,9 +628,6 @@ impl TowSpec {
         let radii: Vec<Real> = order.iter().map(|&k| radii[k]).collect();
         let paths: Vec<ChainPath> = order.iter().map(|&k| paths[k]).collect();
         let n = self.chains as Real;
-        let s = stations(&self.geometry, &self.grading);
-        let rest: Vec<Real> = s.windows(2).map(|w| w[1] - w[0]).collect();
-        let reference_length: Real = rest.iter().sum();
         let centre = [
             paths.iter().map(|p| p.x).sum::<Real>() / n,
             paths.iter().map(|p| p.height).sum::<Real>() / n,
@@ -500,16 +639,43 @@ impl TowSpec {
             .zip(&radii)
             .map(|(p, a)| (p.x - centre[0]).hypot(p.height - centre[1]) + a - centre[1])
             .fold(0.0, Real::max);
+        // The reference line: the chains' centre line, its clearance off
+        // every bar enough that no chain (at any turn, twisted) reaches
+        // into it.
+        let datum = centre[1];
+        let clearance = self
+            .line
+            .bars
+            .iter()
+            .map(|b| {
+                let side = b.side.sign();
+                paths
+                    .iter()
+                    .zip(&radii)
+                    .map(|(p, a)| {
+                        if self.twist == 0.0 {
+                            a - side * (p.height - datum)
+                        } else {
+                            let o = (p.x - centre[0]).hypot(p.height - centre[1]);
+                            a + o - side * (centre[1] + lift - datum)
+                        }
+                    })
+                    .fold(0.0, Real::max)
+            })
+            .collect();
+        let layout = Layout::new(&self.line, clearance, datum);
+        let s = layout.stations(&self.grading);
+        let rest: Vec<Real> = s.windows(2).map(|w| w[1] - w[0]).collect();
+        let reference_length: Real = rest.iter().sum();
         let mut x: [Vec<Real>; 3] = Default::default();
         for path in &paths {
             let nodes = if self.twist == 0.0 {
-                chain_nodes(&self.geometry, path, &s)
+                layout.nodes(path, &s)
             } else {
                 s.iter()
                     .map(|&sigma| {
                         let angle = 2.0 * PI * self.twist * (sigma - 0.5 * reference_length);
-                        let turned = path.turned(centre, lift, angle);
-                        chain_nodes(&self.geometry, &turned, &[sigma])[0]
+                        layout.node(&path.turned(centre, lift, angle), sigma)
                     })
                     .collect()
             };
@@ -548,13 +714,16 @@ impl TowSpec {
             bending: vec![self.bending; self.chains],
             contact_stiffness: k,
             contact_damping: 0.0,
-            bar: Some(super::Bar {
-                radius: self.geometry.bar_radius,
-                stiffness: k,
-                damping: 0.0,
-                friction: None,
-                slide_speed: 0.0,
-            }),
+            bars: self
+                .line
+                .bars
+                .iter()
+                .map(|b| super::Bar {
+                    axis: [b.axis[1], b.axis[0]],
+                    side: b.side,
+                    ..super::Bar::spreader(b.radius, k)
+                })
+                .collect(),
             virtual_damping: vec![0.0; nodes],
             quadrature: self.quadrature,
             contact_zone: self.contact_zone,

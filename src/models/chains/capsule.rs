@@ -318,14 +318,22 @@ pub fn chain_point(
     }
 }
 
-/// The point at `s` along p0–p1 against the spreader bar, a cylinder of
-/// radius `bar_radius` with its axis along x through (y, z) = (−R, 0)
-/// (docs/chains.md §1), for a capsule of radius `radius`: the outward
-/// normal (0, n_y, n_z) and the overlap, where it touches.
+/// The point at `s` along p0–p1 against a bar, a cylinder of radius
+/// `bar_radius` with its axis along x through (y, z) = `axis` (the
+/// spreader bar's: (−R, 0), docs/chains.md §1), for a capsule of radius
+/// `radius`: the outward normal (0, n_y, n_z) and the overlap, where it
+/// touches.
 #[inline(always)]
-pub fn bar_point(p0: V3, p1: V3, s: Real, radius: Real, bar_radius: Real) -> Option<(V3, Real)> {
+pub fn bar_point(
+    p0: V3,
+    p1: V3,
+    s: Real,
+    radius: Real,
+    axis: [Real; 2],
+    bar_radius: Real,
+) -> Option<(V3, Real)> {
     let p = add_scaled(p0, s, sub(p1, p0));
-    let (ry, rz) = (p[1] + bar_radius, p[2]);
+    let (ry, rz) = (p[1] - axis[0], p[2] - axis[1]);
     let reach = radius + bar_radius;
     let d2 = ry * ry + rz * rz;
     if d2 >= reach * reach || d2 == 0.0 {
@@ -465,14 +473,15 @@ mod tests {
     fn the_bar_point_is_radial_from_the_bar_axis() {
         // The top of a bar of radius 3 is y = 0; a capsule of radius 0.1
         // whose axis is at y = 0.05 overlaps by 0.05, pushed straight up.
-        let (n, overlap) =
-            bar_point([0., 0.05, -1.], [0., 0.05, 1.], 0.5, 0.1, 3.0).expect("touching");
+        let (n, overlap) = bar_point([0., 0.05, -1.], [0., 0.05, 1.], 0.5, 0.1, [-3.0, 0.0], 3.0)
+            .expect("touching");
         assert!((overlap - 0.05).abs() < 1e-12 && (n[1] - 1.0).abs() < 1e-12);
         // At 30° round the bar the normal turns with it.
         let (y, z) = (3.05 * (30f64).to_radians().cos() - 3.0, 3.05 * 0.5);
-        let (n, overlap) = bar_point([0., y, z], [1., y, z], 0.3, 0.1, 3.0).expect("touching");
+        let (n, overlap) =
+            bar_point([0., y, z], [1., y, z], 0.3, 0.1, [-3.0, 0.0], 3.0).expect("touching");
         assert!((overlap - 0.05).abs() < 1e-12);
         assert!((n[2] - 0.5).abs() < 1e-12 && n[0] == 0.0);
-        assert!(bar_point([0., 0.2, 0.], [0., 0.2, 1.], 0.0, 0.1, 3.0).is_none());
+        assert!(bar_point([0., 0.2, 0.], [0., 0.2, 1.], 0.0, 0.1, [-3.0, 0.0], 3.0).is_none());
     }
 }

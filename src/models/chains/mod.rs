@@ -30,6 +30,7 @@ use std::sync::Mutex;
 
 use crate::force::law::Cohesion;
 use crate::force::tangential::CundallStrack;
+use crate::geometry::line::BarSide;
 use crate::math::Real;
 use crate::parallel::{self, Acc, Chunk};
 use crate::solver::{Divergence, Dofs, Finish, Guard, MechanicalEnergy, Model};
@@ -73,11 +74,18 @@ pub enum Axial {
     },
 }
 
-/// The spreader bar as the chains see it.
+/// A bar as the chains see it: a cylinder along x that no capsule
+/// enters.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Bar {
-    /// R, m (its axis along x through (y, z) = (−R, 0): its top is y = 0).
+    /// R, m.
     pub radius: Real,
+    /// Its axis (y, z), m: the thesis's spreader bar's is (−R, 0), its top
+    /// y = 0.
+    pub axis: [Real; 2],
+    /// The tow's side it touches: which way its surface turns under a
+    /// sliding tow.
+    pub side: BarSide,
     /// Contact stiffness per unit length of capsule, N/m².
     pub stiffness: Real,
     /// Contact damping per unit length, N·s/m².
@@ -90,6 +98,28 @@ pub struct Bar {
     /// model"): the tow slides over the bar towards +z at this speed, m/s
     /// (the bar's surface turns under the clamped tow); 0: a still bar.
     pub slide_speed: Real,
+}
+
+impl Bar {
+    /// The thesis's spreader bar of radius `radius`, frictionless and
+    /// undamped, its contacts of `stiffness` per unit length.
+    pub fn spreader(radius: Real, stiffness: Real) -> Self {
+        Self {
+            radius,
+            axis: [-radius, 0.0],
+            side: BarSide::Below,
+            stiffness,
+            damping: 0.0,
+            friction: None,
+            slide_speed: 0.0,
+        }
+    }
+
+    /// The distance of p from its axis, m.
+    #[inline(always)]
+    fn reach_of(&self, p: V3) -> Real {
+        (p[1] - self.axis[0]).hypot(p[2] - self.axis[1])
+    }
 }
 
 /// The forces of the chain model, chosen once per run.
@@ -112,8 +142,9 @@ pub struct ChainLaw {
     /// force per unit length at the core of the tow over the top of the
     /// bar, refreshed by [`Model::refresh`]; None: no cohesion.
     pub cohesion: Option<Cohesion>,
-    /// The spreader bar (None: no bar, for the analytic tests).
-    pub bar: Option<Bar>,
+    /// The bars (none for the analytic tests): the thesis's spreader bar,
+    /// or a line of them (docs/lines.md).
+    pub bars: Vec<Bar>,
     /// Virtual damping b_j per node, kg/s.
     pub virtual_damping: Vec<Real>,
     /// Quadrature points per segment of the line contacts.
@@ -155,8 +186,8 @@ struct Touching {
 struct SavedDissipation {
     /// The capsule contacts' damping, and their friction's.
     contact: (Real, Option<CundallStrack>),
-    /// The bar's damping and friction.
-    bar: Option<(Real, Option<CundallStrack>)>,
+    /// Every bar's damping and friction.
+    bars: Vec<(Real, Option<CundallStrack>)>,
     /// The virtual damping per node.
     virtual_damping: Vec<Real>,
 }
@@ -220,6 +251,9 @@ pub struct ChainTow {
     /// ([`Model::mixes_in_mass_metric`]; docs/chains.md §2.3): true unless
     /// set otherwise (`chains.fire_mixing = "plain"`).
     pub mass_metric_mixing: bool,
+    /// The plane z whose spread the relaxer watches and the runner
+    /// measures: the main bar's apex, m (0: the thesis's spreader bar).
+    pub watch_z: Real,
     chunks: Vec<Chunk>,
     /// The chains of each chunk of the parallel force pass.
     chain_chunks: Vec<Range<usize>>,
@@ -230,7 +264,7 @@ pub struct ChainTow {
     /// The dissipative terms while they are switched off.
     saved_dissipation: Option<SavedDissipation>,
     /// The real contact stiffnesses while softened.
-    saved_stiffness: Option<(Real, Option<Real>)>,
+    saved_stiffness: Option<(Real, Vec<Real>)>,
 }
 
 impl ChainTow {
@@ -314,6 +348,7 @@ impl ChainTow {
             scratch: Mutex::new(Vec::new()),
             saved_dissipation: None,
             saved_stiffness: None,
+            watch_z: 0.0,
         };
         if let Some(zone) = tow.law.contact_zone {
             // Stations by the first chain's segment midpoints as built.
@@ -360,12 +395,13 @@ impl ChainTow {
             pairs[a as usize] += 1;
             pairs[b as usize] += 1;
         }
-        let bar = self.law.bar;
-        let near_bar = |p: V3, a: Real| {
-            bar.is_some_and(|b| {
-                let r = ((p[1] + b.radius).powi(2) + p[2].powi(2)).sqrt();
-                r < b.radius + a + self.list.skin + 4.0 * a
-            })
+        let bars = &self.law.bars;
+        // The stiffness of the bars within reach of a point.
+        let near_bars = |p: V3, a: Real| -> Real {
+            bars.iter()
+                .filter(|b| b.reach_of(p) < b.radius + a + self.list.skin + 4.0 * a)
+                .map(|b| b.stiffness)
+                .sum()
         };
         for c in 0..self.chains {
             for k in 0..self.stations {
@@ -390,9 +426,8 @@ impl ChainTow {
                     stiffness += 0.5 * l * neighbours * self.law.contact_stiffness;
                     let i = self.node(c, s);
                     let (p0, p1) = (self.position(i), self.position(i + 1));
-                    if near_bar(p0, self.radius[c]) || near_bar(p1, self.radius[c]) {
-                        stiffness += 0.5 * l * bar.map_or(0.0, |b| b.stiffness);
-                    }
+                    let a = self.radius[c];
+                    stiffness += 0.5 * l * near_bars(p0, a).max(near_bars(p1, a));
                 }
                 let i = self.node(c, k);
                 self.mass[i] = stiffness * tau * tau;
@@ -522,9 +557,11 @@ impl ChainTow {
             let chains = &self.chain_chunks[k];
             chains.start * segments..chains.end * segments
         };
+        // A point's friction stretch on every bar.
+        let slots = points * self.law.bars.len();
         let owned_points = |k: usize| {
             let segments = owned(k);
-            segments.start * points..segments.end * points
+            segments.start * slots..segments.end * slots
         };
         let owned_slots = |k: usize| self.contact_history.slots(self.chain_chunks[k].clone());
         let energies = parallel::map_items(parts.iter_mut().enumerate(), |(k, part)| {
@@ -847,70 +884,81 @@ impl ChainTow {
         });
     }
 
-    /// The bar's push on every segment's quadrature points.
+    /// The bars' push on every segment's quadrature points (each point's
+    /// friction stretch on bar b at slot point · bars + b).
     fn bar(&self, out: &mut Evaluation, energy: bool, e: &mut Energy, chains: Range<usize>) {
-        let Some(bar) = self.law.bar else {
+        let bars = &self.law.bars;
+        if bars.is_empty() {
             return;
-        };
+        }
         let segments = self.segments();
         let m = self.law.quadrature;
+        let nb = bars.len();
         for c in chains {
-            // No point of a segment wholly beyond z = ±(R + a) reaches the bar.
-            let reach_z = bar.radius + self.radius[c];
             for k in 0..segments {
                 let i = self.node(c, k);
                 let (p0, p1) = (self.position(i), self.position(i + 1));
-                if p0[2].min(p1[2]) > reach_z || p0[2].max(p1[2]) < -reach_z {
-                    if bar.friction.is_some() {
-                        let first = (c * segments + k) * m - out.first_point;
-                        out.bar_stretch[first..first + m].fill([0.0; 2]);
-                    }
-                    out.bar_force[c * segments + k - out.first_segment] = [0.0; 3];
-                    continue;
-                }
-                let w = self.rest_length[k] / m as Real;
                 let mut total = [0.0; 3];
-                for j in 0..m {
-                    let s = (j as Real + 0.5) / m as Real;
-                    let Some((n, overlap)) = bar_point(p0, p1, s, self.radius[c], bar.radius)
-                    else {
+                for (b, bar) in bars.iter().enumerate() {
+                    let first = out.first_point;
+                    let slot = |j: usize| ((c * segments + k) * m + j) * nb + b - first;
+                    // No point of a segment wholly beyond z = z_b ± (R + a)
+                    // reaches the bar.
+                    let reach_z = bar.radius + self.radius[c];
+                    let (z0, z1) = (p0[2] - bar.axis[1], p1[2] - bar.axis[1]);
+                    if z0.min(z1) > reach_z || z0.max(z1) < -reach_z {
                         if bar.friction.is_some() {
-                            out.bar_stretch[(c * segments + k) * m + j - out.first_point] =
-                                [0.0; 2];
+                            for j in 0..m {
+                                out.bar_stretch[slot(j)] = [0.0; 2];
+                            }
                         }
                         continue;
-                    };
-                    let v = self.velocity_at(i, s);
-                    let approach = -dot(v, n);
-                    let f = w * (bar.stiffness * overlap + bar.damping * approach);
-                    if energy {
-                        e.springs += w * 0.5 * bar.stiffness * overlap * overlap;
                     }
-                    out.add(i, (1.0 - s) * f, n);
-                    out.add(i + 1, s * f, n);
-                    for a in 0..3 {
-                        total[a] += f * n[a];
-                    }
-                    if let Some(law) = &bar.friction {
-                        // Cundall–Strack in the tangent plane (x̂, t̂), t̂
-                        // = (0, n_z, −n_y) round the bar; per unit length
-                        // times the point's weight.
-                        let slot = (c * segments + k) * m + j;
-                        let t = [0.0, n[2], -n[1]];
-                        let speed = [v[0], dot(v, t) - bar.slide_speed];
-                        let moved = speed.map(|u| u * self.time_step);
-                        let point = law.weighted(w);
-                        let xi = &mut out.bar_stretch[slot - out.first_point];
-                        let (ft, _) = point.force_vec(xi, &moved, &speed, f.max(0.0));
+                    let w = self.rest_length[k] / m as Real;
+                    for j in 0..m {
+                        let s = (j as Real + 0.5) / m as Real;
+                        let Some((n, overlap)) =
+                            bar_point(p0, p1, s, self.radius[c], bar.axis, bar.radius)
+                        else {
+                            if bar.friction.is_some() {
+                                out.bar_stretch[slot(j)] = [0.0; 2];
+                            }
+                            continue;
+                        };
+                        let v = self.velocity_at(i, s);
+                        let approach = -dot(v, n);
+                        let f = w * (bar.stiffness * overlap + bar.damping * approach);
                         if energy {
-                            e.springs += 0.5 * point.stiffness * (xi[0] * xi[0] + xi[1] * xi[1]);
+                            e.springs += w * 0.5 * bar.stiffness * overlap * overlap;
                         }
-                        e.slide_work += ft[1] * bar.slide_speed * self.time_step;
-                        let force = [ft[0], ft[1] * t[1], ft[1] * t[2]];
-                        out.add(i, 1.0 - s, force);
-                        out.add(i + 1, s, force);
+                        out.add(i, (1.0 - s) * f, n);
+                        out.add(i + 1, s * f, n);
                         for a in 0..3 {
-                            total[a] += force[a];
+                            total[a] += f * n[a];
+                        }
+                        if let Some(law) = &bar.friction {
+                            // Cundall–Strack in the tangent plane (x̂, t̂),
+                            // t̂ = ±(0, n_z, −n_y) round the bar, the way
+                            // its surface turns under a tow sliding to +z;
+                            // per unit length times the point's weight.
+                            let turn = bar.side.sign();
+                            let t = [0.0, turn * n[2], -turn * n[1]];
+                            let speed = [v[0], dot(v, t) - bar.slide_speed];
+                            let moved = speed.map(|u| u * self.time_step);
+                            let point = law.weighted(w);
+                            let xi = &mut out.bar_stretch[slot(j)];
+                            let (ft, _) = point.force_vec(xi, &moved, &speed, f.max(0.0));
+                            if energy {
+                                e.springs +=
+                                    0.5 * point.stiffness * (xi[0] * xi[0] + xi[1] * xi[1]);
+                            }
+                            e.slide_work += ft[1] * bar.slide_speed * self.time_step;
+                            let force = [ft[0], ft[1] * t[1], ft[1] * t[2]];
+                            out.add(i, 1.0 - s, force);
+                            out.add(i + 1, s, force);
+                            for a in 0..3 {
+                                total[a] += force[a];
+                            }
                         }
                     }
                 }
@@ -1093,10 +1141,10 @@ impl Model<3> for ChainTow {
             bar_force: std::mem::take(&mut self.bar_force),
             ..Evaluation::default()
         };
-        let friction = self.law.bar.and_then(|b| b.friction).is_some();
-        if friction && self.bar_stretch.len() != self.chains * self.segments() * self.law.quadrature
-        {
-            self.bar_stretch = vec![[0.0; 2]; self.chains * self.segments() * self.law.quadrature];
+        let friction = self.law.bars.iter().any(|b| b.friction.is_some());
+        let slots = self.chains * self.segments() * self.law.quadrature * self.law.bars.len();
+        if friction && self.bar_stretch.len() != slots {
+            self.bar_stretch = vec![[0.0; 2]; slots];
         }
         self.follow_list_with_history();
         let e = self.evaluate(&mut out, with_energy);
@@ -1142,7 +1190,7 @@ impl Model<3> for ChainTow {
         if on {
             if let Some(saved) = self.saved_dissipation.take() {
                 (law.contact_damping, law.contact_friction) = saved.contact;
-                if let (Some(b), Some(d)) = (&mut law.bar, saved.bar) {
+                for (b, d) in law.bars.iter_mut().zip(saved.bars) {
                     (b.damping, b.friction) = d;
                 }
                 law.virtual_damping = saved.virtual_damping;
@@ -1161,12 +1209,16 @@ impl Model<3> for ChainTow {
                     std::mem::replace(&mut law.contact_damping, 0.0),
                     undamped(&mut law.contact_friction),
                 ),
-                bar: law.bar.as_mut().map(|b| {
-                    (
-                        std::mem::replace(&mut b.damping, 0.0),
-                        undamped(&mut b.friction),
-                    )
-                }),
+                bars: law
+                    .bars
+                    .iter_mut()
+                    .map(|b| {
+                        (
+                            std::mem::replace(&mut b.damping, 0.0),
+                            undamped(&mut b.friction),
+                        )
+                    })
+                    .collect(),
                 virtual_damping: std::mem::replace(&mut law.virtual_damping, zeros),
             });
         }
@@ -1186,10 +1238,11 @@ impl Model<3> for ChainTow {
     fn soften(&mut self, factor: Real) {
         let law = &mut self.law;
         if self.saved_stiffness.is_none() {
-            self.saved_stiffness = Some((law.contact_stiffness, law.bar.map(|b| b.stiffness)));
+            let bars = law.bars.iter().map(|b| b.stiffness).collect();
+            self.saved_stiffness = Some((law.contact_stiffness, bars));
         }
         law.contact_stiffness /= factor;
-        if let Some(b) = &mut law.bar {
+        for b in &mut law.bars {
             b.stiffness /= factor;
         }
     }
@@ -1197,9 +1250,9 @@ impl Model<3> for ChainTow {
     fn match_soft_contacts(&mut self, _factor: Real) {}
 
     fn harden(&mut self) {
-        if let Some((contact, bar)) = self.saved_stiffness.take() {
+        if let Some((contact, bars)) = self.saved_stiffness.take() {
             self.law.contact_stiffness = contact;
-            if let (Some(b), Some(k)) = (&mut self.law.bar, bar) {
+            for (b, k) in self.law.bars.iter_mut().zip(bars) {
                 b.stiffness = k;
             }
         }
@@ -1252,10 +1305,8 @@ impl Model<3> for ChainTow {
         for i in 0..self.mass.len() {
             let p = self.position(i);
             let far = p.iter().any(|c| c.abs() > guard.domain);
-            let inside = self.law.bar.is_some_and(|b| {
-                let r = ((p[1] + b.radius).powi(2) + p[2].powi(2)).sqrt();
-                r < b.radius - self.radius[i / self.stations]
-            });
+            let a = self.radius[i / self.stations];
+            let inside = self.law.bars.iter().any(|b| b.reach_of(p) < b.radius - a);
             if far || inside {
                 return Err(Divergence {
                     iteration,
@@ -1274,9 +1325,9 @@ impl Model<3> for ChainTow {
         Ok(())
     }
 
-    /// The spread at the top of the bar (z = 0).
+    /// The spread at the main bar's apex ([`ChainTow::watch_z`]).
     fn observable(&self) -> Real {
-        self.spread_at(0.0)
+        self.spread_at(self.watch_z)
     }
 }
 
@@ -1314,8 +1365,9 @@ impl Clone for ChainTow {
             scratch: Mutex::new(Vec::new()),
             mass_scale: self.mass_scale,
             mass_metric_mixing: self.mass_metric_mixing,
+            watch_z: self.watch_z,
             saved_dissipation: self.saved_dissipation.clone(),
-            saved_stiffness: self.saved_stiffness,
+            saved_stiffness: self.saved_stiffness.clone(),
         }
     }
 }

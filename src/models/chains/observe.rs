@@ -50,6 +50,30 @@ pub struct SectionDisk {
     pub tension: Real,
 }
 
+/// One bar of the line at the end of a height (`summary.json`,
+/// `bars.csv`): the tow's spread at its apex and its push on the tow.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct BarSpread {
+    /// Its axis along the tow, mm.
+    pub z_mm: Real,
+    /// "below" or "above" the tow.
+    pub side: String,
+    /// R, mm.
+    pub radius_mm: Real,
+    /// The height of its apex (its side facing the tow) in the model's
+    /// frame, mm.
+    pub apex_mm: Real,
+    /// The wrap of a thin tow's taut path round it, degrees.
+    pub wrap_deg: Real,
+    /// The spread at its apex (the plane z = z_b), mm.
+    pub spread_mm: Real,
+    /// The tow's depth there, mm.
+    pub depth_mm: Real,
+    /// The magnitude of its push on the tow, N (without friction
+    /// 2 T sin(θ/2) for a wrap θ and the tow's tension T).
+    pub force_n: Real,
+}
+
 /// A height's numbers of the chain model (`summary.json`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ChainSummary {
@@ -85,6 +109,9 @@ pub struct ChainSummary {
     /// The natural length ℓ of the strain law, mm (the centre line's
     /// length with the constant law).
     pub natural_length_mm: Real,
+    /// Every bar at the end: its place, wrap, spread and push.
+    #[serde(default)]
+    pub bars: Vec<BarSpread>,
     /// The 2D model's spread at this height, when the chains started
     /// from its equilibrium, mm.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -105,7 +132,8 @@ impl ChainTow {
         let mut z: Vec<Real> = (1..self.stations - 1)
             .map(|k| self.x[2][self.node(0, k)])
             .collect();
-        z.push(0.0);
+        z.push(self.watch_z);
+        z.extend(self.law.bars.iter().map(|b| b.axis[1]));
         z.sort_by(Real::total_cmp);
         z.dedup();
         z
@@ -142,6 +170,66 @@ impl ChainTow {
         disks
     }
 
+    /// The chains crossing bar `b`'s apex plane z = z_b as disks in the
+    /// bar's frame: y their height above its apex, away from its axis
+    /// (the 2D model's frame, the bar's surface y = 0).
+    pub fn bar_section(&self, b: usize) -> Vec<SectionDisk> {
+        let bar = &self.law.bars[b];
+        let (side, apex) = (bar.side.sign(), bar.axis[0] + bar.side.sign() * bar.radius);
+        let mut disks = self.section(bar.axis[1]);
+        for d in &mut disks {
+            d.y = side * (d.y - apex);
+        }
+        disks
+    }
+
+    /// The bars' spreads and pushes; `wraps` the thin tow's wrap round
+    /// each, rad. A segment's push counts for the bar whose axis is
+    /// nearest its middle.
+    pub fn bar_spreads(&self, wraps: &[Real]) -> Vec<BarSpread> {
+        let bars = &self.law.bars;
+        let mut force = vec![[0.0; 3]; bars.len()];
+        let segments = self.segments();
+        for c in 0..self.chains {
+            for k in 0..segments {
+                let f = self.bar_force[c * segments + k];
+                if f == [0.0; 3] {
+                    continue;
+                }
+                let i = self.node(c, k);
+                let (y, z) = (
+                    0.5 * (self.x[1][i] + self.x[1][i + 1]),
+                    0.5 * (self.x[2][i] + self.x[2][i + 1]),
+                );
+                let nearest = (0..bars.len())
+                    .min_by(|&p, &q| {
+                        let d = |b: usize| (y - bars[b].axis[0]).hypot(z - bars[b].axis[1]);
+                        d(p).total_cmp(&d(q))
+                    })
+                    .expect("a bar");
+                for a in 0..3 {
+                    force[nearest][a] += f[a];
+                }
+            }
+        }
+        bars.iter()
+            .enumerate()
+            .map(|(b, bar)| {
+                let point = SpreadPoint::of(bar.axis[1], &self.section(bar.axis[1]));
+                BarSpread {
+                    z_mm: bar.axis[1] * 1e3,
+                    side: bar.side.name().into(),
+                    radius_mm: bar.radius * 1e3,
+                    apex_mm: (bar.axis[0] + bar.side.sign() * bar.radius) * 1e3,
+                    wrap_deg: wraps.get(b).map_or(Real::NAN, |w| w.to_degrees()),
+                    spread_mm: point.spread_mm,
+                    depth_mm: point.depth_mm,
+                    force_n: dot(force[b], force[b]).sqrt(),
+                }
+            })
+            .collect()
+    }
+
     /// The curvature of chain `c` at node `k`: the angle between its two
     /// segments over their mean length, 1/m (0 at the chain's ends).
     pub fn curvature(&self, c: usize, k: usize) -> Real {
@@ -161,17 +249,20 @@ impl ChainTow {
         cos.acos() / (0.5 * (la + lb))
     }
 
-    /// The height's numbers; `tangent_z` is R sin β (m), where the tow
-    /// leaves the bar.
-    pub fn summary(&self, start: &str, tangent_z: Real) -> ChainSummary {
-        let top = self.section(0.0);
-        let point = SpreadPoint::of(0.0, &top);
+    /// The height's numbers at the main bar ([`ChainTow::watch_z`]);
+    /// `tangent_z` is R sin β (m), where the tow leaves it, and `wraps`
+    /// the thin tow's wraps round the bars.
+    pub fn summary(&self, start: &str, tangent_z: Real, wraps: &[Real]) -> ChainSummary {
+        let z0 = self.watch_z;
+        let top = self.section(z0);
+        let point = SpreadPoint::of(z0, &top);
         let tensions: Vec<Real> = top.iter().map(|d| d.tension).collect();
         let n = tensions.len().max(1) as Real;
         let bar_force: Real = self.bar_force.iter().map(|f| f[1]).sum();
         let segments = self.segments();
         let tangent = 0.5
-            * (self.spread_point(-tangent_z).spread_mm + self.spread_point(tangent_z).spread_mm);
+            * (self.spread_point(z0 - tangent_z).spread_mm
+                + self.spread_point(z0 + tangent_z).spread_mm);
         ChainSummary {
             start: start.into(),
             chains: self.chains,
@@ -191,6 +282,7 @@ impl ChainTow {
             }),
             bar_force_n: bar_force,
             natural_length_mm: self.natural_length * 1e3,
+            bars: self.bar_spreads(wraps),
             tow2d_spread_mm: None,
             tow2d_iterations: None,
             cohesion_reference_n_per_m: self.law.cohesion.map(|c| c.reference_force),

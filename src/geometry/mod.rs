@@ -8,6 +8,8 @@
 
 use crate::math::Real;
 
+pub mod line;
+
 /// Derived geometry for one height `h`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct BarGeometry {
