@@ -55,12 +55,23 @@ pub fn spread_csv(results: &[HeightResult]) -> String {
     s
 }
 
+/// A swept value as one CSV field: quoted (inner quotes doubled) where it
+/// holds a comma or a quote, as a line of bars does.
+fn field(value: &str) -> std::borrow::Cow<'_, str> {
+    if value.contains([',', '"', '\n']) {
+        format!("\"{}\"", value.replace('"', "\"\"")).into()
+    } else {
+        value.into()
+    }
+}
+
 /// `sweep.csv`: one row per (swept value, height).
 pub fn sweep_csv(key: &str, rows: &[(String, Vec<HeightResult>)]) -> String {
     let mut s = format!(
         "{key},h_mm,spread_mm,spread95_mm,thickness_mm,wilson_mm,contacts,iterations,converged,max_residual,seconds\n"
     );
     for (value, results) in rows {
+        let value = field(value);
         for r in results {
             let _ = writeln!(
                 s,
@@ -95,7 +106,7 @@ pub fn ensemble_csv(key: Option<&str>, rows: &[(String, Vec<HeightStatistics>)])
     for (value, heights) in rows {
         for h in heights {
             if key.is_some() {
-                let _ = write!(s, "{value},");
+                let _ = write!(s, "{},", field(value));
             }
             let _ = writeln!(
                 s,
@@ -258,4 +269,25 @@ pub fn forces_csv(b: &crate::force::ForceBreakdown) -> String {
         );
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A swept line of bars holds commas and quotes: its field reads back
+    /// whole with a CSV reader, while a plain number stays bare.
+    #[test]
+    fn a_swept_value_with_commas_is_one_quoted_field() {
+        let value = r#"[{ z_mm = -20, side = "above" }, { z_mm = 20 }]"#;
+        let text = sweep_csv("bars", &[(value.to_string(), Vec::new())]);
+        assert!(text.starts_with("bars,h_mm,"));
+        let line = format!("{},10\n", field(value));
+        let mut reader = csv::ReaderBuilder::new()
+            .has_headers(false)
+            .from_reader(line.as_bytes());
+        let row = reader.records().next().unwrap().unwrap();
+        assert_eq!((&row[0], &row[1]), (value, "10"));
+        assert_eq!(field("30.4"), "30.4");
+    }
 }
