@@ -1,7 +1,8 @@
 //! A height of the 3D chain model (docs/chains.md §8): the chains are
 //! built along the 2D tow's particles (each particle's place over the bar
 //! and its own notches), relaxed by FIRE, and their cross-section at the
-//! top of the bar is put into the 2D simulation, so that the 2D result,
+//! top of the bar (along a line of bars: at the main bar's apex,
+//! docs/lines.md) is put into the 2D simulation, so that the 2D result,
 //! fields, pictures and ParaView files come out of it unchanged. The 2D
 //! state itself is kept for the next height.
 

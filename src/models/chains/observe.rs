@@ -12,7 +12,8 @@ use crate::math::Real;
 /// The tow in one plane z = const.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SpreadPoint {
-    /// z along the tow (0 at the top of the bar), mm.
+    /// z along the tow (0 midway between the notches: the top of the
+    /// thesis's bar), mm.
     pub z_mm: Real,
     /// Spread max(x + a) − min(x − a) over the chains crossing the plane, mm.
     pub spread_mm: Real,
@@ -41,8 +42,8 @@ pub struct SectionDisk {
     pub filament: usize,
     /// Lateral position, m.
     pub x: Real,
-    /// Height in the model's frame (the bar's top at y = 0, its axis at
-    /// y = −R), m.
+    /// Height in the model's frame (the thesis's bar's top at y = 0, its
+    /// axis at y = −R; a line's notches at y = 0), m.
     pub y: Real,
     /// Capsule radius, m.
     pub radius: Real,
@@ -87,24 +88,25 @@ pub struct ChainSummary {
     pub segments: usize,
     /// Segment pairs in the neighbour list at the end.
     pub pairs: usize,
-    /// The spread at the top of the bar (z = 0), mm.
+    /// The spread at the main bar's apex (the thesis's bar: its top,
+    /// z = 0), mm.
     pub top_spread_mm: Real,
-    /// The tow's depth at the top of the bar, mm.
+    /// The tow's depth there, mm.
     pub top_depth_mm: Real,
-    /// The spread where the tow leaves the bar on either side (the mean
-    /// of z = ±R sin β), mm.
+    /// The spread where the tow leaves the main bar on either side (the
+    /// mean of z = z_b ± R sin β), mm.
     pub tangent_spread_mm: Real,
-    /// The chains' tensions at the top of the bar: least, mean, largest, N.
+    /// The chains' tensions at the main bar's apex: least, mean, largest, N.
     pub tension_min_n: Real,
-    /// Mean chain tension at the top of the bar, N.
+    /// Mean chain tension at the main bar's apex, N.
     pub tension_mean_n: Real,
-    /// Largest chain tension at the top of the bar, N.
+    /// Largest chain tension at the main bar's apex, N.
     pub tension_max_n: Real,
     /// The tow's tension at its two clamps, z = −z_c and +z_c: the sum of
     /// the chains' first and last segments' tensions, N (equal without
     /// friction along the tow; e^{μθ} apart over a sliding bar).
     pub clamp_tension_n: [Real; 2],
-    /// The bar's total push on the tow (its y component), N.
+    /// The bars' total push on the tow (its y component), N.
     pub bar_force_n: Real,
     /// The natural length ℓ of the strain law, mm (the centre line's
     /// length with the constant law).
