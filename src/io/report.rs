@@ -193,6 +193,50 @@ fn table(out: &mut String, head: &[&str], rows: &[Vec<String>]) {
     out.push_str("</table>\n");
 }
 
+/// The bars of a line at one height (`chains.bars` of its result), a row
+/// each; nothing for the thesis's one bar.
+fn bars_table(out: &mut String, bars: &Value) {
+    let Some(bars) = bars.as_array().filter(|b| b.len() > 1) else {
+        return;
+    };
+    let rows: Vec<Vec<String>> = bars
+        .iter()
+        .enumerate()
+        .map(|(k, b)| {
+            let mut row = vec![k.to_string()];
+            row.extend(
+                [
+                    ("z_mm", 2),
+                    ("side", 0),
+                    ("radius_mm", 2),
+                    ("apex_mm", 2),
+                    ("wrap_deg", 3),
+                    ("spread_mm", 4),
+                    ("depth_mm", 4),
+                    ("force_n", 4),
+                ]
+                .map(|(key, digits)| num(&b[key], digits)),
+            );
+            row
+        })
+        .collect();
+    table(
+        out,
+        &[
+            "bar",
+            "z (mm)",
+            "side",
+            "R (mm)",
+            "apex (mm)",
+            "wrap (°)",
+            "spread (mm)",
+            "depth (mm)",
+            "push (N)",
+        ],
+        &rows,
+    );
+}
+
 /// A JSON object as `key = value` lines in TOML style, tables as sections.
 fn toml_like(v: &Value) -> String {
     fn value(v: &Value) -> String {
@@ -332,6 +376,7 @@ pub fn render(dir: &Path, summary: &Value) -> std::io::Result<String> {
                 ""
             }
         );
+        bars_table(&mut h, &r["chains"]["bars"]);
         for f in figs.iter().filter(|f| f.id.starts_with(&format!("{d}-"))) {
             h.push_str(&embed(f)?);
         }
@@ -686,6 +731,25 @@ mod tests {
         assert!(s.starts_with("<svg style="), "{s}");
         assert!(!s.contains("http"), "{s}");
         assert!(s.contains("viewBox=\"0 0 10 5\""));
+    }
+
+    #[test]
+    fn a_line_of_bars_gets_a_row_per_bar_and_one_bar_none() {
+        let bar = |z: f64, side: &str| {
+            serde_json::json!({"z_mm": z, "side": side, "radius_mm": 2.0, "apex_mm": 3.0,
+                "wrap_deg": 17.32, "spread_mm": 2.0978, "depth_mm": 0.0701, "force_n": 0.6048})
+        };
+        let mut out = String::new();
+        bars_table(
+            &mut out,
+            &serde_json::json!([bar(-20.0, "below"), bar(0.0, "above")]),
+        );
+        assert_eq!(out.matches("<tr>").count(), 3, "{out}");
+        assert!(out.contains("<td>above</td>") && out.contains("<td>2.0978</td>"));
+        let mut none = String::new();
+        bars_table(&mut none, &serde_json::json!([bar(0.0, "below")]));
+        bars_table(&mut none, &Value::Null);
+        assert!(none.is_empty());
     }
 
     #[test]
