@@ -115,6 +115,12 @@ impl Bar {
         }
     }
 
+    /// The height of its side facing the tow (its top below the tow, its
+    /// bottom above), m.
+    pub fn apex(&self) -> Real {
+        self.axis[0] + self.side.sign() * self.radius
+    }
+
     /// The distance of p from its axis, m.
     #[inline(always)]
     fn reach_of(&self, p: V3) -> Real {

@@ -177,7 +177,7 @@ impl ChainTow {
     /// (the 2D model's frame, the bar's surface y = 0).
     pub fn bar_section(&self, b: usize) -> Vec<SectionDisk> {
         let bar = &self.law.bars[b];
-        let (side, apex) = (bar.side.sign(), bar.axis[0] + bar.side.sign() * bar.radius);
+        let (side, apex) = (bar.side.sign(), bar.apex());
         let mut disks = self.section(bar.axis[1]);
         for d in &mut disks {
             d.y = side * (d.y - apex);
@@ -217,12 +217,12 @@ impl ChainTow {
         bars.iter()
             .enumerate()
             .map(|(b, bar)| {
-                let point = SpreadPoint::of(bar.axis[1], &self.section(bar.axis[1]));
+                let point = self.spread_point(bar.axis[1]);
                 BarSpread {
                     z_mm: bar.axis[1] * 1e3,
                     side: bar.side.name().into(),
                     radius_mm: bar.radius * 1e3,
-                    apex_mm: (bar.axis[0] + bar.side.sign() * bar.radius) * 1e3,
+                    apex_mm: bar.apex() * 1e3,
                     wrap_deg: wraps.get(b).map_or(Real::NAN, |w| w.to_degrees()),
                     spread_mm: point.spread_mm,
                     depth_mm: point.depth_mm,
